@@ -1,0 +1,106 @@
+"""Command line: `sphdem run | check | resume | schema`."""
+import argparse
+import os
+import sys
+
+from coupler.schema import SceneError
+
+
+def _threads(n):
+    if n:
+        import numba
+        numba.set_num_threads(n)
+
+
+def cmd_run(args):
+    from coupler.driver import Run
+    from coupler.scene import load_scene
+    scene = load_scene(args.scene, args.set)
+    out = args.out or os.path.join("out", scene["name"])
+    Run(scene, out, quiet=args.quiet).execute()
+    return 0
+
+
+def cmd_check(args):
+    from coupler.driver import Run, describe
+    from coupler.scene import build_fluid_problem, load_scene
+    from sph.solver import FluidSolver
+    scene = load_scene(args.scene, args.set)
+    cfg, x, rho, v, walls = build_fluid_problem(scene)
+    Run.check_fixed_dt(cfg)
+    print(describe(scene, FluidSolver(cfg, x, rho, v, walls)))
+    print("scene OK")
+    return 0
+
+
+def cmd_resume(args):
+    import yaml
+
+    from coupler.driver import Run
+    from coupler.schema import resolve
+    from sph.output import read_checkpoint
+    _, _, scene_yaml = read_checkpoint(args.checkpoint)
+    scene = resolve(yaml.safe_load(scene_yaml))
+    if args.end is not None:
+        scene["time"]["end"] = args.end
+    out = args.out or os.path.dirname(os.path.dirname(os.path.abspath(args.checkpoint)))
+    run = Run(scene, out, quiet=args.quiet)
+    run.restore(args.checkpoint)
+    run.execute(fresh=False)
+    return 0
+
+
+def cmd_schema(args):
+    from coupler.schema import reference_markdown
+    text = reference_markdown()
+    if args.write:
+        with open(args.write, "w") as fh:
+            fh.write(text + "\n")
+    else:
+        print(text)
+    return 0
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="sphdem", description="SPH-DEM fluid-particle-structure simulations")
+    p.add_argument("--threads", type=int, default=0, help="number of compute threads (default: all cores)")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
+    r.add_argument("--out", help="output folder (default out/<scene name>)")
+    r.add_argument("--quiet", action="store_true")
+    r.set_defaults(fn=cmd_run)
+    c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
+    c.add_argument("scene")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    c.set_defaults(fn=cmd_check)
+    s = sub.add_parser("resume", help="continue a run from a checkpoint")
+    s.add_argument("checkpoint")
+    s.add_argument("--out", help="output folder (default: the checkpoint's run folder)")
+    s.add_argument("--end", type=float, help="new end time [s]")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(fn=cmd_resume)
+    d = sub.add_parser("schema", help="print the scene reference (markdown) generated from the schema")
+    d.add_argument("--write", metavar="FILE")
+    d.set_defaults(fn=cmd_schema)
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    _threads(args.threads)
+    from sph.stability import InstabilityError
+    try:
+        return args.fn(args)
+    except SceneError as exc:
+        print(f"sphdem: scene error: {exc}", file=sys.stderr)
+        return 2
+    except InstabilityError as exc:
+        print(f"sphdem: {exc}", file=sys.stderr)
+        print("sphdem: frames and checkpoints written before the failure are kept; see failure.json.", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,239 @@
+"""Loading a scene: YAML + `extends:` + `--set` overrides -> resolved scene -> solver inputs.
+
+`load_scene(path, overrides)` returns the resolved scene dict (every key filled, see
+coupler/schema.py).  `build_fluid_problem(scene)` turns it into the SPH solver's inputs and checks
+what needs the whole scene: blocks inside the domain, fluid overlapping walls, an empty scene, a
+fixed dt above the stability limit.
+"""
+import copy
+import math
+import os
+
+import numpy as np
+import yaml
+
+from coupler.schema import SceneError, resolve
+from sph import geometry
+from sph.solver import SPHConfig, WallBlock
+from sph.terms import dt_limits
+
+
+def _read_yaml(path):
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh)
+    except FileNotFoundError:
+        raise SceneError(f"scene file {path!r} does not exist.") from None
+    except yaml.YAMLError as exc:
+        raise SceneError(f"scene file {path!r} is not valid YAML: {exc}") from None
+    return {} if data is None else data
+
+
+def _merge(base, over):
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def read_raw(path, _seen=()):
+    """The raw mapping of a scene file with its `extends:` chain applied (later files win)."""
+    path = os.path.abspath(path)
+    if path in _seen:
+        raise SceneError(f"scene key 'extends': {path!r} extends itself (cycle {list(_seen)}).")
+    raw = _read_yaml(path)
+    if not isinstance(raw, dict):
+        raise SceneError(f"scene file {path!r}: expected a mapping of keys at the top level.")
+    parent = raw.pop("extends", None)
+    if parent is not None:
+        if not isinstance(parent, str):
+            raise SceneError(f"scene key 'extends': got {parent!r}; expected a file path.")
+        base = read_raw(os.path.join(os.path.dirname(path), parent), _seen + (path,))
+        raw = _merge(base, raw)
+    return raw
+
+
+def apply_overrides(raw, overrides):
+    """Apply `key.path=value` strings (value parsed as YAML) to a raw scene mapping."""
+    raw = copy.deepcopy(raw)
+    for item in overrides or ():
+        if "=" not in item:
+            raise SceneError(f"--set {item!r}: expected key.path=value, e.g. sph.dx=0.002.")
+        key, text = item.split("=", 1)
+        value = yaml.safe_load(text)
+        node = raw
+        parts = key.strip().split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SceneError(f"--set {item!r}: '{p}' is not a section.")
+        node[parts[-1]] = value
+    return raw
+
+
+def load_scene(path, overrides=()):
+    raw = apply_overrides(read_raw(path), overrides)
+    scene = resolve(raw)
+    scene["extends"] = None
+    check_scene(scene)
+    return scene
+
+
+# ---------------------------------------------------------------------------------- derived
+def gravity(scene):
+    if scene["gravity"] is not None:
+        return np.asarray(scene["gravity"], float)
+    g = np.zeros(scene["dim"])
+    g[-1] = -9.81
+    return g
+
+
+def smoothing_length(scene):
+    return scene["sph"]["h_over_dx"] * scene["sph"]["dx"]
+
+
+def max_velocity(scene):
+    """Expected largest speed [m/s]: the scene's value or 2 sqrt(|g| H), H = tallest fluid block."""
+    v = scene["fluid"]["max_velocity"]
+    if v != "auto":
+        return v
+    up = -gravity(scene)
+    gabs = float(np.linalg.norm(up))
+    if gabs == 0.0 or not scene["fluid_blocks"]:
+        raise SceneError("scene key 'fluid.max_velocity': 'auto' needs gravity and a fluid block; "
+                         "give the expected largest flow speed in m/s.")
+    up /= gabs
+    height = max(float(np.dot(np.subtract(b["max"], b["min"]), np.abs(up))) for b in scene["fluid_blocks"])
+    return 2.0 * math.sqrt(gabs * height)
+
+
+def sound_speed(scene):
+    c = scene["fluid"]["sound_speed"]
+    return c if c != "auto" else scene["fluid"]["sound_speed_factor"] * max_velocity(scene)
+
+
+def wall_layers(scene, block):
+    if block["layers"] != "auto":
+        return block["layers"]
+    return int(math.ceil(2.0 * scene["sph"]["h_over_dx"] - 1e-9))
+
+
+def check_scene(scene):
+    """Checks that need the whole scene (after types and ranges are known to be right)."""
+    dim = scene["dim"]
+    lo = np.asarray(scene["domain"]["min"], float)
+    hi = np.asarray(scene["domain"]["max"], float)
+    if np.any(hi <= lo):
+        raise SceneError(f"scene key 'domain': max {hi.tolist()} must exceed min {lo.tolist()} on every axis.")
+    if not scene["fluid_blocks"] and not scene["walls"]:
+        raise SceneError("the scene is empty: it has no fluid_blocks and no walls; add at least one fluid block.")
+    if not scene["fluid_blocks"]:
+        raise SceneError("scene key 'fluid_blocks': empty; an SPH scene needs at least one fluid block.")
+    dx = scene["sph"]["dx"]
+    band = scene["stability"]["density_band"]
+    if not (0 < band[0] < 1 < band[1]):
+        raise SceneError(f"scene key 'stability.density_band': got {band}; need 0 < low < 1 < high.")
+    if scene["output"]["front_axis"] >= dim:
+        raise SceneError(f"scene key 'output.front_axis': got {scene['output']['front_axis']}; allowed 0..{dim - 1}.")
+    for i, b in enumerate(scene["fluid_blocks"]):
+        key = f"fluid_blocks[{i}] ({b['name']})"
+        bl, bh = np.asarray(b["min"]), np.asarray(b["max"])
+        if np.any(bh - bl < dx * (1 - 1e-9)):
+            raise SceneError(f"scene key '{key}': box {bl.tolist()} .. {bh.tolist()} is thinner than one "
+                             f"particle spacing sph.dx = {dx} m on some axis.")
+        if np.any(bl < lo - 1e-12) or np.any(bh > hi + 1e-12):
+            raise SceneError(f"scene key '{key}': box {bl.tolist()} .. {bh.tolist()} lies outside the domain "
+                             f"{lo.tolist()} .. {hi.tolist()}; enlarge 'domain' or move the block.")
+    for i, w in enumerate(scene["walls"]):
+        key = f"walls[{i}] ({w['name']})"
+        if np.any(np.asarray(w["max"]) <= np.asarray(w["min"])):
+            raise SceneError(f"scene key '{key}': max {w['max']} must exceed min {w['min']}.")
+        m = w["motion"]
+        if m["type"] == "linear" and m["velocity"] is None:
+            raise SceneError(f"scene key '{key}.motion.velocity': required for a linear motion [m/s].")
+        if m["type"] == "sinusoidal" and (m["amplitude"] is None or m["frequency"] is None):
+            raise SceneError(f"scene key '{key}.motion': a sinusoidal motion needs amplitude and frequency.")
+
+
+def _motion_params(m):
+    if m["type"] == "fixed":
+        return {"type": "fixed"}
+    if m["type"] == "linear":
+        return {"type": "linear", "velocity": m["velocity"], "start": m["start"], "stop": m["stop"]}
+    return {"type": "sinusoidal", "amplitude": m["amplitude"], "frequency": m["frequency"], "start": m["start"]}
+
+
+def build_fluid_problem(scene):
+    """(SPHConfig, fluid positions, densities, velocities, wall blocks) for a resolved scene."""
+    dim = scene["dim"]
+    sph, fl, tm = scene["sph"], scene["fluid"], scene["time"]
+    dx, h = sph["dx"], smoothing_length(scene)
+    g = gravity(scene)
+    periodic = tuple(scene["domain"]["periodic"] or [False] * dim)
+    c = sound_speed(scene)
+    cfg = SPHConfig(dim=dim, dx=dx, h=h, domain_lo=np.asarray(scene["domain"]["min"], float),
+                    domain_hi=np.asarray(scene["domain"]["max"], float), periodic=periodic,
+                    rho0=fl["density"], sound_speed=c, gamma=fl["gamma"], mu=fl["viscosity"], gravity=g,
+                    kernel=sph["kernel"], viscosity=sph["viscosity"], artificial_alpha=sph["artificial_viscosity"],
+                    clump=sph["anticlump"], clump_eps_neg=sph["anticlump_epsilon"],
+                    clump_eps_pos=sph["anticlump_positive"], clump_n=sph["anticlump_n"],
+                    diffusion=sph["density_diffusion"], diffusion_delta=sph["delta"], cfl=tm["cfl"],
+                    viscous_factor=tm["viscous_factor"], force_factor=tm["force_factor"],
+                    fixed_dt=0.0 if tm["dt"] == "auto" else tm["dt"], resort_every=sph["resort_every"],
+                    density_band=tuple(scene["stability"]["density_band"]))
+    gabs = float(np.linalg.norm(g))
+    up = -g / gabs if gabs > 0 else np.eye(dim)[-1]
+    xs, rhos, vs, owner = [], [], [], []
+    for i, b in enumerate(scene["fluid_blocks"]):
+        x = geometry.lattice_points(b["min"], b["max"], dx)
+        if b["initial_pressure"] == "hydrostatic" and gabs > 0:
+            top = float(np.dot(b["max"], up))
+            rho = geometry.hydrostatic_density(top, x @ up, cfg.rho0, cfg.b, cfg.gamma, gabs)
+        else:
+            rho = np.full(x.shape[0], cfg.rho0)
+        v = np.zeros_like(x) + (np.asarray(b["velocity"]) if b["velocity"] is not None else 0.0)
+        xs.append(x), rhos.append(rho), vs.append(v), owner.append(np.full(x.shape[0], i))
+    walls = []
+    for w in scene["walls"]:
+        if w["type"] == "tank":
+            pts, boxes = geometry.tank(w["min"], w["max"], dx, wall_layers(scene, w), tuple(w["open"]))
+        else:
+            pts, boxes = geometry.slab(w["min"], w["max"], dx)
+        walls.append(WallBlock(w["name"], pts, boxes, _motion_params(w["motion"])))
+    x = np.concatenate(xs)
+    _check_placement(scene, x, np.concatenate(owner), walls, cfg)
+    return cfg, x, np.concatenate(rhos), np.concatenate(vs), walls
+
+
+def _check_placement(scene, x, owner, walls, cfg):
+    lo, hi = cfg.domain_lo, cfg.domain_hi
+    for k, w in enumerate(walls):
+        if w.points.size and (np.any(w.points < lo) or np.any(w.points > hi)):
+            raise SceneError(f"scene key 'walls[{k}] ({w.name})': its boundary layers reach "
+                             f"{w.points.min(axis=0).tolist()} .. {w.points.max(axis=0).tolist()}, outside the "
+                             f"domain {lo.tolist()} .. {hi.tolist()}; enlarge 'domain' by the wall thickness.")
+        for blo, bhi in w.boxes:
+            inside = np.all((x > blo + 1e-12) & (x < bhi - 1e-12), axis=1)
+            if inside.any():
+                i = int(np.flatnonzero(inside)[0])
+                fb = scene["fluid_blocks"][owner[i]]
+                raise SceneError(f"scene key 'fluid_blocks[{owner[i]}] ({fb['name']})' overlaps wall "
+                                 f"'walls[{k}] ({w.name})': fluid particle at {np.round(x[i], 6).tolist()} lies in "
+                                 f"the wall material {np.round(blo, 6).tolist()} .. {np.round(bhi, 6).tolist()}; "
+                                 "fluid must sit on the wetted side of every wall.")
+    # duplicate fluid particles (overlapping fluid blocks)
+    keys = np.floor(x / cfg.dx).astype(np.int64)
+    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
+    if np.any(counts > 1):
+        i = first[np.argmax(counts > 1)]
+        raise SceneError(f"scene key 'fluid_blocks': blocks overlap near {np.round(x[i], 6).tolist()} "
+                         "(two fluid particles at one lattice site); make the boxes disjoint.")
+
+
+def initial_dt_limits(scene, cfg):
+    """Stability limits before step 1 (|v|max from the scene's max_velocity, |a|max = |g|)."""
+    return dt_limits(cfg.h, cfg.sound_speed, 0.0, cfg.mu / cfg.rho0, float(np.linalg.norm(cfg.gravity)),
+                     cfg.cfl, cfg.viscous_factor, cfg.force_factor)

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Idempotent setup: everything sphdem needs on a fresh Debian 12 machine.
+# Creates .venv from the system interpreter (/usr/bin/python3, so that later the Debian-packaged
+# YADE module is importable next to numba from PyPI) and installs the package in editable mode.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=.venv
+STAMP=$VENV/.sphdem-installed
+SYS_PY=/usr/bin/python3
+
+need_apt=()
+[ -x "$SYS_PY" ] || need_apt+=(python3)
+"$SYS_PY" -c "import ensurepip, venv" 2>/dev/null || need_apt+=(python3-venv)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  echo "setup: installing Debian packages: ${need_apt[*]}"
+  if [ "$(id -u)" -ne 0 ]; then echo "setup: need root to apt-get install ${need_apt[*]}" >&2; exit 1; fi
+  apt-get update -q
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need_apt[@]}"
+fi
+
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "setup: creating $VENV from $SYS_PY"
+  "$SYS_PY" -m venv --system-site-packages "$VENV"
+fi
+
+# Re-install only when the package metadata changed since the last successful install.
+if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
+  echo "setup: installing Python dependencies into $VENV"
+  "$VENV/bin/python" -m pip install -q --upgrade pip
+  "$VENV/bin/python" -m pip install -q -e '.[test]'
+  touch "$STAMP"
+fi
+"$VENV/bin/python" -c "import numba, h5py, yaml, numpy, matplotlib" \
+  || { rm -f "$STAMP"; echo "setup: dependency import failed; re-run make" >&2; exit 1; }

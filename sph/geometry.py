@@ -1,0 +1,65 @@
+"""Particle lattices for scene blocks: fluid boxes, tanks and slabs of boundary particles.
+
+All blocks sit on square (cubic) lattices of spacing Δx whose points are cell centres: a box
+[lo, hi] holds the points lo + (k + 1/2) Δx inside it.  A wall's boundary particles lie *outside*
+the wall surface, so a fluid box touching a tank wall starts Δx/2 from the wall surface and the
+boundary layers at -Δx/2, -3Δx/2, ...: fluid and wall particles keep the lattice spacing.
+"""
+import numpy as np
+
+
+def lattice_points(lo, hi, dx):
+    """Cell-centre lattice points of spacing dx filling the box [lo, hi] (m); (N, dim)."""
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    axes = []
+    for k in range(lo.size):
+        n = int(np.floor((hi[k] - lo[k]) / dx + 1e-9))
+        axes.append(lo[k] + (np.arange(n) + 0.5) * dx)
+    grids = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grids], axis=1)
+
+
+def tank(lo, hi, dx, layers, open_faces=()):
+    """Boundary particles of a container whose inner (wetted) box is [lo, hi].
+
+    `open_faces` names faces without a wall, e.g. ("y+",) for an open top in 2D; face names are
+    x-, x+, y-, y+, z-, z+.  Returns (points, solid_boxes): the particles and the boxes of wall
+    material (each face's slab, `layers` Δx thick), used to detect fluid crossing the walls.
+    """
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    dim = lo.size
+    thick = layers * dx
+    outer_lo, outer_hi = lo.copy(), hi.copy()
+    boxes = []
+    names = "xyz"
+    for k in range(dim):
+        if f"{names[k]}-" not in open_faces:
+            outer_lo[k] -= thick
+        if f"{names[k]}+" not in open_faces:
+            outer_hi[k] += thick
+    for k in range(dim):
+        for sign in "-+":
+            if f"{names[k]}{sign}" in open_faces:
+                continue
+            blo, bhi = outer_lo.copy(), outer_hi.copy()
+            if sign == "-":
+                bhi[k] = lo[k]
+            else:
+                blo[k] = hi[k]
+            boxes.append((blo, bhi))
+    pts = lattice_points(outer_lo, outer_hi, dx)
+    inside = np.all((pts > lo) & (pts < hi), axis=1)
+    return pts[~inside], boxes
+
+
+def slab(lo, hi, dx):
+    """Boundary particles filling the box [lo, hi] (a gate, a plate, an obstacle)."""
+    return lattice_points(lo, hi, dx), [(np.asarray(lo, float), np.asarray(hi, float))]
+
+
+def hydrostatic_density(y_top, y, rho0, b, gamma, g_abs):
+    """ρ(y) = ρ0 (1 + ρ0 |g| (y_top - y) / B)^(1/γ): the inverse Tait law (eq. 46) of the
+    hydrostatic pressure below a free surface at y_top [kg/m^d]."""
+    return rho0 * (1.0 + rho0 * g_abs * np.maximum(y_top - y, 0.0) / b) ** (1.0 / gamma)

@@ -1,0 +1,132 @@
+"""HDF5 frames, an XDMF sidecar for ParaView, and checkpoints — the only module importing h5py.
+
+Every file is written to a temporary name in the same folder and renamed into place (atomic on
+POSIX), so a run killed mid-write never leaves a corrupt frame or checkpoint: a file either exists
+complete or does not exist.  One frame per file keeps frames already written out of reach of any
+later write.  Vectors are stored with 3 components (z = 0 in 2D) so ParaView reads them as
+vectors; the run's dimension is the `dim` attribute.
+"""
+import json
+import os
+import subprocess
+
+import h5py
+import numpy as np
+
+FRAME_FIELDS = {  # set -> (dataset name, particle array, vector?)
+    "fluid": [("velocity", "v", True), ("density", None, False), ("pressure", "p", False),
+              ("mass", "m", False), ("voidage", "eps", False)],
+    "boundary": [("velocity", "v", True), ("density", "rho", False), ("pressure", "p", False)],
+}
+KIND_CODE = {"fluid": 0, "boundary": 1}
+
+
+def git_revision():
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        rev = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5)
+        if rev.returncode == 0:
+            return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return "unknown"
+
+
+def _atomic(path, write):
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def write_text_atomic(path, text):
+    def w(tmp):
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+    _atomic(path, w)
+
+
+def _pad3(a):
+    if a.ndim == 2 and a.shape[1] < 3:
+        return np.hstack([a, np.zeros((a.shape[0], 3 - a.shape[1]))])
+    return a
+
+
+def write_frame(path, sets, t, step, dim, meta):
+    """One frame: for each particle set its ids, kind, positions and fields; run metadata as attrs."""
+    def w(tmp):
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update({"time": t, "step": step, "dim": dim, **meta})
+            for name, ps in sets.items():
+                g = f.create_group(name)
+                g.create_dataset("id", data=ps.id)
+                g.create_dataset("kind", data=np.full(ps.n, KIND_CODE[name], dtype=np.int8))
+                g.create_dataset("x", data=_pad3(ps.x))
+                for dname, arr, vec in FRAME_FIELDS[name]:
+                    data = ps.rhat / ps.eps if arr is None else getattr(ps, arr)
+                    g.create_dataset(dname, data=_pad3(data) if vec else data)
+    _atomic(path, w)
+
+
+def read_frame(path):
+    """{'time', 'step', 'dim', set: {dataset: array}} of a frame file."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        out.update({k: f.attrs[k] for k in ("time", "step", "dim")})
+        for name in f:
+            out[name] = {k: f[name][k][()] for k in f[name]}
+    return out
+
+
+def write_xdmf(path, frames, counts):
+    """XDMF 3 sidecar: one temporal collection per particle set over the frame files.
+
+    frames: list of (time, frame file path relative to the xdmf); counts: {set: n particles}."""
+    lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "  <Domain>"]
+    for name, n in counts.items():
+        lines.append(f'    <Grid Name="{name}" GridType="Collection" CollectionType="Temporal">')
+        for t, rel in frames:
+            item = lambda d, dims: (f'<DataItem Dimensions="{dims}" NumberType="{"Int" if d in ("id", "kind") else "Float"}" '
+                                    f'Precision="{1 if d == "kind" else 8}" Format="HDF">{rel}:/{name}/{d}</DataItem>')
+            lines += [f'      <Grid Name="{name}" GridType="Uniform">', f'        <Time Value="{t:.9g}"/>',
+                      f'        <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>',
+                      f'        <Geometry GeometryType="XYZ">{item("x", f"{n} 3")}</Geometry>',
+                      f'        <Attribute Name="id" AttributeType="Scalar" Center="Node">{item("id", n)}</Attribute>',
+                      f'        <Attribute Name="kind" AttributeType="Scalar" Center="Node">{item("kind", n)}</Attribute>']
+            for dname, _, vec in FRAME_FIELDS[name]:
+                lines.append(f'        <Attribute Name="{dname}" AttributeType="{"Vector" if vec else "Scalar"}" '
+                             f'Center="Node">{item(dname, f"{n} 3" if vec else n)}</Attribute>')
+            lines.append("      </Grid>")
+        lines.append("    </Grid>")
+    lines += ["  </Domain>", "</Xdmf>", ""]
+    write_text_atomic(path, "\n".join(lines))
+
+
+def write_checkpoint(path, arrays, scalars, scene_yaml, meta):
+    """Full restart state: every particle array, the solver/driver scalars, the resolved scene."""
+    def w(tmp):
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(meta)
+            f.attrs["scene"] = scene_yaml
+            f.attrs["scalars"] = json.dumps(scalars)
+            for key, a in arrays.items():
+                f.create_dataset(key, data=a)
+    _atomic(path, w)
+
+
+def read_checkpoint(path):
+    """(arrays {set/name: array}, scalars dict, scene YAML text)."""
+    arrays = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                arrays[name] = obj[()]
+        f.visititems(visit)
+        return arrays, json.loads(f.attrs["scalars"]), str(f.attrs["scene"])

@@ -1,0 +1,257 @@
+"""Pair-loop drivers: the only `prange` loops of the SPH solver.  They hold no physics: each
+visits the neighbours of every particle through the cell lists and sums the pair terms it was
+given (sph/terms.py, sph/kernels.py) as first-class function arguments.  Every loop gathers into
+the particle it owns (i) — no scatter, no races, and the result does not depend on the number of
+threads.
+
+Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles.
+Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
+on one Grid, with `stencil` (3^d neighbour cells of each cell, -1 outside) and `period` (per axis,
+0 = not periodic).
+"""
+import math
+
+import numba
+import numpy as np
+
+from sph.jit import cached_driver, driver, kernel
+from sph.terms import anticlump_coefficient, continuity_pair, pressure_pair
+
+
+@kernel
+def separation(x, i, y, j, period):
+    """x_i - y_j with minimum image on periodic axes; returns (d0, d1, d2, r²); d2 = 0 in 2D."""
+    d0 = x[i, 0] - y[j, 0]
+    if period[0] > 0.0:
+        d0 -= period[0] * math.floor(d0 / period[0] + 0.5)
+    d1 = x[i, 1] - y[j, 1]
+    if period[1] > 0.0:
+        d1 -= period[1] * math.floor(d1 / period[1] + 0.5)
+    d2 = 0.0
+    if x.shape[1] == 3:
+        d2 = x[i, 2] - y[j, 2]
+        if period[2] > 0.0:
+            d2 -= period[2] * math.floor(d2 / period[2] + 0.5)
+    return d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2
+
+
+@kernel
+def difference(u, i, w, j):
+    """u_i - w_j for (N, dim) arrays; third component 0 in 2D."""
+    a0 = u[i, 0] - w[j, 0]
+    a1 = u[i, 1] - w[j, 1]
+    a2 = 0.0
+    if u.shape[1] == 3:
+        a2 = u[i, 2] - w[j, 2]
+    return a0, a1, a2
+
+
+@driver
+def continuity_rate(xf, vf, rhat_f, m_f, cell_f, start_f, order_f,
+                    xw, vw, m_w, rho_w, start_w, order_w,
+                    stencil, period, h, dw_scale, kdf, diffusion, diff_coef,
+                    rho0, b, inv_gamma, g, eta2, drho):
+    """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
+    density-diffusion term among fluid particles."""
+    n = xf.shape[0]
+    support2 = 4.0 * h * h
+    inv_h = 1.0 / h
+    nst = stencil.shape[1]
+    for i in numba.prange(n):
+        acc = 0.0
+        ci = cell_f[i]
+        for s in range(nst):
+            c = stencil[ci, s]
+            if c < 0:
+                continue
+            for k in range(start_f[c], start_f[c + 1]):
+                j = order_f[k]
+                if j == i:
+                    continue
+                d0, d1, d2, r2 = separation(xf, i, xf, j, period)
+                if r2 >= support2:
+                    continue
+                r = math.sqrt(r2)
+                fij = dw_scale * kdf(r * inv_h) / r
+                u0, u1, u2 = difference(vf, i, vf, j)
+                acc += continuity_pair(m_f[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
+                gx = g[0] * d0 + g[1] * d1 + g[2] * d2
+                acc += diffusion(rhat_f[i], rhat_f[j], m_f[j] / rhat_f[j], fij * r2, r2, gx,
+                                 diff_coef, rho0, b, inv_gamma, eta2)
+            for k in range(start_w[c], start_w[c + 1]):
+                j = order_w[k]
+                d0, d1, d2, r2 = separation(xf, i, xw, j, period)
+                if r2 >= support2:
+                    continue
+                r = math.sqrt(r2)
+                fij = dw_scale * kdf(r * inv_h) / r
+                u0, u1, u2 = difference(vf, i, vw, j)
+                acc += continuity_pair(m_w[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
+        drho[i] = acc
+
+
+@driver
+def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
+                       stencil, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
+    """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
+    p_w = [Σ_f p_f W_wf + (g - a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf    [Pa]
+    vfluid_w = Σ_f v_f W_wf / Σ_f W_wf (Shepard-smoothed fluid velocity) [m/s]
+    wsum_w = Σ_f W_wf (0 for a wall particle out of reach of any fluid).
+    p_w is clipped at 0 (no adhesion)."""
+    n = xw.shape[0]
+    support2 = 4.0 * h * h
+    inv_h = 1.0 / h
+    nst = stencil.shape[1]
+    dim = xw.shape[1]
+    for w in numba.prange(n):
+        ws = 0.0
+        ps = 0.0
+        v0 = 0.0
+        v1 = 0.0
+        v2 = 0.0
+        cw = cell_w[w]
+        ga0 = g[0] - aw[w, 0]
+        ga1 = g[1] - aw[w, 1]
+        ga2 = 0.0
+        if dim == 3:
+            ga2 = g[2] - aw[w, 2]
+        for s in range(nst):
+            c = stencil[cw, s]
+            if c < 0:
+                continue
+            for k in range(start_f[c], start_f[c + 1]):
+                j = order_f[k]
+                d0, d1, d2, r2 = separation(xw, w, xf, j, period)
+                if r2 >= support2:
+                    continue
+                wwf = w_scale * kf(math.sqrt(r2) * inv_h)
+                ws += wwf
+                ps += (p_f[j] + rho_f[j] * (ga0 * d0 + ga1 * d1 + ga2 * d2)) * wwf
+                v0 += vf[j, 0] * wwf
+                v1 += vf[j, 1] * wwf
+                if dim == 3:
+                    v2 += vf[j, 2] * wwf
+        wsum_w[w] = ws
+        if ws > 0.0:
+            # a wall pushes, it never pulls: negative extrapolated pressures (free-surface
+            # particles next to a wall) would glue splashing fluid to the wall, so clip at 0
+            p_w[w] = max(ps / ws, 0.0)
+            vfluid_w[w, 0] = v0 / ws
+            vfluid_w[w, 1] = v1 / ws
+            if dim == 3:
+                vfluid_w[w, 2] = v2 / ws
+        else:
+            p_w[w] = 0.0
+            for d in range(dim):
+                vfluid_w[w, d] = 0.0
+
+
+@driver
+def momentum_rate(xf, vf, rhat_f, eps_f, m_f, p_f, mu_f, clump_f, cell_f, start_f, order_f,
+                  xw, vslip_w, rho_w, m_w, p_w, clump_w, start_w, order_w,
+                  stencil, period, h, w_scale, dw_scale, kf, kdf, viscosity, clump, inv_f_dp, clump_n,
+                  alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
+    """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
+    viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
+    eq. 47).  Wall particles enter with their extrapolated pressure and, for viscosity, with the
+    no-slip velocity vslip_w = 2 v_wall - vfluid_w (Adami et al. 2012).  n_pairs[i] counts the
+    neighbours inside the support (for interactions-per-second figures)."""
+    n = xf.shape[0]
+    dim = xf.shape[1]
+    support2 = 4.0 * h * h
+    inv_h = 1.0 / h
+    nst = stencil.shape[1]
+    for i in numba.prange(n):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        npair = 0
+        rhat_i = rhat_f[i]
+        rho_i = rhat_i / eps_f[i]
+        p_i = p_f[i]
+        ci = cell_f[i]
+        for s in range(nst):
+            c = stencil[ci, s]
+            if c < 0:
+                continue
+            for k in range(start_f[c], start_f[c + 1]):
+                j = order_f[k]
+                if j == i:
+                    continue
+                d0, d1, d2, r2 = separation(xf, i, xf, j, period)
+                if r2 >= support2:
+                    continue
+                npair += 1
+                r = math.sqrt(r2)
+                q = r * inv_h
+                fij = dw_scale * kdf(q) / r
+                rij = (clump_f[i] + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
+                cw = pressure_pair(m_f[j], p_i, rhat_i, p_f[j], rhat_f[j], rij)
+                u0, u1, u2 = difference(vf, i, vf, j)
+                cv, cw2 = viscosity(m_f[j], mu_f[i], mu_f[j], rho_i, rhat_f[j] / eps_f[j], fij * r2, r2,
+                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
+                cw += cw2
+                a0 += cw * fij * d0 + cv * u0
+                a1 += cw * fij * d1 + cv * u1
+                a2 += cw * fij * d2 + cv * u2
+            for k in range(start_w[c], start_w[c + 1]):
+                j = order_w[k]
+                d0, d1, d2, r2 = separation(xf, i, xw, j, period)
+                if r2 >= support2:
+                    continue
+                npair += 1
+                r = math.sqrt(r2)
+                q = r * inv_h
+                fij = dw_scale * kdf(q) / r
+                rij = (clump_f[i] + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
+                cw = pressure_pair(m_w[j], p_i, rhat_i, p_w[j], rho_w[j], rij)
+                u0, u1, u2 = difference(vf, i, vslip_w, j)
+                cv, cw2 = viscosity(m_w[j], mu_f[i], mu_f[i], rho_i, rho_w[j], fij * r2, r2,
+                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
+                cw += cw2
+                a0 += cw * fij * d0 + cv * u0
+                a1 += cw * fij * d1 + cv * u1
+                a2 += cw * fij * d2 + cv * u2
+        acc[i, 0] = a0 + g[0] + ext_acc[i, 0]
+        acc[i, 1] = a1 + g[1] + ext_acc[i, 1]
+        if dim == 3:
+            acc[i, 2] = a2 + g[2] + ext_acc[i, 2]
+        n_pairs[i] = npair
+
+
+# ---------------------------------------------------------------- per-particle drivers
+@cached_driver
+def eos_pressure(rhat, eps, rho0, b, gamma, p):
+    """p_i = Tait(ρ̂_i/ε_i) (eq. 46) for every particle [Pa]."""
+    for i in numba.prange(rhat.size):
+        p[i] = b * ((rhat[i] / eps[i] / rho0) ** gamma - 1.0)
+
+
+@cached_driver
+def eos_density(p, rho0, b, inv_gamma, rho):
+    """ρ_i from p_i by the inverse Tait law (wall particles) [kg/m^d]."""
+    for i in numba.prange(p.size):
+        s = p[i] / b + 1.0
+        if s < 1e-12:
+            s = 1e-12
+        rho[i] = rho0 * s**inv_gamma
+
+
+@cached_driver
+def anticlump_coefficients(p, rhat, eps_neg, eps_pos, out):
+    """R_i of eq. 45 for every particle (see terms.anticlump_coefficient)."""
+    for i in numba.prange(p.size):
+        out[i] = anticlump_coefficient(p[i], rhat[i], eps_neg, eps_pos)
+
+
+@cached_driver
+def no_slip_velocity(v_wall, vfluid, wsum, vslip):
+    """vslip_w = 2 v_wall - vfluid_w where fluid is in reach, else v_wall (Adami et al. 2012)."""
+    n, dim = v_wall.shape
+    for w in numba.prange(n):
+        for d in range(dim):
+            if wsum[w] > 0.0:
+                vslip[w, d] = 2.0 * v_wall[w, d] - vfluid[w, d]
+            else:
+                vslip[w, d] = v_wall[w, d]
+

@@ -1,0 +1,92 @@
+"""Struct-of-arrays particle sets, one per kind (fluid, boundary, later structure).
+
+Every per-particle array is registered by name with its units and a short description; the set
+permutes all of them together (re-sort by cell) and hands them to output and checkpoints by name.
+Vectors are (N, dim) float64, scalars (N,) float64, ids int64.
+"""
+import numpy as np
+
+
+class ArraySpec:
+    def __init__(self, name, units, doc, vector=False, dtype=np.float64, output=True):
+        self.name, self.units, self.doc = name, units, doc
+        self.vector, self.dtype, self.output = vector, dtype, output
+
+
+class ParticleSet:
+    """A set of particles of one kind.  Arrays are attributes (`ps.x`, `ps.rho`, ...)."""
+
+    def __init__(self, kind, dim, n, specs):
+        self.kind, self.dim = kind, dim
+        self.specs = {}
+        for spec in specs:
+            self.add(spec, n)
+
+    def add(self, spec, n=None):
+        n = self.n if n is None else n
+        shape = (n, self.dim) if spec.vector else (n,)
+        self.specs[spec.name] = spec
+        setattr(self, spec.name, np.zeros(shape, dtype=spec.dtype))
+
+    @property
+    def n(self):
+        return getattr(self, "id").shape[0]
+
+    def arrays(self):
+        return {name: getattr(self, name) for name in self.specs}
+
+    def permute(self, order):
+        """Reorder every registered array by `order` (new[k] = old[order[k]])."""
+        for name in self.specs:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+
+    def nbytes(self):
+        return sum(a.nbytes for a in self.arrays().values())
+
+
+def _s(name, units, doc, **kw):
+    return ArraySpec(name, units, doc, **kw)
+
+
+FLUID_ARRAYS = [
+    _s("id", "-", "particle id, unique over all sets, stable under re-sorting", dtype=np.int64),
+    _s("x", "m", "position", vector=True),
+    _s("v", "m/s", "velocity", vector=True),
+    _s("acc", "m/s^2", "acceleration dv/dt at the current time level", vector=True, output=False),
+    _s("rhat", "kg/m^d", "SPH density variable ε ρ (eq. 4); d = dimension", output=True),
+    _s("drho", "kg/(m^d s)", "rate of change of rhat (eq. 42)", output=False),
+    _s("eps", "-", "fluid voidage ε (1 in a fluid-only scene; filled by the coupler)"),
+    _s("m", "kg (per unit thickness in 2D)", "mass"),
+    _s("p", "Pa", "pressure from the Tait EOS (eq. 46)"),
+    _s("mu", "Pa s", "dynamic viscosity", output=False),
+    _s("clump", "Pa m^(2d)/kg^2", "anti-clump coefficient R_i (eq. 45)", output=False),
+    _s("ext_acc", "m/s^2", "external acceleration F_ext/m (coupling reactions, eq. 47)", vector=True,
+       output=False),
+    _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int64, output=False),
+]
+
+BOUNDARY_ARRAYS = [
+    _s("id", "-", "particle id", dtype=np.int64),
+    _s("x", "m", "position", vector=True),
+    _s("v", "m/s", "prescribed wall velocity", vector=True),
+    _s("a", "m/s^2", "prescribed wall acceleration", vector=True, output=False),
+    _s("x0", "m", "position at t = 0 (moving walls follow x0 + displacement(t))", vector=True, output=False),
+    _s("block", "-", "index of the wall block the particle belongs to", dtype=np.int64),
+    _s("m", "kg (per unit thickness in 2D)", "mass ρ0 Δx^d"),
+    _s("p", "Pa", "extrapolated wall pressure (Adami et al. 2012)"),
+    _s("rho", "kg/m^d", "density from p by the inverse EOS"),
+    _s("vfluid", "m/s", "Shepard-smoothed fluid velocity at the wall particle", vector=True, output=False),
+    _s("vslip", "m/s", "no-slip velocity 2 v - vfluid used by the viscous term", vector=True, output=False),
+    _s("wsum", "1/m^d", "Σ_f W_wf, zero for a wall particle out of reach of fluid", output=False),
+    _s("clump", "Pa m^(2d)/kg^2", "anti-clump coefficient R_w", output=False),
+]
+
+
+def fluid_set(dim, n):
+    ps = ParticleSet("fluid", dim, n, FLUID_ARRAYS)
+    ps.eps[:] = 1.0
+    return ps
+
+
+def boundary_set(dim, n):
+    return ParticleSet("boundary", dim, n, BOUNDARY_ARRAYS)

@@ -1,0 +1,315 @@
+"""The WCSPH solver: particle sets, cell lists, the chosen terms, one step of the integrator.
+
+Orchestration only: no particle is indexed here.  Built from a plain `SPHConfig` (the coupler
+translates a scene into it), so `sph` never depends on the scene format or on a DEM engine.
+"""
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sph import integrator, pair_loops, stability, terms
+from sph.boundaries import make_motion
+from sph.cell_list import CellList, Grid
+from sph.kernels import Kernel
+from sph.particles import boundary_set, fluid_set
+
+DIFFUSION = {"none": terms.diffusion_none, "molteni": terms.diffusion_molteni,
+             "fourtakas": terms.diffusion_fourtakas}
+# (laminar model, artificial viscosity on?) -> the composed pair term
+VISCOSITY = {("none", False): terms.viscosity_none, ("morris", False): terms.viscosity_morris,
+             ("none", True): terms.viscosity_artificial, ("morris", True): terms.viscosity_morris_artificial}
+CLUMP = {"none": terms.clump_none, "monaghan": terms.clump_monaghan}
+
+
+@dataclass
+class SPHConfig:
+    """Everything the solver needs, in SI units ([m], [s], [kg], [Pa]; 2D masses per unit depth)."""
+    dim: int
+    dx: float                      # particle spacing Δx [m]
+    h: float                       # smoothing length [m]
+    domain_lo: np.ndarray
+    domain_hi: np.ndarray
+    periodic: tuple
+    rho0: float = 1000.0           # reference density [kg/m^3]
+    sound_speed: float = 20.0      # c_s [m/s]
+    gamma: float = 7.0
+    mu: float = 1.0e-3             # dynamic viscosity [Pa s]
+    gravity: np.ndarray = None     # [m/s^2]
+    kernel: str = "wendland_c2"
+    viscosity: str = "morris"      # laminar viscosity model: morris | none
+    artificial_alpha: float = 0.0  # α of Monaghan's artificial viscosity, added when > 0
+    clump: str = "monaghan"
+    clump_eps_neg: float = 0.2     # ε_R of eq. 45 for p < 0
+    clump_eps_pos: float = 0.0     # factor for p > 0 (Monaghan 2000 uses 0.01)
+    clump_n: float = 4.0
+    diffusion: str = "none"
+    diffusion_delta: float = 0.1
+    cfl: float = 0.25
+    viscous_factor: float = 0.125
+    force_factor: float = 0.25
+    fixed_dt: float = 0.0          # 0 = adaptive
+    resort_every: int = 50         # steps between re-sorts of the fluid arrays by cell
+    density_band: tuple = (0.8, 1.2)
+
+    @property
+    def b(self):
+        """Tait stiffness B = c_s² ρ0 / γ [Pa] (eq. 46)."""
+        return self.sound_speed**2 * self.rho0 / self.gamma
+
+
+@dataclass
+class WallBlock:
+    name: str
+    points: np.ndarray
+    boxes: list
+    motion: dict = field(default_factory=lambda: {"type": "fixed"})
+
+
+class Timers:
+    """Accumulated wall time per stage [s]."""
+
+    def __init__(self):
+        self.total = {}
+
+    def add(self, stage, seconds):
+        self.total[stage] = self.total.get(stage, 0.0) + seconds
+
+
+class FluidSolver:
+    """WCSPH solver state and step.  `fluid`, `walls` are ParticleSets; `t` [s], `step_count`."""
+
+    def __init__(self, cfg, fluid_x, fluid_rho, fluid_v, walls):
+        self.cfg = cfg
+        dim = cfg.dim
+        self.kernel = Kernel(cfg.kernel, dim, cfg.h)
+        self.grid = Grid(cfg.domain_lo, cfg.domain_hi, self.kernel.support, cfg.periodic)
+        self.g3 = np.zeros(3)
+        self.g3[:dim] = cfg.gravity if cfg.gravity is not None else 0.0
+        self.vol0 = cfg.dx**dim
+        self._build_fluid(fluid_x, fluid_rho, fluid_v)
+        self._build_walls(walls)
+        self.cell_f = CellList(self.grid, self.fluid.n)
+        self.cell_w = CellList(self.grid, self.walls.n)
+        self.diffusion = DIFFUSION[cfg.diffusion]
+        self.viscosity = VISCOSITY[(cfg.viscosity, cfg.artificial_alpha > 0.0)]
+        self.clump = CLUMP[cfg.clump]
+        self.inv_f_dp = 1.0 / self.kernel.f.py_func(cfg.dx / cfg.h)
+        self.eta2 = 0.01 * cfg.h**2
+        self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h
+        self.diff_coef = cfg.diffusion_delta * cfg.h * cfg.sound_speed
+        self.t = 0.0
+        self.step_count = 0
+        self.dt = 0.0
+        self.timers = Timers()
+        self.pair_count = 0
+        self._flags = np.zeros(self.fluid.n, dtype=np.int64)
+        self.cell_w.update(self.walls.x)
+        self.evaluate()
+
+    # ------------------------------------------------------------------ setup
+    def _build_fluid(self, x, rho, v):
+        cfg = self.cfg
+        n = x.shape[0]
+        f = fluid_set(cfg.dim, n)
+        f.id[:] = np.arange(n)
+        f.x[:] = x
+        f.v[:] = v
+        f.rhat[:] = rho
+        f.m[:] = rho * self.vol0          # consistent volume Δx^d per particle
+        f.mu[:] = cfg.mu
+        self.fluid = f
+
+    def _build_walls(self, blocks):
+        cfg = self.cfg
+        pts = [b.points for b in blocks]
+        n = sum(p.shape[0] for p in pts)
+        w = boundary_set(cfg.dim, n)
+        w.id[:] = self.fluid.n + np.arange(n)
+        if n:
+            w.x[:] = np.concatenate(pts)
+            w.block[:] = np.concatenate([np.full(p.shape[0], k) for k, p in enumerate(pts)])
+        w.x0[:] = w.x
+        w.m[:] = cfg.rho0 * self.vol0
+        w.rho[:] = cfg.rho0
+        self.walls = w
+        self.wall_blocks = blocks
+        self.motions = [make_motion(cfg.dim, b.motion) for b in blocks]
+        self.moving = [k for k, b in enumerate(blocks) if (b.motion or {}).get("type", "fixed") != "fixed"]
+        self.block_boxes = [(np.asarray(lo), np.asarray(hi)) for b in blocks for (lo, hi) in b.boxes]
+        self.box_owner = [k for k, b in enumerate(blocks) for _ in b.boxes]
+        self._wall_boxes_at(0.0)
+
+    def _wall_boxes_at(self, t):
+        dim = self.cfg.dim
+        nb = len(self.block_boxes)
+        self.box_lo = np.zeros((nb, dim))
+        self.box_hi = np.zeros((nb, dim))
+        for k, ((lo, hi), owner) in enumerate(zip(self.block_boxes, self.box_owner)):
+            d = self.motions[owner].displacement(t)
+            self.box_lo[k] = lo + d
+            self.box_hi[k] = hi + d
+
+    def move_walls(self, t):
+        """Place moving wall blocks at time t (x = x0 + d(t), v = v(t), a = a(t))."""
+        if not self.moving:
+            return False
+        w = self.walls
+        for k in self.moving:
+            sel = w.block == k
+            mot = self.motions[k]
+            w.x[sel] = w.x0[sel] + mot.displacement(t)
+            w.v[sel] = mot.velocity(t)
+            w.a[sel] = mot.acceleration(t)
+        self._wall_boxes_at(t)
+        return True
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self):
+        """Neighbour lists and a^{n} at the current positions/density (used at t = 0 and restore)."""
+        self.cell_f.update(self.fluid.x)
+        self._pressure_and_walls()
+        self._momentum()
+
+    def _pressure_and_walls(self):
+        cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
+        tic = time.perf_counter()
+        pair_loops.eos_pressure(f.rhat, f.eps, cfg.rho0, cfg.b, cfg.gamma, f.p)
+        self.timers.add("eos", time.perf_counter() - tic)
+        tic = time.perf_counter()
+        if w.n:
+            pair_loops.wall_extrapolation(w.x, w.a, self.cell_w.cell, f.x, f.v, f.rhat / f.eps, f.p,
+                                          self.cell_f.start, self.cell_f.order, self.grid.stencil,
+                                          self.grid.period, cfg.h, k.w_scale, k.f, self.g3,
+                                          w.p, w.vfluid, w.wsum)
+            pair_loops.eos_density(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho)
+            pair_loops.no_slip_velocity(w.v, w.vfluid, w.wsum, w.vslip)
+        pair_loops.anticlump_coefficients(f.p, f.rhat, cfg.clump_eps_neg, cfg.clump_eps_pos, f.clump)
+        pair_loops.anticlump_coefficients(w.p, w.rho, cfg.clump_eps_neg, cfg.clump_eps_pos, w.clump)
+        self.timers.add("boundary", time.perf_counter() - tic)
+
+    def _momentum(self):
+        cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
+        tic = time.perf_counter()
+        pair_loops.momentum_rate(f.x, f.v, f.rhat, f.eps, f.m, f.p, f.mu, f.clump, self.cell_f.cell,
+                                 self.cell_f.start, self.cell_f.order,
+                                 w.x, w.vslip, w.rho, w.m, w.p, w.clump, self.cell_w.start, self.cell_w.order,
+                                 self.grid.stencil, self.grid.period, cfg.h, k.w_scale, k.dw_scale, k.f, k.df,
+                                 self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, self.alpha_c_h,
+                                 self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
+        self.timers.add("momentum", time.perf_counter() - tic)
+
+    def _continuity(self):
+        cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
+        tic = time.perf_counter()
+        pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, self.cell_f.cell, self.cell_f.start,
+                                   self.cell_f.order, w.x, w.v, w.m, w.rho, self.cell_w.start,
+                                   self.cell_w.order, self.grid.stencil, self.grid.period, cfg.h,
+                                   k.dw_scale, k.df, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
+                                   1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
+        self.timers.add("continuity", time.perf_counter() - tic)
+
+    # ------------------------------------------------------------------ time step
+    def dt_limits(self):
+        """The stable steps [s] at the current state: {'cfl':…, 'viscous':…, 'force':…}."""
+        cfg, f = self.cfg, self.fluid
+        v_max = float(np.sqrt((f.v**2).sum(axis=1).max())) if f.n else 0.0
+        a_max = float(np.sqrt((f.acc**2).sum(axis=1).max())) if f.n else 0.0
+        return terms.dt_limits(cfg.h, cfg.sound_speed, v_max, cfg.mu / cfg.rho0, a_max,
+                               cfg.cfl, cfg.viscous_factor, cfg.force_factor)
+
+    def next_dt(self):
+        limits = self.dt_limits()
+        binding = min(limits, key=limits.get)
+        if self.cfg.fixed_dt > 0.0:
+            if self.cfg.fixed_dt > limits[binding] * (1.0 + 1e-9):
+                return self.cfg.fixed_dt, binding, limits
+            return self.cfg.fixed_dt, "fixed", limits
+        return limits[binding], binding, limits
+
+    def step(self, dt):
+        """Advance from t to t + dt (KDK, sph/integrator.py)."""
+        cfg, f, w = self.cfg, self.fluid, self.walls
+        tic = time.perf_counter()
+        integrator.kick(f.v, f.acc, 0.5 * dt)
+        integrator.drift(f.x, f.v, dt, self.grid.lo, self.grid.period)
+        self.t += dt
+        self.step_count += 1
+        self.dt = dt
+        moved = self.move_walls(self.t)
+        self.timers.add("integrate", time.perf_counter() - tic)
+        tic = time.perf_counter()
+        if self.step_count % cfg.resort_every == 0:
+            self.cell_f.update(f.x)
+            f.permute(self.cell_f.order)
+        self.cell_f.update(f.x)
+        if moved:
+            self.cell_w.update(w.x)
+        self.timers.add("neighbours", time.perf_counter() - tic)
+        self._continuity()
+        tic = time.perf_counter()
+        integrator.advance_density(f.rhat, f.drho, dt)
+        self.timers.add("integrate", time.perf_counter() - tic)
+        self._pressure_and_walls()
+        self._momentum()
+        tic = time.perf_counter()
+        integrator.kick(f.v, f.acc, 0.5 * dt)
+        self.timers.add("integrate", time.perf_counter() - tic)
+
+    # ------------------------------------------------------------------ checks
+    def check(self):
+        """Raise InstabilityError naming the particles and the limit if the state is bad."""
+        cfg, f = self.cfg, self.fluid
+        if self._flags.size != f.n:
+            self._flags = np.zeros(f.n, dtype=np.int64)
+        n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
+                                          cfg.density_band[1], self.grid.lo, self.grid.hi,
+                                          self.grid.period, self.box_lo, self.box_hi, self._flags)
+        if n_bad == 0:
+            return
+        bad = np.flatnonzero(self._flags)
+        code = int(self._flags[bad[0]])
+        sel = bad[self._flags[bad] == code][:10]
+        rho = f.rhat[sel] / f.eps[sel]
+        limit = {stability.NONFINITE: "finite values",
+                 stability.DENSITY: f"{cfg.density_band[0]} <= rho/rho0 <= {cfg.density_band[1]} "
+                                    "(scene key stability.density_band)",
+                 stability.ESCAPED: f"domain box {self.grid.lo.tolist()} .. {self.grid.hi.tolist()} "
+                                    "(scene key domain)",
+                 stability.CROSSED: "outside the wall material of every boundary block"}[code]
+        diag = {"reason": stability.REASONS[code], "limit": limit, "time": self.t, "step": self.step_count,
+                "dt": self.dt, "n_particles": int((self._flags == code).sum()),
+                "particles": [{"id": int(f.id[i]), "x": f.x[i].tolist(), "v": f.v[i].tolist(),
+                               "rho_over_rho0": float(r / cfg.rho0)} for i, r in zip(sel, rho)]}
+        first = diag["particles"][0]
+        msg = (f"run unstable at t = {self.t:.6g} s (step {self.step_count}, dt = {self.dt:.3g} s): "
+               f"{diag['reason']} for {diag['n_particles']} fluid particle(s); allowed: {limit}. "
+               f"First: id {first['id']} at x = {np.round(first['x'], 6).tolist()}, "
+               f"v = {np.round(first['v'], 4).tolist()} m/s, rho/rho0 = {first['rho_over_rho0']:.4f}.")
+        raise stability.InstabilityError(msg, diag)
+
+    # ------------------------------------------------------------------ state for output/restart
+    def state_arrays(self):
+        """Every array that defines the state (for checkpoints), prefixed by set name."""
+        out = {f"fluid/{k}": v for k, v in self.fluid.arrays().items()}
+        out.update({f"boundary/{k}": v for k, v in self.walls.arrays().items()})
+        return out
+
+    def restore_arrays(self, arrays, t, step_count, dt):
+        for key, val in arrays.items():
+            kind, name = key.split("/", 1)
+            setattr(self.fluid if kind == "fluid" else self.walls, name, np.array(val))
+        self.t, self.step_count, self.dt = float(t), int(step_count), float(dt)
+        self._wall_boxes_at(self.t)
+        self.cell_f = CellList(self.grid, self.fluid.n)
+        self.cell_f.update(self.fluid.x)
+        self.cell_w.update(self.walls.x)
+
+    def memory_bytes(self):
+        return self.fluid.nbytes() + self.walls.nbytes() + self.cell_f.nbytes() + self.cell_w.nbytes() \
+            + self.grid.nbytes()
+
+    def front(self, axis=0):
+        """Largest coordinate of the fluid along `axis` [m] (surge-front position)."""
+        return float(self.fluid.x[:, axis].max()) if self.fluid.n else math.nan

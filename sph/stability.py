@@ -1,0 +1,60 @@
+"""Run-time stability checks: a run that goes wrong stops with a diagnosis, not a NaN.
+
+Checked every step on the fluid: non-finite position, velocity or density; density ρ/ρ0 outside
+the allowed band; a particle outside the domain (non-periodic axes); a particle inside the wall
+material of a boundary block (it crossed a wall).
+"""
+import numpy as np
+
+from sph.jit import serial
+
+OK, NONFINITE, DENSITY, ESCAPED, CROSSED = 0, 1, 2, 3, 4
+REASONS = {
+    NONFINITE: "non-finite position, velocity or density",
+    DENSITY: "density outside the allowed band",
+    ESCAPED: "particle left the domain",
+    CROSSED: "particle crossed into a wall",
+}
+
+
+@serial
+def find_violations(x, v, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box_lo, box_hi, flags):
+    """flags[i] = first violated check of fluid particle i (0 = fine); returns the count."""
+    n, dim = x.shape
+    count = 0
+    for i in range(n):
+        f = OK
+        finite = np.isfinite(rhat[i])
+        for d in range(dim):
+            finite = finite and np.isfinite(x[i, d]) and np.isfinite(v[i, d])
+        if not finite:
+            f = NONFINITE
+        else:
+            ratio = rhat[i] / eps[i] / rho0
+            if ratio < band_lo or ratio > band_hi:
+                f = DENSITY
+            else:
+                for d in range(dim):
+                    if period[d] == 0.0 and (x[i, d] < lo[d] or x[i, d] > hi[d]):
+                        f = ESCAPED
+                if f == OK:
+                    for b in range(box_lo.shape[0]):
+                        inside = True
+                        for d in range(dim):
+                            if not (box_lo[b, d] < x[i, d] < box_hi[b, d]):
+                                inside = False
+                        if inside:
+                            f = CROSSED
+                            break
+        flags[i] = f
+        if f != OK:
+            count += 1
+    return count
+
+
+class InstabilityError(RuntimeError):
+    """The run became unstable; `diagnosis` is a dict with the reason, particles, limit, time."""
+
+    def __init__(self, message, diagnosis):
+        super().__init__(message)
+        self.diagnosis = diagnosis

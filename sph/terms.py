@@ -1,0 +1,139 @@
+"""Physics terms of the WCSPH model, one small function per pair or per particle.
+
+Notation (PAPER.md §2): i is the particle being updated, j a neighbour; x_ij = x_i - x_j [m],
+v_ij = v_i - v_j [m/s], r² = |x_ij|² [m²]; ∇_i W_ij = F_ij x_ij with F_ij = (dW/dr)/r [1/m^(d+2)],
+so x_ij·∇_i W_ij = F_ij r².  ρ̂ = ε ρ is the SPH (averaged) density [kg/m^d], ε the fluid voidage.
+
+Terms with the same role share one signature, so the solver picks one by name at setup and the
+pair loops call it without branches on options ("null" models return zeros).
+"""
+import math
+
+from sph.jit import kernel
+
+
+# ---------------------------------------------------------------- equation of state (eq. 46)
+@kernel
+def tait_pressure(rho, rho0, b, gamma):
+    """Tait EOS, eq. 46: p = B [(ρ/ρ0)^γ - 1] [Pa]; B = c_s² ρ0 / γ [Pa]."""
+    return b * ((rho / rho0) ** gamma - 1.0)
+
+
+@kernel
+def tait_density(p, rho0, b, inv_gamma):
+    """Inverse of eq. 46: ρ = ρ0 (p/B + 1)^(1/γ) [kg/m^d]; clipped at p/B = -1 (vacuum)."""
+    s = p / b + 1.0
+    if s < 1e-12:
+        s = 1e-12
+    return rho0 * s**inv_gamma
+
+
+# ---------------------------------------------------------------- continuity (eq. 42)
+@kernel
+def continuity_pair(m_j, vij_dot_dw):
+    """Eq. 42 pair term: d(ε_i ρ_i)/dt += m_j v_ij·∇_i W_ij [kg/(m^d s)]."""
+    return m_j * vij_dot_dw
+
+
+# ------------------------------------------------- density diffusion (δ-SPH), continuity extra
+# signature: (rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2)
+# coef = δ h c_s [m²/s]; returns the pair contribution to dρ̂_i/dt [kg/(m^d s)].
+@kernel
+def diffusion_none(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2):
+    """No density diffusion."""
+    return 0.0
+
+
+@kernel
+def diffusion_molteni(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2):
+    """δ-SPH, Molteni & Colagrossi 2009: δ h c Σ ψ_ij·∇_iW_ij V_j, ψ_ij = 2(ρ_j-ρ_i) x_ji/r²."""
+    return coef * 2.0 * (rho_i - rho_j) * xij_dot_dw / (r2 + eta2) * vol_j
+
+
+@kernel
+def diffusion_fourtakas(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2):
+    """δ-SPH with the hydrostatic part removed (Fourtakas et al. 2019):
+    ψ_ij uses (ρ_j - ρ_i) - (ρ_j^H - ρ_i^H), ρ_j^H - ρ_i^H = ρ0[(1 + ρ0 g·x_ij / B)^(1/γ) - 1]."""
+    s = 1.0 + rho0 * g_dot_xij / b
+    if s < 1e-12:
+        s = 1e-12
+    drho_h = rho0 * (s**inv_gamma - 1.0)
+    return coef * 2.0 * (rho_i - rho_j + drho_h) * xij_dot_dw / (r2 + eta2) * vol_j
+
+
+# ---------------------------------------------------------------- momentum, pressure (eq. 43)
+@kernel
+def pressure_pair(m_j, p_i, rhat_i, p_j, rhat_j, r_ij):
+    """Eq. 43 pressure + anti-clump factor: -m_j [p_i/ρ̂_i² + p_j/ρ̂_j² + R_ij]; multiplies ∇_iW_ij
+    to give an acceleration [m/s²]."""
+    return -m_j * (p_i / (rhat_i * rhat_i) + p_j / (rhat_j * rhat_j) + r_ij)
+
+
+# ---------------------------------------------------------------- anti-clump term (eq. 45)
+@kernel
+def anticlump_coefficient(p, rhat, eps_neg, eps_pos):
+    """Per-particle R_i of eq. 45 (Monaghan 2000), units of p/ρ̂² [Pa m^(2d)/kg²]:
+    ε_R |p_i|/ρ̂_i² where p_i < 0, else eps_pos · p_i/ρ̂_i²."""
+    if p < 0.0:
+        return -eps_neg * p / (rhat * rhat)
+    return eps_pos * p / (rhat * rhat)
+
+
+# signature: (f_q, inv_f_dp, n) -> f_ij^n with f_ij = W(r_ij)/W(Δp) = f(q)/f(Δp/h)
+@kernel
+def clump_none(f_q, inv_f_dp, n):
+    """No anti-clump term."""
+    return 0.0
+
+
+@kernel
+def clump_monaghan(f_q, inv_f_dp, n):
+    """Eq. 45 pair factor f_ij^n, f_ij = W(r_ij)/W(Δp)."""
+    return (f_q * inv_f_dp) ** n
+
+
+# ---------------------------------------------------------------- viscosity (eq. 44 and options)
+# signature: (m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij)
+# returns (coef_v, coef_w): acceleration += coef_v v_ij + coef_w ∇_iW_ij, with f_ij = (dW/dr)/r.
+@kernel
+def viscosity_none(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+    """Inviscid."""
+    return 0.0, 0.0
+
+
+@kernel
+def viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+    """Laminar viscosity, Morris et al. 1997, eq. 44:
+    m_j (μ_i+μ_j) x_ij·∇_iW_ij / (ρ_i ρ_j (r² + 0.01 h²)) v_ij  [m/s²]."""
+    return m_j * (mu_i + mu_j) * xij_dot_dw / (rho_i * rho_j * (r2 + eta2)), 0.0
+
+
+@kernel
+def viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+    """Monaghan 1992 artificial viscosity (option, not in the paper): for approaching pairs
+    -m_j Π_ij ∇_iW_ij with Π_ij = -α c h (v_ij·x_ij) / (ρ̄_ij (r² + 0.01h²))."""
+    if vij_dot_xij >= 0.0:
+        return 0.0, 0.0
+    rho_bar = 0.5 * (rho_i + rho_j)
+    return 0.0, m_j * alpha_c_h * vij_dot_xij / (rho_bar * (r2 + eta2))
+
+
+@kernel
+def viscosity_morris_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
+                                alpha_c_h, f_ij):
+    """Laminar (eq. 44) plus artificial viscosity: both terms above, summed."""
+    cv, _ = viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij)
+    _, cw = viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
+                                 alpha_c_h, f_ij)
+    return cv, cw
+
+
+# ---------------------------------------------------------------- time-step limits
+def dt_limits(h, sound_speed, v_max, nu_max, a_max, cfl, viscous_factor, force_factor):
+    """Stable time steps [s]: CFL h/(c+|v|max), viscous h²/ν, force √(h/|a|max) (PAPER.md §2)."""
+    limits = {"cfl": cfl * h / (sound_speed + v_max)}
+    if nu_max > 0.0:
+        limits["viscous"] = viscous_factor * h * h / nu_max
+    if a_max > 0.0:
+        limits["force"] = force_factor * math.sqrt(h / a_max)
+    return limits
