@@ -137,6 +137,12 @@ def _suggest(key, valid):
 
 
 def _number(path, v, spec, integer=False):
+    if isinstance(v, str):
+        # PyYAML (YAML 1.1) reads 1e-3 (no dot) as a string: accept what float() accepts
+        try:
+            v = float(v)
+        except ValueError:
+            pass
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise _err(path, v, f"expected {'an integer' if integer else 'a number'}"
                             f"{' or auto' if spec.auto else ''} [{spec.unit}]")

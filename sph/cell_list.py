@@ -8,27 +8,30 @@ A cell list over one particle set is three arrays:
     cell[i]      the cell of particle i
     start[c]     first slot of cell c in `order` (start has ncells + 1 entries)
     order[k]     particle indices sorted by cell (stable, so the result is deterministic)
-Drivers visit neighbours as: for c2 in stencil[cell[i]] (skip -1): for k in start[c2]..start[c2+1]:
-j = order[k].  Particle arrays are periodically permuted by `order` (ParticleSet.permute) so that
+Drivers visit neighbours as: for each run (c0, c1) = stencil_run(cell[i], r, ...) (skip -1):
+for k in start[c0]..start[c1 + 1]: j = order[k] (a run is a range of consecutive cells; no
+per-cell neighbour table is stored, so memory is one int32 per cell).  Particle arrays are periodically permuted by `order` (ParticleSet.permute) so that
 `order` stays close to the identity and memory access is local.
 """
 import numpy as np
 
-from sph.jit import serial
+from sph.jit import kernel, serial
 
 
 class Grid:
     """Cell grid over the domain box [lo, hi] (m) for interaction radius `radius` (m)."""
 
-    def __init__(self, lo, hi, radius, periodic):
+    def __init__(self, lo, hi, radius, periodic, split=1):
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
         self.dim = lo.size
         length = hi - lo
         self.periodic = np.asarray(periodic, dtype=np.bool_)
-        ncell = np.maximum(np.floor(length / radius).astype(np.int64), 1)
+        # split > 1: cells of radius/split and a (2 split + 1)^d stencil (fewer candidates to test)
+        self.split = int(split)
+        ncell = np.maximum(np.floor(length / radius * self.split).astype(np.int64), 1)
         for k in range(self.dim):
-            if self.periodic[k] and ncell[k] < 3:
+            if self.periodic[k] and ncell[k] < 2 * self.split + 1:
                 raise ValueError(
                     f"periodic axis {k}: domain length {length[k]:.6g} m holds fewer than 3 cells "
                     f"of the kernel support {radius:.6g} m; make the domain at least {3 * radius:.6g} m long")
@@ -37,26 +40,80 @@ class Grid:
         # period per axis, 0 for a non-periodic axis (drivers test `period[k] > 0`)
         self.period = np.where(self.periodic, length, 0.0)
         self.ncells = int(np.prod(ncell))
-        self.stencil = _build_stencil(ncell, self.periodic)
+        self.nruns = n_runs(self.dim, self.split)
 
     def nbytes(self):
-        return self.stencil.nbytes
+        return 0
 
 
-def _build_stencil(ncell, periodic):
-    """stencil[c, k]: the k-th of the 3^d cells around cell c (including c), -1 outside."""
+@kernel
+def stencil_run(c, r, ncell, periodic, split):
+    """Run r of the neighbour cells of cell c: (first, last) cell index of a range of consecutive
+    cells, or (-1, -1) if run r is empty.
+
+    Cells are numbered row-major, so the 2 split + 1 neighbours along the last axis are
+    consecutive and their particles contiguous in `order`.  Runs are enumerated as
+    r = 2 a + part, a over the (2 split + 1)^(d-1) offsets of the other axes, part 1 holding the
+    wrapped piece of a periodic last axis."""
     dim = ncell.size
-    offsets = np.array(np.meshgrid(*([[-1, 0, 1]] * dim), indexing="ij")).reshape(dim, -1).T
-    coords = np.array(np.unravel_index(np.arange(int(np.prod(ncell))), ncell)).T  # (nc, dim)
-    nb = coords[:, None, :] + offsets[None, :, :]
-    valid = np.ones(nb.shape[:2], dtype=bool)
-    for k in range(dim):
-        if periodic[k]:
-            nb[..., k] %= ncell[k]
-        else:
-            valid &= (nb[..., k] >= 0) & (nb[..., k] < ncell[k])
-    nbc = np.ravel_multi_index(tuple(np.clip(nb[..., k], 0, ncell[k] - 1) for k in range(dim)), ncell)
-    return np.where(valid, nbc, -1).astype(np.int32)
+    w = 2 * split + 1
+    a = r // 2
+    part = r - 2 * a
+    last = ncell[dim - 1]
+    base = 0
+    rem = c // last
+    cl = c - rem * last
+    # coordinates of c on the leading axes, from the last-but-one backwards
+    if dim == 3:
+        c1 = rem % ncell[1]
+        c0 = rem // ncell[1]
+        o1 = a % w - split
+        o0 = a // w - split
+        x0 = c0 + o0
+        x1 = c1 + o1
+        if periodic[0]:
+            x0 = x0 % ncell[0]
+        elif x0 < 0 or x0 >= ncell[0]:
+            return -1, -1
+        if periodic[1]:
+            x1 = x1 % ncell[1]
+        elif x1 < 0 or x1 >= ncell[1]:
+            return -1, -1
+        base = (x0 * ncell[1] + x1) * last
+    else:
+        x0 = rem + a - split
+        if periodic[0]:
+            x0 = x0 % ncell[0]
+        elif x0 < 0 or x0 >= ncell[0]:
+            return -1, -1
+        base = x0 * last
+    lo = cl - split
+    hi = cl + split
+    if not periodic[dim - 1]:
+        if part == 1:
+            return -1, -1
+        if lo < 0:
+            lo = 0
+        if hi > last - 1:
+            hi = last - 1
+        return base + lo, base + hi
+    if lo < 0:
+        if part == 0:
+            return base, base + hi
+        return base + lo + last, base + last - 1
+    if hi >= last:
+        if part == 0:
+            return base + lo, base + last - 1
+        return base, base + hi - last
+    if part == 1:
+        return -1, -1
+    return base + lo, base + hi
+
+
+@kernel
+def n_runs(dim, split):
+    """How many runs `stencil_run` enumerates per cell."""
+    return 2 * (2 * split + 1) ** (dim - 1)
 
 
 @serial
@@ -96,7 +153,7 @@ class CellList:
     def __init__(self, grid, n):
         self.grid = grid
         self.cell = np.zeros(n, dtype=np.int32)
-        self.start = np.zeros(grid.ncells + 1, dtype=np.int64)
+        self.start = np.zeros(grid.ncells + 1, dtype=np.int32)
         self.order = np.arange(n, dtype=np.int64)
 
     def update(self, x):

@@ -3,7 +3,7 @@
 Every compiled function in sphdem is decorated here:
 
 - `kernel`: a small pure function on one pair or one particle (physics terms, kernels);
-  cached on disk, inlined by LLVM into the drivers that call it.
+  inlined (numba IR) into the drivers that call it.
 - `driver`: a loop over particles (the only place `prange` appears).  Drivers take the physics
   terms as first-class function arguments, so each composition of terms is specialised once per
   process (numba cannot cache a function specialised on another function object).
@@ -22,8 +22,9 @@ PARALLEL = os.environ.get("SPHDEM_SERIAL", "0") != "1"
 
 
 def kernel(fn):
-    """Compile a pure one-pair / one-particle function."""
-    return numba.njit(cache=CACHE, nogil=True)(fn)
+    """Compile a pure one-pair / one-particle function, inlined into its callers at numba-IR
+    level (measured: an out-of-line call per pair costs ~5x the pair arithmetic)."""
+    return numba.njit(cache=CACHE, nogil=True, inline="always")(fn)
 
 
 def driver(fn):

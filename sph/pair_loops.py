@@ -6,16 +6,51 @@ threads.
 
 Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles.
 Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
-on one Grid, with `stencil` (3^d neighbour cells of each cell, -1 outside) and `period` (per axis,
-0 = not periodic).
+on one Grid (`ncell`, `periodic`, `split`: neighbour cells enumerated by cell_list.stencil_run)
+and `period` (per axis, 0 = not periodic).
 """
 import math
 
 import numba
 import numpy as np
 
+from sph.cell_list import n_runs, stencil_run
 from sph.jit import cached_driver, driver, kernel
-from sph.terms import anticlump_coefficient, continuity_pair, pressure_pair
+from sph.terms import (anticlump_coefficient, continuity_pair, pressure_over_rho2, pressure_pair, tait_density,
+                        tait_pressure)
+
+
+@kernel
+def position(x, i):
+    """(x_i0, x_i1, x_i2) of an (N, dim) array, 0 for the missing third component in 2D."""
+    if x.shape[1] == 3:
+        return x[i, 0], x[i, 1], x[i, 2]
+    return x[i, 0], x[i, 1], 0.0
+
+
+@kernel
+def separation_from(a0, a1, a2, y, j, period):
+    """(a - y_j) with minimum image on periodic axes; returns (d0, d1, d2, r²)."""
+    d0 = a0 - y[j, 0]
+    if period[0] > 0.0:
+        d0 -= period[0] * math.floor(d0 / period[0] + 0.5)
+    d1 = a1 - y[j, 1]
+    if period[1] > 0.0:
+        d1 -= period[1] * math.floor(d1 / period[1] + 0.5)
+    d2 = 0.0
+    if y.shape[1] == 3:
+        d2 = a2 - y[j, 2]
+        if period[2] > 0.0:
+            d2 -= period[2] * math.floor(d2 / period[2] + 0.5)
+    return d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2
+
+
+@kernel
+def difference_from(a0, a1, a2, w, j):
+    """a - w_j for an (N, dim) array w; third component 0 in 2D."""
+    if w.shape[1] == 3:
+        return a0 - w[j, 0], a1 - w[j, 1], a2 - w[j, 2]
+    return a0 - w[j, 0], a1 - w[j, 1], 0.0
 
 
 @kernel
@@ -47,52 +82,56 @@ def difference(u, i, w, j):
 
 
 @driver
-def continuity_rate(xf, vf, rhat_f, m_f, cell_f, start_f, order_f,
+def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, rho_w, start_w, order_w,
-                    stencil, period, h, dw_scale, kdf, diffusion, diff_coef,
+                    ncell, periodic, split, period, h, dw_scale, kdf, diffusion, diff_coef,
                     rho0, b, inv_gamma, g, eta2, drho):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
-    density-diffusion term among fluid particles."""
+    density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed)."""
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nst = stencil.shape[1]
+    nruns = n_runs(ncell.size, split)
     for i in numba.prange(n):
         acc = 0.0
         ci = cell_f[i]
-        for s in range(nst):
-            c = stencil[ci, s]
+        xi0, xi1, xi2 = position(xf, i)
+        vi0, vi1, vi2 = position(vf, i)
+        rhat_i = rhat_f[i]
+        for s in range(nruns):
+            c, c1 = stencil_run(ci, s, ncell, periodic, split)
             if c < 0:
                 continue
-            for k in range(start_f[c], start_f[c + 1]):
+            c1 += 1
+            for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
                     continue
-                d0, d1, d2, r2 = separation(xf, i, xf, j, period)
+                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
                 if r2 >= support2:
                     continue
                 r = math.sqrt(r2)
                 fij = dw_scale * kdf(r * inv_h) / r
-                u0, u1, u2 = difference(vf, i, vf, j)
+                u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                 acc += continuity_pair(m_f[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
                 gx = g[0] * d0 + g[1] * d1 + g[2] * d2
-                acc += diffusion(rhat_f[i], rhat_f[j], m_f[j] / rhat_f[j], fij * r2, r2, gx,
+                acc += diffusion(rhat_i, rhat_f[j], vol_f[j], fij * r2, r2, gx,
                                  diff_coef, rho0, b, inv_gamma, eta2)
-            for k in range(start_w[c], start_w[c + 1]):
+            for k in range(start_w[c], start_w[c1]):
                 j = order_w[k]
-                d0, d1, d2, r2 = separation(xf, i, xw, j, period)
+                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
                 if r2 >= support2:
                     continue
                 r = math.sqrt(r2)
                 fij = dw_scale * kdf(r * inv_h) / r
-                u0, u1, u2 = difference(vf, i, vw, j)
+                u0, u1, u2 = difference_from(vi0, vi1, vi2, vw, j)
                 acc += continuity_pair(m_w[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
         drho[i] = acc
 
 
 @driver
 def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
-                       stencil, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
+                       ncell, periodic, split, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
     """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
     p_w = [Σ_f p_f W_wf + (g - a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf    [Pa]
     vfluid_w = Σ_f v_f W_wf / Σ_f W_wf (Shepard-smoothed fluid velocity) [m/s]
@@ -101,7 +140,7 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
     n = xw.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nst = stencil.shape[1]
+    nruns = n_runs(ncell.size, split)
     dim = xw.shape[1]
     for w in numba.prange(n):
         ws = 0.0
@@ -110,18 +149,20 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
         v1 = 0.0
         v2 = 0.0
         cw = cell_w[w]
+        xw0, xw1, xw2 = position(xw, w)
         ga0 = g[0] - aw[w, 0]
         ga1 = g[1] - aw[w, 1]
         ga2 = 0.0
         if dim == 3:
             ga2 = g[2] - aw[w, 2]
-        for s in range(nst):
-            c = stencil[cw, s]
+        for s in range(nruns):
+            c, c1 = stencil_run(cw, s, ncell, periodic, split)
             if c < 0:
                 continue
-            for k in range(start_f[c], start_f[c + 1]):
+            c1 += 1
+            for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
-                d0, d1, d2, r2 = separation(xw, w, xf, j, period)
+                d0, d1, d2, r2 = separation_from(xw0, xw1, xw2, xf, j, period)
                 if r2 >= support2:
                     continue
                 wwf = w_scale * kf(math.sqrt(r2) * inv_h)
@@ -147,66 +188,71 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 
 
 @driver
-def momentum_rate(xf, vf, rhat_f, eps_f, m_f, p_f, mu_f, clump_f, cell_f, start_f, order_f,
-                  xw, vslip_w, rho_w, m_w, p_w, clump_w, start_w, order_w,
-                  stencil, period, h, w_scale, dw_scale, kf, kdf, viscosity, clump, inv_f_dp, clump_n,
+def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, order_f,
+                  xw, vslip_w, rho_w, m_w, pr_w, clump_w, start_w, order_w,
+                  ncell, periodic, split, period, h, w_scale, dw_scale, kf, kdf, viscosity, clump, inv_f_dp, clump_n,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
     eq. 47).  Wall particles enter with their extrapolated pressure and, for viscosity, with the
     no-slip velocity vslip_w = 2 v_wall - vfluid_w (Adami et al. 2012).  n_pairs[i] counts the
-    neighbours inside the support (for interactions-per-second figures)."""
+    neighbours inside the support (for interactions-per-second figures).
+    Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state)."""
     n = xf.shape[0]
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nst = stencil.shape[1]
+    nruns = n_runs(ncell.size, split)
     for i in numba.prange(n):
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
         npair = 0
-        rhat_i = rhat_f[i]
-        rho_i = rhat_i / eps_f[i]
-        p_i = p_f[i]
+        rho_i = rho_f[i]
+        pr_i = pr_f[i]
+        mu_i = mu_f[i]
+        clump_i = clump_f[i]
         ci = cell_f[i]
-        for s in range(nst):
-            c = stencil[ci, s]
+        xi0, xi1, xi2 = position(xf, i)
+        vi0, vi1, vi2 = position(vf, i)
+        for s in range(nruns):
+            c, c1 = stencil_run(ci, s, ncell, periodic, split)
             if c < 0:
                 continue
-            for k in range(start_f[c], start_f[c + 1]):
+            c1 += 1
+            for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
                     continue
-                d0, d1, d2, r2 = separation(xf, i, xf, j, period)
+                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
                 if r2 >= support2:
                     continue
                 npair += 1
                 r = math.sqrt(r2)
                 q = r * inv_h
                 fij = dw_scale * kdf(q) / r
-                rij = (clump_f[i] + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_f[j], p_i, rhat_i, p_f[j], rhat_f[j], rij)
-                u0, u1, u2 = difference(vf, i, vf, j)
-                cv, cw2 = viscosity(m_f[j], mu_f[i], mu_f[j], rho_i, rhat_f[j] / eps_f[j], fij * r2, r2,
+                rij = (clump_i + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
+                cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
+                u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
+                cv, cw2 = viscosity(m_f[j], mu_i, mu_f[j], rho_i, rho_f[j], fij * r2, r2,
                                     u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0
                 a1 += cw * fij * d1 + cv * u1
                 a2 += cw * fij * d2 + cv * u2
-            for k in range(start_w[c], start_w[c + 1]):
+            for k in range(start_w[c], start_w[c1]):
                 j = order_w[k]
-                d0, d1, d2, r2 = separation(xf, i, xw, j, period)
+                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
                 if r2 >= support2:
                     continue
                 npair += 1
                 r = math.sqrt(r2)
                 q = r * inv_h
                 fij = dw_scale * kdf(q) / r
-                rij = (clump_f[i] + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_w[j], p_i, rhat_i, p_w[j], rho_w[j], rij)
-                u0, u1, u2 = difference(vf, i, vslip_w, j)
-                cv, cw2 = viscosity(m_w[j], mu_f[i], mu_f[i], rho_i, rho_w[j], fij * r2, r2,
+                rij = (clump_i + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
+                cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
+                u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
+                cv, cw2 = viscosity(m_w[j], mu_i, mu_i, rho_i, rho_w[j], fij * r2, r2,
                                     u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0
@@ -221,20 +267,22 @@ def momentum_rate(xf, vf, rhat_f, eps_f, m_f, p_f, mu_f, clump_f, cell_f, start_
 
 # ---------------------------------------------------------------- per-particle drivers
 @cached_driver
-def eos_pressure(rhat, eps, rho0, b, gamma, p):
-    """p_i = Tait(ρ̂_i/ε_i) (eq. 46) for every particle [Pa]."""
+def particle_state(rhat, eps, m, rho0, b, gamma, p, rho, pr, vol):
+    """Per-particle quantities of one step: p = Tait(ρ̂/ε) (eq. 46) [Pa], ρ = ρ̂/ε, pr = p/ρ̂²,
+    vol = m/ρ̂ [m^d]."""
     for i in numba.prange(rhat.size):
-        p[i] = b * ((rhat[i] / eps[i] / rho0) ** gamma - 1.0)
+        rho[i] = rhat[i] / eps[i]
+        p[i] = tait_pressure(rho[i], rho0, b, gamma)
+        pr[i] = pressure_over_rho2(p[i], rhat[i])
+        vol[i] = m[i] / rhat[i]
 
 
 @cached_driver
-def eos_density(p, rho0, b, inv_gamma, rho):
-    """ρ_i from p_i by the inverse Tait law (wall particles) [kg/m^d]."""
+def wall_state(p, rho0, b, inv_gamma, rho, pr):
+    """Wall particles: ρ from p by the inverse Tait law [kg/m^d], pr = p/ρ²."""
     for i in numba.prange(p.size):
-        s = p[i] / b + 1.0
-        if s < 1e-12:
-            s = 1e-12
-        rho[i] = rho0 * s**inv_gamma
+        rho[i] = tait_density(p[i], rho0, b, inv_gamma)
+        pr[i] = pressure_over_rho2(p[i], rho[i])
 
 
 @cached_driver

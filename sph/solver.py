@@ -51,6 +51,7 @@ class SPHConfig:
     force_factor: float = 0.25
     fixed_dt: float = 0.0          # 0 = adaptive
     resort_every: int = 50         # steps between re-sorts of the fluid arrays by cell
+    cell_split: int = 2            # cells of size 2h / cell_split (see sph/cell_list.Grid)
     density_band: tuple = (0.8, 1.2)
 
     @property
@@ -84,7 +85,7 @@ class FluidSolver:
         self.cfg = cfg
         dim = cfg.dim
         self.kernel = Kernel(cfg.kernel, dim, cfg.h)
-        self.grid = Grid(cfg.domain_lo, cfg.domain_hi, self.kernel.support, cfg.periodic)
+        self.grid = Grid(cfg.domain_lo, cfg.domain_hi, self.kernel.support, cfg.periodic, cfg.cell_split)
         self.g3 = np.zeros(3)
         self.g3[:dim] = cfg.gravity if cfg.gravity is not None else 0.0
         self.vol0 = cfg.dx**dim
@@ -175,15 +176,15 @@ class FluidSolver:
     def _pressure_and_walls(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.eos_pressure(f.rhat, f.eps, cfg.rho0, cfg.b, cfg.gamma, f.p)
+        pair_loops.particle_state(f.rhat, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr, f.vol)
         self.timers.add("eos", time.perf_counter() - tic)
         tic = time.perf_counter()
         if w.n:
-            pair_loops.wall_extrapolation(w.x, w.a, self.cell_w.cell, f.x, f.v, f.rhat / f.eps, f.p,
-                                          self.cell_f.start, self.cell_f.order, self.grid.stencil,
+            pair_loops.wall_extrapolation(w.x, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
+                                          self.cell_f.start, self.cell_f.order, self.grid.ncell, self.grid.periodic, self.grid.split,
                                           self.grid.period, cfg.h, k.w_scale, k.f, self.g3,
                                           w.p, w.vfluid, w.wsum)
-            pair_loops.eos_density(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho)
+            pair_loops.wall_state(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho, w.pr)
             pair_loops.no_slip_velocity(w.v, w.vfluid, w.wsum, w.vslip)
         pair_loops.anticlump_coefficients(f.p, f.rhat, cfg.clump_eps_neg, cfg.clump_eps_pos, f.clump)
         pair_loops.anticlump_coefficients(w.p, w.rho, cfg.clump_eps_neg, cfg.clump_eps_pos, w.clump)
@@ -192,10 +193,10 @@ class FluidSolver:
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.momentum_rate(f.x, f.v, f.rhat, f.eps, f.m, f.p, f.mu, f.clump, self.cell_f.cell,
+        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, f.mu, f.clump, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
-                                 w.x, w.vslip, w.rho, w.m, w.p, w.clump, self.cell_w.start, self.cell_w.order,
-                                 self.grid.stencil, self.grid.period, cfg.h, k.w_scale, k.dw_scale, k.f, k.df,
+                                 w.x, w.vslip, w.rho, w.m, w.pr, w.clump, self.cell_w.start, self.cell_w.order,
+                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.period, cfg.h, k.w_scale, k.dw_scale, k.f, k.df,
                                  self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, self.alpha_c_h,
                                  self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
@@ -203,9 +204,9 @@ class FluidSolver:
     def _continuity(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, self.cell_f.cell, self.cell_f.start,
+        pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
                                    self.cell_f.order, w.x, w.v, w.m, w.rho, self.cell_w.start,
-                                   self.cell_w.order, self.grid.stencil, self.grid.period, cfg.h,
+                                   self.cell_w.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.period, cfg.h,
                                    k.dw_scale, k.df, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
                                    1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
         self.timers.add("continuity", time.perf_counter() - tic)

@@ -63,10 +63,16 @@ def diffusion_fourtakas(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rh
 
 # ---------------------------------------------------------------- momentum, pressure (eq. 43)
 @kernel
-def pressure_pair(m_j, p_i, rhat_i, p_j, rhat_j, r_ij):
-    """Eq. 43 pressure + anti-clump factor: -m_j [p_i/ρ̂_i² + p_j/ρ̂_j² + R_ij]; multiplies ∇_iW_ij
-    to give an acceleration [m/s²]."""
-    return -m_j * (p_i / (rhat_i * rhat_i) + p_j / (rhat_j * rhat_j) + r_ij)
+def pressure_over_rho2(p, rhat):
+    """p_i / ρ̂_i² [Pa m^(2d)/kg²], precomputed once per particle and step for eq. 43."""
+    return p / (rhat * rhat)
+
+
+@kernel
+def pressure_pair(m_j, pr_i, pr_j, r_ij):
+    """Eq. 43 pressure + anti-clump factor: -m_j [p_i/ρ̂_i² + p_j/ρ̂_j² + R_ij] with
+    pr = p/ρ̂²; multiplies ∇_iW_ij to give an acceleration [m/s²]."""
+    return -m_j * (pr_i + pr_j + r_ij)
 
 
 # ---------------------------------------------------------------- anti-clump term (eq. 45)

@@ -1,0 +1,41 @@
+"""Static tank: water at rest keeps hydrostatic pressure ρ g (H - y) and stays inside the tank."""
+import numpy as np
+
+from conftest import case, run_scene
+
+
+def test_hydrostatic_pressure_after_settling(tmp_path):
+    run = run_scene(case("static_tank_2d.yaml"), tmp_path)
+    s = run.solver
+    f = s.fluid
+    H, rho0, g = 0.2, 1000.0, 9.81
+    depth = H - f.x[:, 1]
+    # bin-average over layers 2 dx thick, away from the surface (depth >= 0.1 H)
+    edges = np.arange(0.1 * H, H, 2 * s.cfg.dx)
+    idx = np.digitize(depth, edges)
+    worst = 0.0
+    for k in range(1, len(edges)):
+        sel = idx == k
+        p_mean = f.p[sel].mean()
+        p_exact = rho0 * g * depth[sel].mean()
+        worst = max(worst, abs(p_mean - p_exact) / p_exact)
+    assert worst < 0.02, f"worst layer-averaged pressure error {worst:.4f}"
+    # the fluid is (nearly) at rest and never left the tank
+    assert np.abs(f.v).max() < 0.05 * np.sqrt(g * H)
+    assert f.x[:, 0].min() > 0 and f.x[:, 0].max() < 0.2 and f.x[:, 1].min() > 0
+
+
+def test_particles_keep_their_order(tmp_path):
+    """A fluid at rest does not convect: the square start lattice re-packs (particles shift by up
+    to about one spacing), but no particle travels further than 1.5 spacings, the surface stays
+    level and nothing crosses the walls."""
+    run = run_scene(case("static_tank_2d.yaml"), tmp_path, ["time.end=0.5"])
+    s = run.solver
+    order = np.argsort(s.fluid.id)
+    from sph.geometry import lattice_points
+    x0 = lattice_points([0, 0], [0.2, 0.2], s.cfg.dx)
+    disp = np.linalg.norm(s.fluid.x[order] - x0, axis=1)
+    assert disp.max() < 1.5 * s.cfg.dx, f"max displacement {disp.max() / s.cfg.dx:.2f} dx"
+    top = s.fluid.x[s.fluid.x[:, 1] > 0.2 - 2 * s.cfg.dx, 1]
+    assert top.std() < 0.5 * s.cfg.dx
+    assert s.fluid.x[:, 1].min() > 0.0
