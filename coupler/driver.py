@@ -95,7 +95,7 @@ class Run:
         self.next_frame, self.next_ckpt, self.next_front = sc["next_frame"], sc["next_ckpt"], sc["next_front"]
         front = self._path("front.csv")
         if os.path.exists(front):   # drop samples written after the checkpoint (they will be redone)
-            keep = [ln for ln in open(front) if ln.startswith("#") or float(ln.split(",")[0]) <= sc["t"] + 1e-15]
+            keep = [ln for ln in open(front) if not ln[0].isdigit() or float(ln.split(",")[0]) <= sc["t"] + 1e-15]
             output.write_text_atomic(front, "".join(keep))
 
     def record_front(self):

@@ -164,21 +164,44 @@ def run_pysph(py: Path, script: Path, outdir: Path, dx: float, tf: float,
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
     outdir.mkdir(parents=True, exist_ok=True)
     with open(outdir / "stdout.txt", "w") as fo, open(outdir / "stderr.txt", "w") as fe:
+        cpu0 = proc_stat_cpu()
         t0 = time.perf_counter()
         p = subprocess.Popen(cmd, stdout=fo, stderr=fe, env=env, cwd=str(outdir))
         _, status, ru = os.wait4(p.pid, 0)
         wall = time.perf_counter() - t0
+        cpu1 = proc_stat_cpu()
         p.returncode = os.waitstatus_to_exitcode(status)
     log_path = outdir / f"{APP_NAME}.log"
     log = log_path.read_text() if log_path.exists() else ""
+    d = parse_log(log)
     if p.returncode != 0:
         err = (outdir / "stderr.txt").read_text()[-3000:]
+        last = d["outputs"][-1] if d["outputs"] else None
+        hint = ""
+        if p.returncode == -11 and last and last["t"] > 0:
+            hint = (f"\nSegfault after t={last['t']:g} (step {last['step']}, dt={last['dt']:g}): "
+                    "PySPH's dam_break_2d blows up (dt collapses, then segfault); at dx<=0.015 this "
+                    "happens near t~0.4-0.5 s, at dx=0.03 near 0.93 s (upstream #384). "
+                    "Use a smaller --tf (e.g. 0.35) or a coarser dx (>=0.02 survives t=0.7).")
         raise RuntimeError(f"PySPH run failed (rc={p.returncode}): {' '.join(cmd)}\n"
-                           f"--- stderr tail ---\n{err}\n--- log tail ---\n{log[-2000:]}")
-    d = parse_log(log)
-    d.update(cmd=cmd, omp_num_threads=threads, wall_total_s=wall,
+                           f"--- stderr tail ---\n{err}\n--- log tail ---\n{log[-1500:]}{hint}")
+    steal = None
+    if cpu0 and cpu1:
+        tot = sum(cpu1) - sum(cpu0)
+        steal = (cpu1[7] - cpu0[7]) / tot if tot > 0 and len(cpu1) > 7 else None
+    d.update(cmd=cmd, omp_num_threads=threads, wall_total_s=wall, steal_frac=steal,
              maxrss_kib=ru.ru_maxrss, user_s=ru.ru_utime, sys_s=ru.ru_stime)
     return d
+
+
+def proc_stat_cpu():
+    """Aggregate jiffies from /proc/stat 'cpu' line (user nice system idle iowait irq softirq steal ...)."""
+    try:
+        with open("/proc/stat") as f:
+            parts = f.readline().split()
+        return [int(x) for x in parts[1:9]] if parts and parts[0] == "cpu" else None
+    except OSError:
+        return None
 
 
 def cpu_model() -> str:
@@ -259,6 +282,8 @@ def main(argv=None) -> int:
     ns = r["run_s"] / (n * steps) * 1e9
     h = 1.3 * dx
     c0 = 10.0 * (2 * 9.81 * 2.0) ** 0.5
+    dt_cfl_nominal = 0.3 * h / c0  # PySPH adaptive dt ~ cfl*h/(c0+...) with --cfl 0.3
+    dt_ratio = (t_final / steps) / dt_cfl_nominal
     res = dict(
         peer="pysph", pysph_version=info["pysph"], example=EXAMPLE_MODULE + " (patched copy, see README)",
         scheme="wcsph", integrator="PECIntegrator (1 force evaluation per step)",
@@ -268,6 +293,8 @@ def main(argv=None) -> int:
         dt_mean=t_final / steps,
         dt_first=outs[0]["dt"],
         dt_nominal_0125_h_over_c0=0.125 * h / c0,
+        dt_cfl_nominal_03_h_over_c0=dt_cfl_nominal,
+        dt_mean_over_cfl_nominal=dt_ratio,
         dt_at_outputs=outs,
         threads=a.threads, openmp=a.threads > 1,
         wall_run_s=r["run_s"], wall_setup_s=r["setup_s"], wall_total_s=r["wall_total_s"],
@@ -275,6 +302,8 @@ def main(argv=None) -> int:
         peak_rss_mib=r["maxrss_kib"] / 1024.0,
         cpu_user_s=r["user_s"], cpu_sys_s=r["sys_s"],
         compiled_in_measured_run=r["compiled"],
+        cpu_steal_frac=r["steal_frac"],
+        omp_env={k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_"))} | {"OMP_NUM_THREADS": str(a.threads)},
         rusage_children_maxrss_mib_all=resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0,
         command=" ".join(f"OMP_NUM_THREADS={a.threads}".split() + r["cmd"]),
         versions=dict(python_venv=info["python"], numpy=info["numpy"], cython=info["cython"],
@@ -293,7 +322,14 @@ def main(argv=None) -> int:
     print(f"pysph dam_break_2d wcsph: particles={n} (fluid {r['fluid']} + boundary {r['boundary']}) "
           f"dx={dx:g} threads={a.threads} tf={t_final:g} steps={steps} dt_mean={res['dt_mean']:.3e} "
           f"run={r['run_s']:.2f}s (setup {r['setup_s']:.2f}s, total {r['wall_total_s']:.2f}s) "
-          f"ns/particle-step={ns:.1f} peak_rss={res['peak_rss_mib']:.0f}MiB")
+          f"ns/particle-step={ns:.1f} peak_rss={res['peak_rss_mib']:.0f}MiB "
+          f"steal={100 * (r['steal_frac'] or 0):.1f}%")
+    if dt_ratio < 0.8:
+        print(f"warning: mean dt is {dt_ratio:.2f} x the CFL-nominal 0.3*h/c0; the run was probably "
+              "going unstable (PySPH blow-up), the per-step cost is not representative", file=sys.stderr)
+    if r["steal_frac"] is not None and r["steal_frac"] > 0.05:
+        print(f"warning: {100 * r['steal_frac']:.0f}% CPU steal time during the run (noisy host); "
+              "timings, especially with --openmp, are unreliable: rerun", file=sys.stderr)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(res, indent=2) + "\n")
