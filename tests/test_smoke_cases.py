@@ -1,0 +1,62 @@
+"""Every case in cases/ loads, passes `sphdem check`, and runs one step with finite state and
+conserved mass."""
+import glob
+import os
+
+import numpy as np
+import pytest
+
+from conftest import CASES, ROOT
+from coupler.cli import main
+from coupler.driver import Run
+from coupler.scene import load_scene
+
+ALL = sorted(glob.glob(os.path.join(CASES, "*.yaml")))
+
+
+def test_there_are_cases():
+    names = {os.path.basename(p) for p in ALL}
+    assert {"dam_break_2d.yaml", "dam_break_3d.yaml", "static_tank_2d.yaml", "poiseuille_2d.yaml"} <= names
+
+
+@pytest.mark.parametrize("path", ALL, ids=os.path.basename)
+def test_case_runs_one_step(path, tmp_path):
+    scene = load_scene(path, ["output.progress=false", "report.type=none"])
+    run = Run(scene, str(tmp_path), quiet=True)
+    s = run.solver
+    mass0, n0 = s.fluid.m.sum(), s.fluid.n
+    dt, binding, limits = s.next_dt()
+    assert binding in limits and dt == limits[binding] > 0
+    scene["time"]["end"] = dt
+    run.execute()
+    assert s.step_count == 1
+    assert np.all(np.isfinite(s.fluid.x)) and np.all(np.isfinite(s.fluid.acc))
+    assert s.fluid.n == n0 and s.fluid.m.sum() == mass0
+    assert os.path.isfile(tmp_path / f"{scene['name']}.xdmf")
+
+
+@pytest.mark.parametrize("path", ALL, ids=os.path.basename)
+def test_check_prints_what_the_scene_implies(path, capsys):
+    assert main(["check", path]) == 0
+    out = capsys.readouterr().out
+    for text in ("fluid +", "boundary particles", "h =", "c_s =", "dt limits", "binding:", "memory", "run time"):
+        assert text in out
+
+
+def test_scene_reference_is_up_to_date():
+    from coupler.schema import reference_markdown
+    with open(os.path.join(ROOT, "docs", "scene_reference.md")) as fh:
+        assert fh.read().strip() == reference_markdown().strip(), "run `make docs`"
+
+
+def test_mass_exactly_conserved_in_periodic_flow(tmp_path):
+    """Particles wrap across the periodic boundary; none is created or lost, masses are untouched."""
+    scene = load_scene(os.path.join(CASES, "poiseuille_2d.yaml"),
+                       ["time.end=0.05", "output.progress=false", "fluid_blocks=[{name: c, min: [0.0, 0.0], "
+                        "max: [0.00048, 0.001], initial_pressure: zero, velocity: [0.002, 0.0]}]"])
+    run = Run(scene, str(tmp_path), quiet=True)
+    m0 = dict(zip(run.solver.fluid.id.tolist(), run.solver.fluid.m.tolist()))
+    run.execute()
+    f = run.solver.fluid
+    assert dict(zip(f.id.tolist(), f.m.tolist())) == m0
+    assert f.x[:, 0].min() >= 0.0 and f.x[:, 0].max() < 0.00048
