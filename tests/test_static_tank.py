@@ -36,6 +36,8 @@ def test_particles_keep_their_order(tmp_path):
     x0 = lattice_points([0, 0], [0.2, 0.2], s.cfg.dx)
     disp = np.linalg.norm(s.fluid.x[order] - x0, axis=1)
     assert disp.max() < 1.5 * s.cfg.dx, f"max displacement {disp.max() / s.cfg.dx:.2f} dx"
-    top = s.fluid.x[s.fluid.x[:, 1] > 0.2 - 2 * s.cfg.dx, 1]
-    assert top.std() < 0.5 * s.cfg.dx
+    # the free surface (highest particle of each column one spacing wide) stays level
+    col = np.floor(s.fluid.x[:, 0] / s.cfg.dx).astype(int)
+    top = np.array([s.fluid.x[col == c, 1].max() for c in np.unique(col)])
+    assert top.max() - top.min() < s.cfg.dx, f"surface height range {(top.max() - top.min()) / s.cfg.dx:.2f} dx"
     assert s.fluid.x[:, 1].min() > 0.0

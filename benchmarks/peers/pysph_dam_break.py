@@ -5,8 +5,11 @@ Stdlib only: runs with any python3. PySPH itself runs in <repo>/.venv-pysph
 (create it with benchmarks/peers/setup_pysph.sh) in a subprocess.
 
 Examples:
-    python3 benchmarks/peers/pysph_dam_break.py --particles 25000 --threads 1 --json out.json
-    python3 benchmarks/peers/pysph_dam_break.py --dx 0.01 --threads 2 --tf 0.7
+    python3 benchmarks/peers/pysph_dam_break.py --particles 25000 --threads 1 --tf 0.35 --json out.json
+    python3 benchmarks/peers/pysph_dam_break.py --dx 0.02 --threads 2 --tf 0.7 --repeat 3
+
+Note: PySPH's example blows up (dt collapse, then segfault) at t~0.38-0.5 s
+for dx <= 0.015 (>= ~12k particles); dx >= 0.02 survives t = 0.7.
 
 See benchmarks/peers/README.md for what is run and how the numbers are computed.
 """
@@ -204,6 +207,15 @@ def proc_stat_cpu():
         return None
 
 
+def cpu_util(r: dict, warm: dict | None) -> float:
+    """Average cores busy in the PySPH process; startup (taken from the 1-step warm-up) subtracted."""
+    cpu, wall = r["user_s"] + r["sys_s"], r["wall_total_s"]
+    if warm is not None and not warm["compiled"] and wall > warm["wall_total_s"]:
+        cpu -= warm["user_s"] + warm["sys_s"]
+        wall -= warm["wall_total_s"]
+    return cpu / wall
+
+
 def cpu_model() -> str:
     try:
         for line in open("/proc/cpuinfo"):
@@ -227,15 +239,19 @@ def main(argv=None) -> int:
     g.add_argument("--particles", type=int, help="target total particle count (fluid+boundary); dx chosen to match")
     g.add_argument("--dx", type=float, help="particle spacing (upstream default 0.03)")
     ap.add_argument("--threads", type=int, default=1, help="1: serial build; >1: --openmp with OMP_NUM_THREADS")
-    ap.add_argument("--tf", type=float, default=0.7, help="final time (default 0.7; upstream crashes near 0.93)")
+    ap.add_argument("--tf", type=float, default=0.7, help="final time (default 0.7; PySPH blows up near 0.93 at dx=0.03 and at 0.38-0.5 for dx<=0.015)")
     ap.add_argument("--json", type=Path, help="write results JSON here")
     ap.add_argument("--venv", type=Path, default=DEFAULT_VENV, help="PySPH venv (default <repo>/.venv-pysph)")
     ap.add_argument("--no-warmup", action="store_true",
                     help="skip the 1-step warm-up run (compile cache + startup baseline)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="measured runs (default 1); the one with the smallest wall_run_s is reported")
     ap.add_argument("--keep", type=Path, help="keep PySPH output/logs in this directory instead of a temp dir")
     a = ap.parse_args(argv)
     if a.threads < 1:
         ap.error("--threads must be >= 1")
+    if a.repeat < 1:
+        ap.error("--repeat must be >= 1")
     if a.tf > 0.9:
         print("warning: PySPH 1.0b2 dam_break_2d is known to crash near t=0.93 (upstream #384)", file=sys.stderr)
 
@@ -249,6 +265,14 @@ def main(argv=None) -> int:
         target = a.particles if a.particles is not None else 25000
         dx, _, _ = choose_dx(py, target)
 
+    try:
+        return _run(a, py, info, dx, target)
+    except RuntimeError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+def _run(a, py: Path, info: dict, dx: float, target) -> int:
     work = Path(tempfile.mkdtemp(prefix="pysph_dam_break_")) if a.keep is None else a.keep.resolve()
     work.mkdir(parents=True, exist_ok=True)
     try:
@@ -267,7 +291,9 @@ def main(argv=None) -> int:
                 if not warm["compiled"]:
                     break
 
-        r = run_pysph(py, script, work / "run", dx, a.tf, a.threads, [])
+        runs = [run_pysph(py, script, work / f"run{i}", dx, a.tf, a.threads, [])
+                for i in range(a.repeat)]
+        r = min(runs, key=lambda x: x["run_s"] if x["run_s"] is not None else float("inf"))
     finally:
         if a.keep is None:
             shutil.rmtree(work, ignore_errors=True)
@@ -303,6 +329,10 @@ def main(argv=None) -> int:
         cpu_user_s=r["user_s"], cpu_sys_s=r["sys_s"],
         compiled_in_measured_run=r["compiled"],
         cpu_steal_frac=r["steal_frac"],
+        cpu_utilization=cpu_util(r, warm),
+        repeats=[dict(wall_run_s=x["run_s"], wall_total_s=x["wall_total_s"], steps=x["outputs"][-1]["step"],
+                      cpu_utilization=cpu_util(x, warm),
+                      cpu_steal_frac=x["steal_frac"]) for x in runs],
         omp_env={k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_"))} | {"OMP_NUM_THREADS": str(a.threads)},
         rusage_children_maxrss_mib_all=resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0,
         command=" ".join(f"OMP_NUM_THREADS={a.threads}".split() + r["cmd"]),
@@ -323,10 +353,15 @@ def main(argv=None) -> int:
           f"dx={dx:g} threads={a.threads} tf={t_final:g} steps={steps} dt_mean={res['dt_mean']:.3e} "
           f"run={r['run_s']:.2f}s (setup {r['setup_s']:.2f}s, total {r['wall_total_s']:.2f}s) "
           f"ns/particle-step={ns:.1f} peak_rss={res['peak_rss_mib']:.0f}MiB "
-          f"steal={100 * (r['steal_frac'] or 0):.1f}%")
+          f"cpu_util={res['cpu_utilization']:.2f} steal={100 * (r['steal_frac'] or 0):.1f}%"
+          + (f" (best of {a.repeat}: " + ", ".join(f"{x['run_s']:.1f}s" for x in runs) + ")" if a.repeat > 1 else ""))
     if dt_ratio < 0.8:
         print(f"warning: mean dt is {dt_ratio:.2f} x the CFL-nominal 0.3*h/c0; the run was probably "
               "going unstable (PySPH blow-up), the per-step cost is not representative", file=sys.stderr)
+    if res["cpu_utilization"] < 0.85 * a.threads:
+        print(f"warning: the PySPH process used only {res['cpu_utilization']:.2f} cores on average "
+              f"for {a.threads} thread(s): the host did not give it the CPUs (noisy VM); "
+              "the timing is not representative: rerun (or use --repeat)", file=sys.stderr)
     if r["steal_frac"] is not None and r["steal_frac"] > 0.05:
         print(f"warning: {100 * r['steal_frac']:.0f}% CPU steal time during the run (noisy host); "
               "timings, especially with --openmp, are unreliable: rerun", file=sys.stderr)
