@@ -8,9 +8,11 @@ A cell list over one particle set is three arrays:
     cell[i]      the cell of particle i
     start[c]     first slot of cell c in `order` (start has ncells + 1 entries)
     order[k]     particle indices sorted by cell (stable, so the result is deterministic)
-Drivers visit neighbours as: for each run (c0, c1) = stencil_run(cell[i], r, ...) (skip -1):
-for k in start[c0]..start[c1 + 1]: j = order[k] (a run is a range of consecutive cells; no
-per-cell neighbour table is stored, so memory is one int32 per cell).  Particle arrays are periodically permuted by `order` (ParticleSet.permute) so that
+Drivers visit neighbours row by row: row-major numbering makes the 2 split + 1 neighbour cells
+along the last axis consecutive, so their particles are contiguous in `order`.  For each row
+offset on the leading axes (`Grid.row_offsets`), `lead_base` gives the row and `last_run` the cell
+range (two pieces where a periodic last axis wraps); then for k in start[lo]..start[hi + 1]:
+j = order[k].  No per-cell neighbour table is stored: memory is one int32 per cell.  Particle arrays are periodically permuted by `order` (ParticleSet.permute) so that
 `order` stays close to the identity and memory access is local.
 """
 import numpy as np
@@ -40,80 +42,71 @@ class Grid:
         # period per axis, 0 for a non-periodic axis (drivers test `period[k] > 0`)
         self.period = np.where(self.periodic, length, 0.0)
         self.ncells = int(np.prod(ncell))
-        self.nruns = n_runs(self.dim, self.split)
+        # offsets of the neighbour rows on the leading axes, (n_rows, 2); o1 = 0 in 2D
+        reach = np.arange(-self.split, self.split + 1)
+        if self.dim == 3:
+            o0, o1 = np.meshgrid(reach, reach, indexing="ij")
+            self.row_offsets = np.stack([o0.ravel(), o1.ravel()], axis=1).astype(np.int64)
+        else:
+            self.row_offsets = np.stack([reach, np.zeros_like(reach)], axis=1).astype(np.int64)
+        self.parts = 2 if self.periodic[-1] else 1
 
     def nbytes(self):
         return 0
 
 
 @kernel
-def stencil_run(c, r, ncell, periodic, split):
-    """Run r of the neighbour cells of cell c: (first, last) cell index of a range of consecutive
-    cells, or (-1, -1) if run r is empty.
-
-    Cells are numbered row-major, so the 2 split + 1 neighbours along the last axis are
-    consecutive and their particles contiguous in `order`.  Runs are enumerated as
-    r = 2 a + part, a over the (2 split + 1)^(d-1) offsets of the other axes, part 1 holding the
-    wrapped piece of a periodic last axis."""
-    dim = ncell.size
-    w = 2 * split + 1
-    a = r // 2
-    part = r - 2 * a
-    last = ncell[dim - 1]
-    base = 0
+def cell_coords(c, ncell):
+    """Integer coordinates (c0, c1, c_last) of row-major cell c (c1 = 0 in 2D)."""
+    last = ncell[ncell.size - 1]
     rem = c // last
     cl = c - rem * last
-    # coordinates of c on the leading axes, from the last-but-one backwards
-    if dim == 3:
+    if ncell.size == 3:
         c1 = rem % ncell[1]
-        c0 = rem // ncell[1]
-        o1 = a % w - split
-        o0 = a // w - split
-        x0 = c0 + o0
-        x1 = c1 + o1
-        if periodic[0]:
-            x0 = x0 % ncell[0]
-        elif x0 < 0 or x0 >= ncell[0]:
-            return -1, -1
-        if periodic[1]:
-            x1 = x1 % ncell[1]
-        elif x1 < 0 or x1 >= ncell[1]:
-            return -1, -1
-        base = (x0 * ncell[1] + x1) * last
-    else:
-        x0 = rem + a - split
-        if periodic[0]:
-            x0 = x0 % ncell[0]
-        elif x0 < 0 or x0 >= ncell[0]:
-            return -1, -1
-        base = x0 * last
-    lo = cl - split
-    hi = cl + split
-    if not periodic[dim - 1]:
-        if part == 1:
-            return -1, -1
-        if lo < 0:
-            lo = 0
-        if hi > last - 1:
-            hi = last - 1
-        return base + lo, base + hi
-    if lo < 0:
-        if part == 0:
-            return base, base + hi
-        return base + lo + last, base + last - 1
-    if hi >= last:
-        if part == 0:
-            return base + lo, base + last - 1
-        return base, base + hi - last
-    if part == 1:
-        return -1, -1
-    return base + lo, base + hi
+        return rem // ncell[1], c1, cl
+    return rem, 0, cl
 
 
 @kernel
-def n_runs(dim, split):
-    """How many runs `stencil_run` enumerates per cell."""
-    return 2 * (2 * split + 1) ** (dim - 1)
+def lead_base(c0, c1, o0, o1, ncell, periodic):
+    """First cell index of the row (along the last axis) at offset (o0, o1) on the leading axes
+    from cell (c0, c1, ·), wrapped on periodic axes; -1 outside the grid."""
+    x0 = c0 + o0
+    if periodic[0]:
+        x0 = x0 % ncell[0]
+    elif x0 < 0 or x0 >= ncell[0]:
+        return -1
+    if ncell.size == 3:
+        x1 = c1 + o1
+        if periodic[1]:
+            x1 = x1 % ncell[1]
+        elif x1 < 0 or x1 >= ncell[1]:
+            return -1
+        return (x0 * ncell[1] + x1) * ncell[2]
+    return x0 * ncell[1]
+
+
+@kernel
+def last_run(cl, part, last, periodic_last, split):
+    """Cells cl - split .. cl + split along the last axis as (lo, hi) offsets within a row:
+    part 0 is the in-range piece, part 1 the wrapped piece on a periodic axis; (-1, -1) if empty."""
+    lo = cl - split
+    hi = cl + split
+    if not periodic_last:
+        if part == 1:
+            return -1, -1
+        return max(lo, 0), min(hi, last - 1)
+    if lo < 0:
+        if part == 0:
+            return 0, hi
+        return lo + last, last - 1
+    if hi >= last:
+        if part == 0:
+            return lo, last - 1
+        return 0, hi - last
+    if part == 1:
+        return -1, -1
+    return lo, hi
 
 
 @serial

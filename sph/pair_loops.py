@@ -6,7 +6,7 @@ threads.
 
 Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles.
 Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
-on one Grid (`ncell`, `periodic`, `split`: neighbour cells enumerated by cell_list.stencil_run)
+on one Grid (`ncell`, `periodic`, `split`, `row_offsets`, `parts`: see cell_list.py)
 and `period` (per axis, 0 = not periodic).
 """
 import math
@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from sph.cell_list import n_runs, stencil_run
+from sph.cell_list import cell_coords, last_run, lead_base
 from sph.jit import cached_driver, driver, kernel
 from sph.terms import (anticlump_coefficient, continuity_pair, pressure_over_rho2, pressure_pair, tait_density,
                         tait_pressure)
@@ -84,25 +84,32 @@ def difference(u, i, w, j):
 @driver
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, rho_w, start_w, order_w,
-                    ncell, periodic, split, period, h, dw_scale, kdf, diffusion, diff_coef,
+                    ncell, periodic, split, row_offsets, parts, period, h, f_scale, kdfq, diffusion, diff_coef,
                     rho0, b, inv_gamma, g, eta2, drho):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
     density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed)."""
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nruns = n_runs(ncell.size, split)
+    last = ncell[ncell.size - 1]
+    periodic_last = periodic[ncell.size - 1]
     for i in numba.prange(n):
         acc = 0.0
         ci = cell_f[i]
         xi0, xi1, xi2 = position(xf, i)
         vi0, vi1, vi2 = position(vf, i)
         rhat_i = rhat_f[i]
-        for s in range(nruns):
-            c, c1 = stencil_run(ci, s, ncell, periodic, split)
-            if c < 0:
+        q0, q1, ql = cell_coords(ci, ncell)
+        for s in range(row_offsets.shape[0] * parts):
+            row = s // parts
+            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
+            if base < 0:
                 continue
-            c1 += 1
+            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
+            if lo < 0:
+                continue
+            c = base + lo
+            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
@@ -111,7 +118,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                 if r2 >= support2:
                     continue
                 r = math.sqrt(r2)
-                fij = dw_scale * kdf(r * inv_h) / r
+                fij = f_scale * kdfq(r * inv_h)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                 acc += continuity_pair(m_f[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
                 gx = g[0] * d0 + g[1] * d1 + g[2] * d2
@@ -123,7 +130,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                 if r2 >= support2:
                     continue
                 r = math.sqrt(r2)
-                fij = dw_scale * kdf(r * inv_h) / r
+                fij = f_scale * kdfq(r * inv_h)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vw, j)
                 acc += continuity_pair(m_w[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
         drho[i] = acc
@@ -131,7 +138,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
 
 @driver
 def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
-                       ncell, periodic, split, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
+                       ncell, periodic, split, row_offsets, parts, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
     """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
     p_w = [Σ_f p_f W_wf + (g - a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf    [Pa]
     vfluid_w = Σ_f v_f W_wf / Σ_f W_wf (Shepard-smoothed fluid velocity) [m/s]
@@ -140,7 +147,8 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
     n = xw.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nruns = n_runs(ncell.size, split)
+    last = ncell[ncell.size - 1]
+    periodic_last = periodic[ncell.size - 1]
     dim = xw.shape[1]
     for w in numba.prange(n):
         ws = 0.0
@@ -155,11 +163,17 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
         ga2 = 0.0
         if dim == 3:
             ga2 = g[2] - aw[w, 2]
-        for s in range(nruns):
-            c, c1 = stencil_run(cw, s, ncell, periodic, split)
-            if c < 0:
+        q0, q1, ql = cell_coords(cw, ncell)
+        for s in range(row_offsets.shape[0] * parts):
+            row = s // parts
+            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
+            if base < 0:
                 continue
-            c1 += 1
+            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
+            if lo < 0:
+                continue
+            c = base + lo
+            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 d0, d1, d2, r2 = separation_from(xw0, xw1, xw2, xf, j, period)
@@ -190,7 +204,7 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 @driver
 def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, clump_w, start_w, order_w,
-                  ncell, periodic, split, period, h, w_scale, dw_scale, kf, kdf, viscosity, clump, inv_f_dp, clump_n,
+                  ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
@@ -202,7 +216,8 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    nruns = n_runs(ncell.size, split)
+    last = ncell[ncell.size - 1]
+    periodic_last = periodic[ncell.size - 1]
     for i in numba.prange(n):
         a0 = 0.0
         a1 = 0.0
@@ -215,11 +230,17 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
         ci = cell_f[i]
         xi0, xi1, xi2 = position(xf, i)
         vi0, vi1, vi2 = position(vf, i)
-        for s in range(nruns):
-            c, c1 = stencil_run(ci, s, ncell, periodic, split)
-            if c < 0:
+        q0, q1, ql = cell_coords(ci, ncell)
+        for s in range(row_offsets.shape[0] * parts):
+            row = s // parts
+            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
+            if base < 0:
                 continue
-            c1 += 1
+            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
+            if lo < 0:
+                continue
+            c = base + lo
+            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
@@ -230,7 +251,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
                 npair += 1
                 r = math.sqrt(r2)
                 q = r * inv_h
-                fij = dw_scale * kdf(q) / r
+                fij = f_scale * kdfq(q)
                 rij = (clump_i + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
@@ -248,7 +269,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
                 npair += 1
                 r = math.sqrt(r2)
                 q = r * inv_h
-                fij = dw_scale * kdf(q) / r
+                fij = f_scale * kdfq(q)
                 rij = (clump_i + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)

@@ -181,7 +181,7 @@ class FluidSolver:
         tic = time.perf_counter()
         if w.n:
             pair_loops.wall_extrapolation(w.x, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
-                                          self.cell_f.start, self.cell_f.order, self.grid.ncell, self.grid.periodic, self.grid.split,
+                                          self.cell_f.start, self.cell_f.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts,
                                           self.grid.period, cfg.h, k.w_scale, k.f, self.g3,
                                           w.p, w.vfluid, w.wsum)
             pair_loops.wall_state(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho, w.pr)
@@ -196,7 +196,7 @@ class FluidSolver:
         pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, f.mu, f.clump, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
                                  w.x, w.vslip, w.rho, w.m, w.pr, w.clump, self.cell_w.start, self.cell_w.order,
-                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.period, cfg.h, k.w_scale, k.dw_scale, k.f, k.df,
+                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.w_scale, k.f_scale, k.f, k.dfq,
                                  self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, self.alpha_c_h,
                                  self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
@@ -206,8 +206,8 @@ class FluidSolver:
         tic = time.perf_counter()
         pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
                                    self.cell_f.order, w.x, w.v, w.m, w.rho, self.cell_w.start,
-                                   self.cell_w.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.period, cfg.h,
-                                   k.dw_scale, k.df, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
+                                   self.cell_w.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h,
+                                   k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
                                    1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
         self.timers.add("continuity", time.perf_counter() - tic)
 

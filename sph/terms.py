@@ -127,11 +127,12 @@ def viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_
 @kernel
 def viscosity_morris_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
                                 alpha_c_h, f_ij):
-    """Laminar (eq. 44) plus artificial viscosity: both terms above, summed."""
-    cv, _ = viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij)
-    _, cw = viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
-                                 alpha_c_h, f_ij)
-    return cv, cw
+    """Laminar (eq. 44) plus artificial viscosity: both terms above, sharing 1/(r² + 0.01h²)."""
+    m_inv = m_j / (r2 + eta2)
+    cv = m_inv * (mu_i + mu_j) * xij_dot_dw / (rho_i * rho_j)
+    if vij_dot_xij >= 0.0:
+        return cv, 0.0
+    return cv, 2.0 * m_inv * alpha_c_h * vij_dot_xij / (rho_i + rho_j)
 
 
 # ---------------------------------------------------------------- time-step limits
