@@ -118,6 +118,7 @@ class Run:
             self.record_front()
             self.next_frame = self.frame_every
             self.next_front = self.front_every
+            self.write_checkpoint()   # so that a run failing early still leaves a restart point
         last_print = time.perf_counter()
         t_wall0 = time.perf_counter()
         steps0 = s.step_count
@@ -145,7 +146,8 @@ class Run:
                     self.next_ckpt += self.ckpt_every
                     self.write_checkpoint()
                 now = time.perf_counter()
-                if self.scene["output"]["progress"] and not self.quiet and now - last_print > 2.0:
+                if self.scene["output"]["progress"] and not self.quiet and now - last_print > 2.0 \
+                        and s.step_count - steps0 >= 10:
                     self.print_progress(now - t_wall0, s.step_count - steps0, dt, binding)
                     last_print = now
         except InstabilityError as exc:

@@ -83,7 +83,7 @@ def dam_break_front(scene, out_dir):
     ax.set_xlabel("T* = t sqrt(2g/a)")
     ax.set_ylabel("Z* = z/a")
     ax.set_xlim(0, max(4.0, float((t * math.sqrt(2 * g / a)).max())))
-    ax.set_ylim(0.8, None)
+    ax.set_ylim(0.8, 1.15 * float((x / a).max()) + 0.2)
     ax.legend(fontsize=7)
     ax.set_title("Dam break surge front vs Martin & Moyce (1952), n² = 2")
     fig.tight_layout()

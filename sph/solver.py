@@ -170,6 +170,7 @@ class FluidSolver:
     def evaluate(self):
         """Neighbour lists and a^{n} at the current positions/density (used at t = 0 and restore)."""
         self.cell_f.update(self.fluid.x)
+        self._continuity()      # not needed for a^n, but compiles the driver before step 1
         self._pressure_and_walls()
         self._momentum()
 

@@ -103,6 +103,8 @@ def test_unstable_run_stops_with_diagnosis_and_keeps_output(tmp_path):
     good = read_frame(str(tmp_path / diag["last_good_frame"]))
     assert np.all(np.isfinite(good["fluid"]["x"]))
     assert os.path.isfile(tmp_path / diag["failed_state_frame"])
+    latest = (tmp_path / "checkpoints" / "latest").read_text().strip()
+    assert os.path.isfile(tmp_path / "checkpoints" / latest)
     assert json.load(open(tmp_path / "summary.json"))["status"] == "unstable"
 
 
@@ -136,3 +138,23 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
     for name in frames_before:
         assert output.read_frame(str(tmp_path / "frames" / name))["fluid"]["x"].shape[0] == 3200
 
+
+
+@pytest.mark.parametrize("what, reason", [("nan", "non-finite"), ("escape", "left the domain"),
+                                          ("wall", "crossed into a wall"), ("density", "density outside")])
+def test_each_instability_is_diagnosed(tmp_path, what, reason):
+    scene = load_scene(DB, ["output.progress=false"])
+    s = Run(scene, str(tmp_path), quiet=True).solver
+    i = 17
+    if what == "nan":
+        s.fluid.v[i, 0] = np.nan
+    elif what == "escape":
+        s.fluid.x[i] = [0.3, 0.25]            # above the domain top (0.2 m)
+    elif what == "wall":
+        s.fluid.x[i] = [0.2, -0.002]          # inside the tank floor
+    else:
+        s.fluid.rhat[i] = 1300.0
+    with pytest.raises(InstabilityError) as exc:
+        s.check()
+    assert reason in str(exc.value)
+    assert exc.value.diagnosis["particles"][0]["id"] == int(s.fluid.id[i])
