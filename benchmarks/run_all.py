@@ -2,7 +2,8 @@
 
 1. SPH throughput on the 2D dam break (benchmarks/sph_throughput.py): ~20k/80k/300k particles,
    1 and 2 threads, ns per particle-step, pair interactions/s, RSS, cold start.
-2. PySPH's own 2D dam break at ~20k particles, 1 and 2 threads (benchmarks/peers/), and the ratio.
+2. PySPH's own 2D dam break at the same particle count (~20k), 1 and 2 threads
+   (benchmarks/peers/), and the ratio of ns per particle-step.
 3. Dam-break accuracy vs cost: front error against Martin & Moyce (n² = 2) and Koshizuka & Oka at
    a/dx = 20, 40, 80 (benchmarks/dam_break_accuracy.py).
 
@@ -32,11 +33,13 @@ def main():
         lines = ["| threads | particles (PySPH / sphdem) | PySPH ns/particle-step | sphdem ns/particle-step | "
                  "speed-up |", "|---|---|---|---|---|"]
         for th in (1, 2):
-            out = os.path.join(RES, f"pysph_dam_break_{th}thread.json")
-            run([sys.executable, os.path.join(HERE, "peers", "pysph_dam_break.py"), "--particles", "20000",
-                 "--threads", str(th), "--tf", "0.7", "--json", out], check=True)
-            peer = json.load(open(out))
             mine = [r for r in ours["rows"] if r["target_particles"] == 20000 and r["threads"] == th][0]
+            out = os.path.join(RES, f"pysph_dam_break_{th}thread.json")
+            # t_f = 0.35 s: PySPH 1.0b2's dam break goes unstable near 0.4 s at this resolution
+            # (benchmarks/peers/README.md); its per-step cost is stationary before that
+            run([sys.executable, os.path.join(HERE, "peers", "pysph_dam_break.py"), "--particles",
+                 str(mine["particles"]), "--threads", str(th), "--tf", "0.35", "--json", out], check=True)
+            peer = json.load(open(out))
             lines.append(f"| {th} | {peer['particles']} / {mine['particles']} | {peer['ns_per_particle_step']:.0f} | "
                          f"{mine['ns_per_particle_step']:.0f} | {peer['ns_per_particle_step'] / mine['ns_per_particle_step']:.2f}x |")
         with open(os.path.join(RES, "peer_pysph.md"), "w") as fh:
