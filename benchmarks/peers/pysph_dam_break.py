@@ -165,7 +165,9 @@ def run_pysph(py: Path, script: Path, outdir: Path, dx: float, tf: float,
     if threads > 1:
         cmd.append("--openmp")
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-    outdir.mkdir(parents=True, exist_ok=True)
+    if outdir.exists():  # e.g. a reused --keep directory: PySPH would append to the old log
+        shutil.rmtree(outdir)
+    outdir.mkdir(parents=True)
     with open(outdir / "stdout.txt", "w") as fo, open(outdir / "stderr.txt", "w") as fe:
         cpu0 = proc_stat_cpu()
         t0 = time.perf_counter()
@@ -236,7 +238,8 @@ def gcc_version() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group()
-    g.add_argument("--particles", type=int, help="target total particle count (fluid+boundary); dx chosen to match")
+    g.add_argument("--particles", type=int, help="target total particle count (fluid+boundary); dx chosen to match "
+                   "(default 25000 when --dx is not given)")
     g.add_argument("--dx", type=float, help="particle spacing (upstream default 0.03)")
     ap.add_argument("--threads", type=int, default=1, help="1: serial build; >1: --openmp with OMP_NUM_THREADS")
     ap.add_argument("--tf", type=float, default=0.7, help="final time (default 0.7; PySPH blows up near 0.93 at dx=0.03 and at 0.38-0.5 for dx<=0.015)")

@@ -5,6 +5,7 @@
 # Usage: bash benchmarks/peers/setup_pysph.sh
 # Env:   PYSPH_VENV  (default <repo>/.venv-pysph)
 #        PYSPH_BASE_PYTHON (default /usr/bin/python3 if present, else python3)
+#        PYSPH_UNPINNED=1  (ignore pysph-constraints.txt, take the latest deps)
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -29,11 +30,15 @@ command -v gcc >/dev/null || { echo "gcc is required to build PySPH" >&2; exit 1
 
 echo "Creating $VENV with $BASE ($("$BASE" --version 2>&1))"
 "$BASE" -m venv "$VENV"
-"$PY" -m pip install --quiet --upgrade pip
-# Build prerequisites (PySPH's sdist is built without isolation against these).
-"$PY" -m pip install --quiet numpy cython mako cyarray compyle pytools beaker setuptools wheel
+PIN=()
+if [ -z "${PYSPH_UNPINNED:-}" ]; then
+    PIN=(-c "$HERE/pysph-constraints.txt")   # known-good versions
+fi
+# Build prerequisites (PySPH's sdist is built without isolation against these;
+# wheel is needed, else "invalid command 'bdist_wheel'").
+"$PY" -m pip install --quiet "${PIN[@]}" numpy cython mako cyarray compyle pytools beaker setuptools wheel
 export CC="${CC:-gcc}"
-"$PY" -m pip install --quiet --no-build-isolation "pysph==1.0b2"
+"$PY" -m pip install --quiet "${PIN[@]}" --no-build-isolation "pysph==1.0b2"
 
 "$PY" -c "import pysph, pysph.examples.dam_break_2d; print('PySPH', pysph.__version__, 'installed in', '$VENV')"
 "$PY" -m pip freeze > "$VENV/pysph-freeze.txt"
