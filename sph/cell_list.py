@@ -147,12 +147,12 @@ class CellList:
         self.grid = grid
         self.cell = np.zeros(n, dtype=np.int32)
         self.start = np.zeros(grid.ncells + 1, dtype=np.int32)
-        self.order = np.arange(n, dtype=np.int64)
+        self.order = np.arange(n, dtype=np.int32)
 
     def update(self, x):
         if self.cell.size != x.shape[0]:
             self.cell = np.zeros(x.shape[0], dtype=np.int32)
-            self.order = np.arange(x.shape[0], dtype=np.int64)
+            self.order = np.arange(x.shape[0], dtype=np.int32)
         if x.shape[0] == 0:
             self.start[:] = 0
             return

@@ -50,3 +50,16 @@ def advance_density(rhat, drho, dt):
     """ρ̂ += dt · dρ̂/dt."""
     for i in numba.prange(rhat.size):
         rhat[i] += dt * drho[i]
+
+
+@cached_driver
+def max_norm(v):
+    """max_i |v_i| (no temporaries; 0 for an empty set)."""
+    n, dim = v.shape
+    best = 0.0
+    for i in numba.prange(n):
+        s = 0.0
+        for d in range(dim):
+            s += v[i, d] * v[i, d]
+        best = max(best, s)
+    return math.sqrt(best)

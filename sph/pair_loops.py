@@ -202,7 +202,7 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 
 
 @driver
-def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, order_f,
+def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, clump_w, start_w, order_w,
                   ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
@@ -225,7 +225,6 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
         npair = 0
         rho_i = rho_f[i]
         pr_i = pr_f[i]
-        mu_i = mu_f[i]
         clump_i = clump_f[i]
         ci = cell_f[i]
         xi0, xi1, xi2 = position(xf, i)
@@ -255,7 +254,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
                 rij = (clump_i + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
-                cv, cw2 = viscosity(m_f[j], mu_i, mu_f[j], rho_i, rho_f[j], fij * r2, r2,
+                cv, cw2 = viscosity(m_f[j], mu, mu, rho_i, rho_f[j], fij * r2, r2,
                                     u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0
@@ -273,7 +272,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu_f, clump_f, cell_f, start_f, orde
                 rij = (clump_i + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
-                cv, cw2 = viscosity(m_w[j], mu_i, mu_i, rho_i, rho_w[j], fij * r2, r2,
+                cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
                                     u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0

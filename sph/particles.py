@@ -61,11 +61,10 @@ FLUID_ARRAYS = [
     _s("rho", "kg/m^d", "fluid density ρ̂/ε", output=False),
     _s("pr", "Pa m^(2d)/kg^2", "p/ρ̂², per step (eq. 43)", output=False),
     _s("vol", "m^d", "particle volume m/ρ̂, per step", output=False),
-    _s("mu", "Pa s", "dynamic viscosity", output=False),
     _s("clump", "Pa m^(2d)/kg^2", "anti-clump coefficient R_i (eq. 45)", output=False),
     _s("ext_acc", "m/s^2", "external acceleration F_ext/m (coupling reactions, eq. 47)", vector=True,
        output=False),
-    _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int64, output=False),
+    _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int32, output=False),
 ]
 
 BOUNDARY_ARRAYS = [

@@ -105,7 +105,7 @@ class FluidSolver:
         self.dt = 0.0
         self.timers = Timers()
         self.pair_count = 0
-        self._flags = np.zeros(self.fluid.n, dtype=np.int64)
+        self._flags = np.zeros(self.fluid.n, dtype=np.int8)
         self.cell_w.update(self.walls.x)
         self.evaluate()
 
@@ -119,7 +119,6 @@ class FluidSolver:
         f.v[:] = v
         f.rhat[:] = rho
         f.m[:] = rho * self.vol0          # consistent volume Δx^d per particle
-        f.mu[:] = cfg.mu
         self.fluid = f
 
     def _build_walls(self, blocks):
@@ -194,7 +193,7 @@ class FluidSolver:
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, f.mu, f.clump, self.cell_f.cell,
+        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, f.clump, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
                                  w.x, w.vslip, w.rho, w.m, w.pr, w.clump, self.cell_w.start, self.cell_w.order,
                                  self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.w_scale, k.f_scale, k.f, k.dfq,
@@ -216,8 +215,8 @@ class FluidSolver:
     def dt_limits(self):
         """The stable steps [s] at the current state: {'cfl':…, 'viscous':…, 'force':…}."""
         cfg, f = self.cfg, self.fluid
-        v_max = float(np.sqrt((f.v**2).sum(axis=1).max())) if f.n else 0.0
-        a_max = float(np.sqrt((f.acc**2).sum(axis=1).max())) if f.n else 0.0
+        v_max = integrator.max_norm(f.v)
+        a_max = integrator.max_norm(f.acc)
         return terms.dt_limits(cfg.h, cfg.sound_speed, v_max, cfg.mu / cfg.rho0, a_max,
                                cfg.cfl, cfg.viscous_factor, cfg.force_factor)
 
@@ -264,7 +263,7 @@ class FluidSolver:
         """Raise InstabilityError naming the particles and the limit if the state is bad."""
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
-            self._flags = np.zeros(f.n, dtype=np.int64)
+            self._flags = np.zeros(f.n, dtype=np.int8)
         n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
                                           cfg.density_band[1], self.grid.lo, self.grid.hi,
                                           self.grid.period, self.box_lo, self.box_hi, self._flags)

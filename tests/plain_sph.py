@@ -86,8 +86,7 @@ def momentum(s):
         r2 = r**2
         eta2 = 0.01 * cfg.h**2
         if cfg.viscosity == "morris":
-            mu_j = f.mu[None, :] if y is f.x else f.mu[:, None]
-            cv = my[None, :] * (f.mu[:, None] + mu_j) * F * r2 / (rho_i * rhoy[None, :] * (r2 + eta2))
+            cv = my[None, :] * 2 * cfg.mu * F * r2 / (rho_i * rhoy[None, :] * (r2 + eta2))
             acc += (cv[..., None] * vij).sum(1)
         if cfg.artificial_alpha > 0:
             vx = (vij * d).sum(-1)

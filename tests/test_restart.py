@@ -27,7 +27,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     part = Run(_scene(0.03, 0.012), str(tmp_path / "part"), quiet=True)
     part.execute()
     ckpt = tmp_path / "part" / "checkpoints"
-    first = sorted(p for p in os.listdir(ckpt) if p.endswith(".h5"))[0]
+    first = sorted(p for p in os.listdir(ckpt) if p.endswith(".h5"))[1]   # [0] is the t = 0 checkpoint
     # resume from the first checkpoint (t ~ 0.012 s) in a fresh Run, as `sphdem resume` does
     from sph.output import read_checkpoint
     _, sc, scene_yaml = read_checkpoint(str(ckpt / first))
