@@ -7,7 +7,8 @@
 3. Dam-break accuracy vs cost: front error against Martin & Moyce (n² = 2) and Koshizuka & Oka at
    a/dx = 20, 40, 80 (benchmarks/dam_break_accuracy.py).
 
-Set SPHDEM_BENCH_SKIP_PEERS=1 to skip PySPH (its first build takes several minutes).
+Set SPHDEM_BENCH_SKIP_PEERS=1 to skip PySPH (its first build takes several minutes);
+`--skip-throughput` reuses benchmarks/results/sph_throughput.json.
 """
 import json
 import os
@@ -26,7 +27,8 @@ def run(cmd, **kw):
 
 def main():
     os.makedirs(RES, exist_ok=True)
-    run([sys.executable, os.path.join(HERE, "sph_throughput.py")], check=True)
+    if "--skip-throughput" not in sys.argv:
+        run([sys.executable, os.path.join(HERE, "sph_throughput.py")], check=True)
     ours = json.load(open(os.path.join(RES, "sph_throughput.json")))
     if os.environ.get("SPHDEM_BENCH_SKIP_PEERS") != "1":
         run(["bash", os.path.join(HERE, "peers", "setup_pysph.sh")], check=True)
@@ -40,7 +42,7 @@ def main():
             run([sys.executable, os.path.join(HERE, "peers", "pysph_dam_break.py"), "--particles",
                  str(mine["particles"]), "--threads", str(th), "--tf", "0.35", "--json", out], check=True)
             peer = json.load(open(out))
-            lines.append(f"| {th} | {peer['particles']} / {mine['particles']} | {peer['ns_per_particle_step']:.0f} | "
+            lines.append(f"| {th} | {peer['particles_total']} / {mine['particles']} | {peer['ns_per_particle_step']:.0f} | "
                          f"{mine['ns_per_particle_step']:.0f} | {peer['ns_per_particle_step'] / mine['ns_per_particle_step']:.2f}x |")
         with open(os.path.join(RES, "peer_pysph.md"), "w") as fh:
             fh.write("\n".join(lines) + "\n")

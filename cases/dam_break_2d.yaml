@@ -2,7 +2,7 @@
 # at t = 0 in a tank; the surge front Z* = z/a vs T* = t sqrt(2g/a) is compared with the data.
 name: dam_break_2d
 dim: 2
-domain: {min: [-0.006, -0.006], max: [0.4632, 0.2]}
+domain: {min: [-0.01, -0.01], max: [0.4672, 0.2]}
 time: {end: 0.25}
 fluid: {density: 1000.0, viscosity: 1.0e-3}
 sph:

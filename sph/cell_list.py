@@ -109,6 +109,21 @@ def last_run(cl, part, last, periodic_last, split):
     return lo, hi
 
 
+@kernel
+def neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts):
+    """Cell range [c, c1) of neighbour row s of the cell at (q0, q1, ql), or (-1, -1) if empty:
+    row s // parts of `row_offsets`, piece s % parts of a periodic last axis."""
+    row = s // parts
+    base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
+    if base < 0:
+        return -1, -1
+    dim = ncell.size
+    lo, hi = last_run(ql, s - row * parts, ncell[dim - 1], periodic[dim - 1], split)
+    if lo < 0:
+        return -1, -1
+    return base + lo, base + hi + 1
+
+
 @serial
 def assign_cells(x, lo, cell_size, ncell, cell):
     """cell[i] = row-major index of the cell holding x[i]; positions outside are clamped."""

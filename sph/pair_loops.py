@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from sph.cell_list import cell_coords, last_run, lead_base
+from sph.cell_list import cell_coords, neighbour_row
 from sph.jit import cached_driver, driver, kernel
 from sph.terms import (anticlump_coefficient, continuity_pair, pressure_over_rho2, pressure_pair, tait_density,
                         tait_pressure)
@@ -91,8 +91,6 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    last = ncell[ncell.size - 1]
-    periodic_last = periodic[ncell.size - 1]
     for i in numba.prange(n):
         acc = 0.0
         ci = cell_f[i]
@@ -101,15 +99,9 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
         rhat_i = rhat_f[i]
         q0, q1, ql = cell_coords(ci, ncell)
         for s in range(row_offsets.shape[0] * parts):
-            row = s // parts
-            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
-            if base < 0:
+            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+            if c < 0:
                 continue
-            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
-            if lo < 0:
-                continue
-            c = base + lo
-            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
@@ -147,8 +139,6 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
     n = xw.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    last = ncell[ncell.size - 1]
-    periodic_last = periodic[ncell.size - 1]
     dim = xw.shape[1]
     for w in numba.prange(n):
         ws = 0.0
@@ -165,15 +155,9 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
             ga2 = g[2] - aw[w, 2]
         q0, q1, ql = cell_coords(cw, ncell)
         for s in range(row_offsets.shape[0] * parts):
-            row = s // parts
-            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
-            if base < 0:
+            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+            if c < 0:
                 continue
-            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
-            if lo < 0:
-                continue
-            c = base + lo
-            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 d0, d1, d2, r2 = separation_from(xw0, xw1, xw2, xf, j, period)
@@ -202,9 +186,9 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 
 
 @driver
-def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_f,
-                  xw, vslip_w, rho_w, m_w, pr_w, clump_w, start_w, order_w,
-                  ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n,
+def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
+                  xw, vslip_w, rho_w, m_w, pr_w, start_w, order_w,
+                  ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
@@ -216,8 +200,6 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    last = ncell[ncell.size - 1]
-    periodic_last = periodic[ncell.size - 1]
     for i in numba.prange(n):
         a0 = 0.0
         a1 = 0.0
@@ -225,21 +207,15 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_
         npair = 0
         rho_i = rho_f[i]
         pr_i = pr_f[i]
-        clump_i = clump_f[i]
+        clump_i = anticlump_coefficient(pr_i, clump_neg, clump_pos)
         ci = cell_f[i]
         xi0, xi1, xi2 = position(xf, i)
         vi0, vi1, vi2 = position(vf, i)
         q0, q1, ql = cell_coords(ci, ncell)
         for s in range(row_offsets.shape[0] * parts):
-            row = s // parts
-            base = lead_base(q0, q1, row_offsets[row, 0], row_offsets[row, 1], ncell, periodic)
-            if base < 0:
+            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+            if c < 0:
                 continue
-            lo, hi = last_run(ql, s - row * parts, last, periodic_last, split)
-            if lo < 0:
-                continue
-            c = base + lo
-            c1 = base + hi + 1
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
                 if j == i:
@@ -251,7 +227,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_
                 r = math.sqrt(r2)
                 q = r * inv_h
                 fij = f_scale * kdfq(q)
-                rij = (clump_i + clump_f[j]) * clump(kf(q), inv_f_dp, clump_n)
+                rij = (clump_i + anticlump_coefficient(pr_f[j], clump_neg, clump_pos)) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                 cv, cw2 = viscosity(m_f[j], mu, mu, rho_i, rho_f[j], fij * r2, r2,
@@ -269,7 +245,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, clump_f, cell_f, start_f, order_
                 r = math.sqrt(r2)
                 q = r * inv_h
                 fij = f_scale * kdfq(q)
-                rij = (clump_i + clump_w[j]) * clump(kf(q), inv_f_dp, clump_n)
+                rij = (clump_i + anticlump_coefficient(pr_w[j], clump_neg, clump_pos)) * clump(kf(q), inv_f_dp, clump_n)
                 cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
                 cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
@@ -303,13 +279,6 @@ def wall_state(p, rho0, b, inv_gamma, rho, pr):
     for i in numba.prange(p.size):
         rho[i] = tait_density(p[i], rho0, b, inv_gamma)
         pr[i] = pressure_over_rho2(p[i], rho[i])
-
-
-@cached_driver
-def anticlump_coefficients(p, rhat, eps_neg, eps_pos, out):
-    """R_i of eq. 45 for every particle (see terms.anticlump_coefficient)."""
-    for i in numba.prange(p.size):
-        out[i] = anticlump_coefficient(p[i], rhat[i], eps_neg, eps_pos)
 
 
 @cached_driver

@@ -61,7 +61,6 @@ FLUID_ARRAYS = [
     _s("rho", "kg/m^d", "fluid density ρ̂/ε", output=False),
     _s("pr", "Pa m^(2d)/kg^2", "p/ρ̂², per step (eq. 43)", output=False),
     _s("vol", "m^d", "particle volume m/ρ̂, per step", output=False),
-    _s("clump", "Pa m^(2d)/kg^2", "anti-clump coefficient R_i (eq. 45)", output=False),
     _s("ext_acc", "m/s^2", "external acceleration F_ext/m (coupling reactions, eq. 47)", vector=True,
        output=False),
     _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int32, output=False),
@@ -81,7 +80,6 @@ BOUNDARY_ARRAYS = [
     _s("vfluid", "m/s", "Shepard-smoothed fluid velocity at the wall particle", vector=True, output=False),
     _s("vslip", "m/s", "no-slip velocity 2 v - vfluid used by the viscous term", vector=True, output=False),
     _s("wsum", "1/m^d", "Σ_f W_wf, zero for a wall particle out of reach of fluid", output=False),
-    _s("clump", "Pa m^(2d)/kg^2", "anti-clump coefficient R_w", output=False),
 ]
 
 

@@ -43,7 +43,7 @@ class SPHConfig:
     clump: str = "monaghan"
     clump_eps_neg: float = 0.2     # ε_R of eq. 45 for p < 0
     clump_eps_pos: float = 0.0     # factor for p > 0 (Monaghan 2000 uses 0.01)
-    clump_n: float = 4.0
+    clump_n: int = 4                # exponent n of eq. 45
     diffusion: str = "none"
     diffusion_delta: float = 0.1
     cfl: float = 0.25
@@ -186,18 +186,17 @@ class FluidSolver:
                                           w.p, w.vfluid, w.wsum)
             pair_loops.wall_state(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho, w.pr)
             pair_loops.no_slip_velocity(w.v, w.vfluid, w.wsum, w.vslip)
-        pair_loops.anticlump_coefficients(f.p, f.rhat, cfg.clump_eps_neg, cfg.clump_eps_pos, f.clump)
-        pair_loops.anticlump_coefficients(w.p, w.rho, cfg.clump_eps_neg, cfg.clump_eps_pos, w.clump)
         self.timers.add("boundary", time.perf_counter() - tic)
 
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, f.clump, self.cell_f.cell,
+        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
-                                 w.x, w.vslip, w.rho, w.m, w.pr, w.clump, self.cell_w.start, self.cell_w.order,
+                                 w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
                                  self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.w_scale, k.f_scale, k.f, k.dfq,
-                                 self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, self.alpha_c_h,
+                                 self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
+                                 cfg.clump_eps_pos, self.alpha_c_h,
                                  self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
 

@@ -77,12 +77,10 @@ def pressure_pair(m_j, pr_i, pr_j, r_ij):
 
 # ---------------------------------------------------------------- anti-clump term (eq. 45)
 @kernel
-def anticlump_coefficient(p, rhat, eps_neg, eps_pos):
-    """Per-particle R_i of eq. 45 (Monaghan 2000), units of p/ρ̂² [Pa m^(2d)/kg²]:
-    ε_R |p_i|/ρ̂_i² where p_i < 0, else eps_pos · p_i/ρ̂_i²."""
-    if p < 0.0:
-        return -eps_neg * p / (rhat * rhat)
-    return eps_pos * p / (rhat * rhat)
+def anticlump_coefficient(pr, eps_neg, eps_pos):
+    """R_i of eq. 45 (Monaghan 2000) from pr = p_i/ρ̂_i² [Pa m^(2d)/kg²]:
+    ε_R |p_i|/ρ̂_i² where p_i < 0, else eps_pos · p_i/ρ̂_i²  (branch-free)."""
+    return eps_neg * max(-pr, 0.0) + eps_pos * max(pr, 0.0)
 
 
 # signature: (f_q, inv_f_dp, n) -> f_ij^n with f_ij = W(r_ij)/W(Δp) = f(q)/f(Δp/h)
