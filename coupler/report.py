@@ -10,12 +10,12 @@ import os
 
 import numpy as np
 
-# reference data live in the shared folder beside the checkout (../shared/reference-data) or in a
-# directory named by SPHDEM_REFERENCE_DATA
+# reference data ship with the repository (reference-data/, copied from the project's shared
+# folder with their sources in each file's header); SPHDEM_REFERENCE_DATA overrides the folder
 _HERE = os.path.dirname(os.path.abspath(__file__))
 REF_CANDIDATES = [os.environ.get("SPHDEM_REFERENCE_DATA", ""),
-                  os.path.join(_HERE, "..", "..", "shared", "reference-data"),
-                  os.path.join(_HERE, "..", "reference-data")]
+                  os.path.join(_HERE, "..", "reference-data"),
+                  os.path.join(_HERE, "..", "..", "shared", "reference-data")]
 MM_N2_2 = ["case1_martin_moyce_n2_2_a1.125in_front_pysph.csv", "case1_martin_moyce_n2_2_a2.25in_front_pysph.csv",
            "case1_martin_moyce_n2_2_front_lethe.csv"]
 KO = ["case1_koshizuka_oka_1996_front_pysph.csv"]

@@ -43,7 +43,7 @@ def error_of(overrides, path=DB):
     (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.4572, 0.19], open: [y+]},"
       " {name: gate, type: slab, min: [0.03, 0.0], max: [0.04, 0.12]}]"], ["fluid_blocks[0] (column)", "gate", "overlaps"]),
     (["walls=[{name: tank, type: box, min: [0.0, 0.0], max: [0.4572, 0.19]}]"], ["walls[0].type", "box", "tank, slab"]),
-    (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.462, 0.19], open: [y+]}]"], ["walls[0] (tank)", "outside the domain"]),
+    (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.466, 0.19], open: [y+]}]"], ["walls[0] (tank)", "outside the domain"]),
     (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.4572, 0.19], open: [top]}]"], ["walls[0].open", "y+"]),
     (["walls=[{name: g, type: slab, min: [0.1, 0.0], max: [0.11, 0.1], motion: {type: linear}}]"],
      ["motion.velocity", "required"]),
