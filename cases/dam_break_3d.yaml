@@ -14,4 +14,4 @@ fluid_blocks:
 walls:
   - {name: tank, type: tank, min: [0.0, 0.0, 0.0], max: [0.28575, 0.028575, 0.13], open: [z+]}
 output: {every: 0.01, checkpoint_every: 0.05, front_every: 0.0005}
-report: {type: dam_break_front, column_width: 0.05715, column_height: 0.1143}
+report: {type: dam_break_front, column_width: 0.05715}

@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from coupler import report as reports
-from coupler.scene import build_fluid_problem, initial_dt_limits, sound_speed
+from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
 from coupler.schema import SceneError
 from sph import output
 from sph.solver import FluidSolver
@@ -30,7 +30,7 @@ class Run:
     def __init__(self, scene, out_dir, quiet=False):
         self.scene, self.out_dir, self.quiet = scene, out_dir, quiet
         cfg, x, rho, v, walls = build_fluid_problem(scene)
-        self.check_fixed_dt(cfg)
+        self.check_fixed_dt(cfg, expected_velocity(scene))
         tic = time.perf_counter()
         self.solver = FluidSolver(cfg, x, rho, v, walls)
         self.setup_seconds = time.perf_counter() - tic
@@ -46,13 +46,12 @@ class Run:
         self.next_front = 0.0
         self.wall_seconds = 0.0
         self.particle_steps = 0
-        self.pairs = 0
 
     @staticmethod
-    def check_fixed_dt(cfg):
+    def check_fixed_dt(cfg, v_expected=0.0):
         if cfg.fixed_dt <= 0.0:
             return
-        lim = initial_dt_limits(None, cfg)
+        lim = initial_dt_limits(cfg, v_expected)
         binding = min(lim, key=lim.get)
         if cfg.fixed_dt > lim[binding]:
             raise SceneError(f"scene key 'time.dt': got {cfg.fixed_dt:g} s; the {binding} limit allows at most "
@@ -187,15 +186,12 @@ class Run:
 
     def write_summary(self, status):
         s = self.solver
-        n = s.fluid.n + s.walls.n
-        pairs = int(s.fluid.n_pairs.sum())
         stages = dict(sorted(s.timers.total.items(), key=lambda kv: -kv[1]))
         summary = {"status": status, "scene": self.scene["name"], "time": s.t, "steps": s.step_count,
                    "particles": {"fluid": s.fluid.n, "boundary": s.walls.n},
                    "wall_seconds": self.wall_seconds, "setup_seconds": self.setup_seconds,
                    "ns_per_particle_step": 1e9 * self.wall_seconds / self.particle_steps if self.particle_steps else None,
-                   "pair_interactions_per_second": pairs * (self.particle_steps / max(n, 1)) / self.wall_seconds
-                   if self.wall_seconds > 0 else None,
+                   "pair_interactions_per_second": s.pair_count / self.wall_seconds if self.wall_seconds > 0 else None,
                    "stage_seconds": stages, "frames": len(self.frames), "git_revision": self.meta["git_revision"]}
         output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
         return summary
@@ -215,14 +211,11 @@ class Run:
 def describe(scene, solver):
     """What a scene implies, before running: counts, h, c_s, dt limits and the binding one, memory, time."""
     cfg = solver.cfg
-    lim = initial_dt_limits(scene, cfg)
+    lim = initial_dt_limits(cfg, expected_velocity(scene))
     binding = min(lim, key=lim.get)
     n = solver.fluid.n + solver.walls.n
-    v_exp = sound_speed(scene) / scene["fluid"]["sound_speed_factor"] if scene["fluid"]["sound_speed"] == "auto" \
-        else scene["fluid"]["max_velocity"]
+    v_exp = expected_velocity(scene)
     dt = cfg.fixed_dt if cfg.fixed_dt > 0 else lim[binding]
-    if cfg.fixed_dt <= 0 and v_exp != "auto":
-        dt = min(dt, cfg.cfl * cfg.h / (cfg.sound_speed + v_exp))
     steps = scene["time"]["end"] / dt
     est_ns = 400.0   # conservative ns per particle-step on 2 cores (see benchmarks/)
     lines = [f"scene '{scene['name']}': {scene['dim']}D, {solver.fluid.n} fluid + {solver.walls.n} boundary particles",
@@ -230,9 +223,8 @@ def describe(scene, solver):
              f"support {2 * cfg.h:.4g} m",
              f"  c_s = {cfg.sound_speed:.4g} m/s" + (f" (= {scene['fluid']['sound_speed_factor']:g} x expected "
                                                      f"|v|max {v_exp:.3g} m/s)" if scene['fluid']['sound_speed'] == 'auto' else ""),
-             "  dt limits at rest: " + ", ".join(f"{k} {v:.3g} s" for k, v in lim.items()) + f"; binding: {binding}",
-             f"  expected dt ~ {dt:.3g} s " + ("(fixed)" if cfg.fixed_dt > 0 else
-                                              "(adaptive, CFL with the expected |v|max)") +
+             f"  dt limits (|v| = expected {v_exp:.3g} m/s, |a| = |g|): " + ", ".join(f"{k} {v:.3g} s" for k, v in lim.items()) + f"; binding: {binding}",
+             f"  expected dt ~ {dt:.3g} s " + ("(fixed)" if cfg.fixed_dt > 0 else "(adaptive)") +
              f" -> ~{steps:.0f} steps to t = {scene['time']['end']:g} s",
              f"  memory ~ {solver.memory_bytes() / 2**20:.1f} MiB particle data; "
              f"estimated run time ~ {steps * n * est_ns * 1e-9:.0f} s at {est_ns:.0f} ns per particle-step"]

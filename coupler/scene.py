@@ -1,9 +1,9 @@
 """Loading a scene: YAML + `extends:` + `--set` overrides -> resolved scene -> solver inputs.
 
 `load_scene(path, overrides)` returns the resolved scene dict (every key filled, see
-coupler/schema.py).  `build_fluid_problem(scene)` turns it into the SPH solver's inputs and checks
-what needs the whole scene: blocks inside the domain, fluid overlapping walls, an empty scene, a
-fixed dt above the stability limit.
+coupler/schema.py).  `check_scene` and `build_fluid_problem(scene)` (which turns it into the SPH
+solver's inputs) check what needs the whole scene: blocks inside the domain, fluid overlapping
+walls, an empty scene, periodic axes long enough; the fixed-dt check is driver.Run.check_fixed_dt.
 """
 import copy
 import math
@@ -63,7 +63,11 @@ def apply_overrides(raw, overrides):
         if "=" not in item:
             raise SceneError(f"--set {item!r}: expected key.path=value, e.g. sph.dx=0.002.")
         key, text = item.split("=", 1)
-        value = yaml.safe_load(text)
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise SceneError(f"--set {item!r}: the value {text!r} is not valid YAML "
+                             "(numbers, true/false, [lists] or {mappings}).") from None
         node = raw
         parts = key.strip().split(".")
         for p in parts[:-1]:
@@ -147,15 +151,27 @@ def check_scene(scene):
         if np.any(bl < lo - 1e-12) or np.any(bh > hi + 1e-12):
             raise SceneError(f"scene key '{key}': box {bl.tolist()} .. {bh.tolist()} lies outside the domain "
                              f"{lo.tolist()} .. {hi.tolist()}; enlarge 'domain' or move the block.")
+    h = scene["sph"]["h_over_dx"] * dx
+    for k, per in enumerate(scene["domain"]["periodic"] or []):
+        need = 2.5 * 2 * h   # 5 cells of size h (sph/cell_list.Grid with split = 2)
+        if per and hi[k] - lo[k] < need:
+            raise SceneError(f"scene key 'domain.max[{k}]': the periodic axis {k} is {hi[k] - lo[k]:.6g} m long; "
+                             f"it must be at least 2.5 kernel supports = {need:.6g} m (h = {h:.4g} m).")
     for i, w in enumerate(scene["walls"]):
-        key = f"walls[{i}] ({w['name']})"
-        if np.any(np.asarray(w["max"]) <= np.asarray(w["min"])):
-            raise SceneError(f"scene key '{key}': max {w['max']} must exceed min {w['min']}.")
+        key = f"walls[{i}]"
+        for k in range(dim):
+            if w["max"][k] <= w["min"][k]:
+                raise SceneError(f"scene key '{key}.max[{k}]' ({w['name']}): got {w['max'][k]}; it must exceed "
+                                 f"min[{k}] = {w['min'][k]}.")
         m = w["motion"]
-        if m["type"] == "linear" and m["velocity"] is None:
-            raise SceneError(f"scene key '{key}.motion.velocity': required for a linear motion [m/s].")
-        if m["type"] == "sinusoidal" and (m["amplitude"] is None or m["frequency"] is None):
-            raise SceneError(f"scene key '{key}.motion': a sinusoidal motion needs amplitude and frequency.")
+        needed = {"fixed": (), "linear": ("velocity",), "sinusoidal": ("amplitude", "frequency")}[m["type"]]
+        for name in needed:
+            if m[name] is None:
+                raise SceneError(f"scene key '{key}.motion.{name}' ({w['name']}): required for a {m['type']} "
+                                 f"motion [{ {'velocity': 'm/s', 'amplitude': 'm', 'frequency': 'Hz'}[name] }].")
+        if m["type"] == "linear" and m["stop"] <= m["start"]:
+            raise SceneError(f"scene key '{key}.motion.stop' ({w['name']}): got {m['stop']}; it must exceed "
+                             f"motion.start = {m['start']} s.")
 
 
 def _motion_params(m):
@@ -233,7 +249,16 @@ def _check_placement(scene, x, owner, walls, cfg):
                          "(two fluid particles at one lattice site); make the boxes disjoint.")
 
 
-def initial_dt_limits(scene, cfg):
-    """Stability limits before step 1 (|v|max from the scene's max_velocity, |a|max = |g|)."""
-    return dt_limits(cfg.h, cfg.sound_speed, 0.0, cfg.mu / cfg.rho0, float(np.linalg.norm(cfg.gravity)),
+def expected_velocity(scene):
+    """The expected largest speed [m/s] (fluid.max_velocity, or its 'auto' estimate); 0 when
+    neither is available (no gravity and an explicit sound speed)."""
+    try:
+        return max_velocity(scene)
+    except SceneError:
+        return 0.0
+
+
+def initial_dt_limits(cfg, v_expected=0.0):
+    """Stability limits before step 1: |v|max = the expected speed, |a|max = |g| [s]."""
+    return dt_limits(cfg.h, cfg.sound_speed, v_expected, cfg.mu / cfg.rho0, float(np.linalg.norm(cfg.gravity)),
                      cfg.cfl, cfg.viscous_factor, cfg.force_factor)

@@ -16,12 +16,11 @@ class SceneError(ValueError):
 
 
 class F:
-    """One scene key.  kind: float | int | str | bool | choice | vector | pair | faces | list."""
+    """One scene key.  kind: float | int | str | bool | choice | vector | pair | bools | faces."""
 
-    def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False,
-                 choices=None, auto=False, item=None):
+    def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False, choices=None, auto=False):
         self.default, self.kind, self.unit, self.doc = default, kind, unit, doc
-        self.positive, self.nonneg, self.choices, self.auto, self.item = positive, nonneg, choices, auto, item
+        self.positive, self.nonneg, self.choices, self.auto = positive, nonneg, choices, auto
 
 
 class Blocks:
@@ -121,7 +120,6 @@ SCHEMA = {
     "report": {
         "type": F("none", "choice", doc="plot written after the run", choices=["none", "dam_break_front"]),
         "column_width": F(None, "float", "m", "dam_break_front: initial column width a", positive=True),
-        "column_height": F(None, "float", "m", "dam_break_front: initial column height", positive=True),
     },
 }
 
@@ -226,7 +224,9 @@ def _section(path, raw, fields, dim):
 
 def resolve(raw):
     """Check a raw scene mapping (after `extends:`) against SCHEMA; return the full scene."""
-    if not isinstance(raw, dict) or not raw:
+    if raw is not None and not isinstance(raw, dict):
+        raise SceneError(f"the scene's top level must be a mapping of keys; got {type(raw).__name__}.")
+    if not raw:
         raise SceneError("the scene is empty: it needs at least domain, time, sph and one fluid "
                          "block or wall (see docs/scene_reference.md).")
     dim = raw.get("dim", 2)

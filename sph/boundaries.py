@@ -10,8 +10,6 @@ import numpy as np
 
 
 class Fixed:
-    params = {}
-
     def __init__(self, dim):
         self.dim = dim
 

@@ -1,8 +1,9 @@
 """Cell-linked list by counting sort (serial, O(N)) and the neighbour-cell stencil.
 
-The grid covers the scene's domain box with cells no smaller than the kernel support 2h, so all
-neighbours of a particle lie in its own cell and the 3^d cells around it.  Along a periodic axis
-the cells tile the period exactly (cell size = L / floor(L / 2h)) and the stencil wraps.
+The grid covers the scene's domain box with cells of at least 2h/split (split = 2 by default:
+cells of size h), so all neighbours of a particle lie in the (2 split + 1)^d cells around its
+own.  Along a periodic axis the cells tile the period exactly and the stencil wraps; the axis
+must hold at least 2 split + 1 cells.
 
 A cell list over one particle set is three arrays:
     cell[i]      the cell of particle i
@@ -35,8 +36,9 @@ class Grid:
         for k in range(self.dim):
             if self.periodic[k] and ncell[k] < 2 * self.split + 1:
                 raise ValueError(
-                    f"periodic axis {k}: domain length {length[k]:.6g} m holds fewer than 3 cells "
-                    f"of the kernel support {radius:.6g} m; make the domain at least {3 * radius:.6g} m long")
+                    f"periodic axis {k}: domain length {length[k]:.6g} m holds fewer than {2 * self.split + 1} "
+                    f"cells of {radius / self.split:.6g} m; it must be at least "
+                    f"{(2 * self.split + 1) * radius / self.split:.6g} m long")
         self.lo, self.hi, self.ncell = lo, hi, ncell
         self.cell_size = length / ncell
         # period per axis, 0 for a non-periodic axis (drivers test `period[k] > 0`)
@@ -51,8 +53,6 @@ class Grid:
             self.row_offsets = np.stack([reach, np.zeros_like(reach)], axis=1).astype(np.int64)
         self.parts = 2 if self.periodic[-1] else 1
 
-    def nbytes(self):
-        return 0
 
 
 @kernel
@@ -174,6 +174,12 @@ class CellList:
         g = self.grid
         assign_cells(x, g.lo, g.cell_size, g.ncell, self.cell)
         counting_sort(self.cell, g.ncells, self.start, self.order)
+
+    def sorted(self):
+        """The particle arrays were just permuted by `order`: the list stays valid with
+        cell <- cell[order] and order <- identity (start is unchanged)."""
+        self.cell = self.cell[self.order]
+        self.order = np.arange(self.cell.size, dtype=np.int32)
 
     def nbytes(self):
         return self.cell.nbytes + self.start.nbytes + self.order.nbytes

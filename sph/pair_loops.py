@@ -53,37 +53,9 @@ def difference_from(a0, a1, a2, w, j):
     return a0 - w[j, 0], a1 - w[j, 1], 0.0
 
 
-@kernel
-def separation(x, i, y, j, period):
-    """x_i - y_j with minimum image on periodic axes; returns (d0, d1, d2, r²); d2 = 0 in 2D."""
-    d0 = x[i, 0] - y[j, 0]
-    if period[0] > 0.0:
-        d0 -= period[0] * math.floor(d0 / period[0] + 0.5)
-    d1 = x[i, 1] - y[j, 1]
-    if period[1] > 0.0:
-        d1 -= period[1] * math.floor(d1 / period[1] + 0.5)
-    d2 = 0.0
-    if x.shape[1] == 3:
-        d2 = x[i, 2] - y[j, 2]
-        if period[2] > 0.0:
-            d2 -= period[2] * math.floor(d2 / period[2] + 0.5)
-    return d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2
-
-
-@kernel
-def difference(u, i, w, j):
-    """u_i - w_j for (N, dim) arrays; third component 0 in 2D."""
-    a0 = u[i, 0] - w[j, 0]
-    a1 = u[i, 1] - w[j, 1]
-    a2 = 0.0
-    if u.shape[1] == 3:
-        a2 = u[i, 2] - w[j, 2]
-    return a0, a1, a2
-
-
 @driver
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
-                    xw, vw, m_w, rho_w, start_w, order_w,
+                    xw, vw, m_w, start_w, order_w,
                     ncell, periodic, split, row_offsets, parts, period, h, f_scale, kdfq, diffusion, diff_coef,
                     rho0, b, inv_gamma, g, eta2, drho):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
@@ -188,7 +160,7 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 @driver
 def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, start_w, order_w,
-                  ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
+                  ncell, periodic, split, row_offsets, parts, period, h, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
@@ -231,7 +203,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                 cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                 cv, cw2 = viscosity(m_f[j], mu, mu, rho_i, rho_f[j], fij * r2, r2,
-                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
+                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0
                 a1 += cw * fij * d1 + cv * u1
@@ -251,7 +223,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                 cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
                 cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
-                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h, fij)
+                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
                 cw += cw2
                 a0 += cw * fij * d0 + cv * u0
                 a1 += cw * fij * d1 + cv * u1

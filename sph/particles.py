@@ -8,9 +8,9 @@ import numpy as np
 
 
 class ArraySpec:
-    def __init__(self, name, units, doc, vector=False, dtype=np.float64, output=True):
+    def __init__(self, name, units, doc, vector=False, dtype=np.float64):
         self.name, self.units, self.doc = name, units, doc
-        self.vector, self.dtype, self.output = vector, dtype, output
+        self.vector, self.dtype = vector, dtype
 
 
 class ParticleSet:
@@ -52,34 +52,33 @@ FLUID_ARRAYS = [
     _s("id", "-", "particle id, unique over all sets, stable under re-sorting", dtype=np.int64),
     _s("x", "m", "position", vector=True),
     _s("v", "m/s", "velocity", vector=True),
-    _s("acc", "m/s^2", "acceleration dv/dt at the current time level", vector=True, output=False),
-    _s("rhat", "kg/m^d", "SPH density variable ε ρ (eq. 4); d = dimension", output=True),
-    _s("drho", "kg/(m^d s)", "rate of change of rhat (eq. 42)", output=False),
+    _s("acc", "m/s^2", "acceleration dv/dt at the current time level", vector=True),
+    _s("rhat", "kg/m^d", "SPH density variable ε ρ (eq. 4); d = dimension"),
+    _s("drho", "kg/(m^d s)", "rate of change of rhat (eq. 42)"),
     _s("eps", "-", "fluid voidage ε (1 in a fluid-only scene; filled by the coupler)"),
     _s("m", "kg (per unit thickness in 2D)", "mass"),
     _s("p", "Pa", "pressure from the Tait EOS (eq. 46)"),
-    _s("rho", "kg/m^d", "fluid density ρ̂/ε", output=False),
-    _s("pr", "Pa m^(2d)/kg^2", "p/ρ̂², per step (eq. 43)", output=False),
-    _s("vol", "m^d", "particle volume m/ρ̂, per step", output=False),
-    _s("ext_acc", "m/s^2", "external acceleration F_ext/m (coupling reactions, eq. 47)", vector=True,
-       output=False),
-    _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int32, output=False),
+    _s("rho", "kg/m^d", "fluid density ρ̂/ε"),
+    _s("pr", "Pa m^(2d)/kg^2", "p/ρ̂², per step (eq. 43)"),
+    _s("vol", "m^d", "particle volume m/ρ̂, per step"),
+    _s("ext_acc", "m/s^2", "external acceleration F_ext/m (coupling reactions, eq. 47)", vector=True),
+    _s("n_pairs", "-", "neighbours inside the kernel support", dtype=np.int32),
 ]
 
 BOUNDARY_ARRAYS = [
     _s("id", "-", "particle id", dtype=np.int64),
     _s("x", "m", "position", vector=True),
     _s("v", "m/s", "prescribed wall velocity", vector=True),
-    _s("a", "m/s^2", "prescribed wall acceleration", vector=True, output=False),
-    _s("x0", "m", "position at t = 0 (moving walls follow x0 + displacement(t))", vector=True, output=False),
+    _s("a", "m/s^2", "prescribed wall acceleration", vector=True),
+    _s("x0", "m", "position at t = 0 (moving walls follow x0 + displacement(t))", vector=True),
     _s("block", "-", "index of the wall block the particle belongs to", dtype=np.int64),
     _s("m", "kg (per unit thickness in 2D)", "mass ρ0 Δx^d"),
     _s("p", "Pa", "extrapolated wall pressure (Adami et al. 2012)"),
     _s("rho", "kg/m^d", "density from p by the inverse EOS"),
-    _s("pr", "Pa m^(2d)/kg^2", "p/ρ², per step", output=False),
-    _s("vfluid", "m/s", "Shepard-smoothed fluid velocity at the wall particle", vector=True, output=False),
-    _s("vslip", "m/s", "no-slip velocity 2 v - vfluid used by the viscous term", vector=True, output=False),
-    _s("wsum", "1/m^d", "Σ_f W_wf, zero for a wall particle out of reach of fluid", output=False),
+    _s("pr", "Pa m^(2d)/kg^2", "p/ρ², per step"),
+    _s("vfluid", "m/s", "Shepard-smoothed fluid velocity at the wall particle", vector=True),
+    _s("vslip", "m/s", "no-slip velocity 2 v - vfluid used by the viscous term", vector=True),
+    _s("wsum", "1/m^d", "Σ_f W_wf, zero for a wall particle out of reach of fluid"),
 ]
 
 

@@ -104,7 +104,7 @@ class FluidSolver:
         self.step_count = 0
         self.dt = 0.0
         self.timers = Timers()
-        self.pair_count = 0
+        self.pair_count = 0          # pair interactions summed over all steps (throughput figures)
         self._flags = np.zeros(self.fluid.n, dtype=np.int8)
         self.cell_w.update(self.walls.x)
         self.evaluate()
@@ -136,7 +136,8 @@ class FluidSolver:
         self.walls = w
         self.wall_blocks = blocks
         self.motions = [make_motion(cfg.dim, b.motion) for b in blocks]
-        self.moving = [k for k, b in enumerate(blocks) if (b.motion or {}).get("type", "fixed") != "fixed"]
+        self.moving = [(k, np.flatnonzero(w.block == k)) for k, b in enumerate(blocks)
+                       if (b.motion or {}).get("type", "fixed") != "fixed"]
         self.block_boxes = [(np.asarray(lo), np.asarray(hi)) for b in blocks for (lo, hi) in b.boxes]
         self.box_owner = [k for k, b in enumerate(blocks) for _ in b.boxes]
         self._wall_boxes_at(0.0)
@@ -156,8 +157,7 @@ class FluidSolver:
         if not self.moving:
             return False
         w = self.walls
-        for k in self.moving:
-            sel = w.block == k
+        for k, sel in self.moving:
             mot = self.motions[k]
             w.x[sel] = w.x0[sel] + mot.displacement(t)
             w.v[sel] = mot.velocity(t)
@@ -194,7 +194,7 @@ class FluidSolver:
         pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
                                  w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
-                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.w_scale, k.f_scale, k.f, k.dfq,
+                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.f_scale, k.f, k.dfq,
                                  self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
                                  cfg.clump_eps_pos, self.alpha_c_h,
                                  self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
@@ -204,7 +204,7 @@ class FluidSolver:
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
-                                   self.cell_f.order, w.x, w.v, w.m, w.rho, self.cell_w.start,
+                                   self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
                                    self.cell_w.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h,
                                    k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
                                    1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
@@ -240,10 +240,10 @@ class FluidSolver:
         moved = self.move_walls(self.t)
         self.timers.add("integrate", time.perf_counter() - tic)
         tic = time.perf_counter()
-        if self.step_count % cfg.resort_every == 0:
-            self.cell_f.update(f.x)
-            f.permute(self.cell_f.order)
         self.cell_f.update(f.x)
+        if self.step_count % cfg.resort_every == 0:
+            f.permute(self.cell_f.order)
+            self.cell_f.sorted()
         if moved:
             self.cell_w.update(w.x)
         self.timers.add("neighbours", time.perf_counter() - tic)
@@ -253,6 +253,7 @@ class FluidSolver:
         self.timers.add("integrate", time.perf_counter() - tic)
         self._pressure_and_walls()
         self._momentum()
+        self.pair_count += int(f.n_pairs.sum())
         tic = time.perf_counter()
         integrator.kick(f.v, f.acc, 0.5 * dt)
         self.timers.add("integrate", time.perf_counter() - tic)
@@ -307,8 +308,7 @@ class FluidSolver:
         self.cell_w.update(self.walls.x)
 
     def memory_bytes(self):
-        return self.fluid.nbytes() + self.walls.nbytes() + self.cell_f.nbytes() + self.cell_w.nbytes() \
-            + self.grid.nbytes()
+        return self.fluid.nbytes() + self.walls.nbytes() + self.cell_f.nbytes() + self.cell_w.nbytes()
 
     def front(self, axis=0):
         """Largest coordinate of the fluid along `axis` [m] (surge-front position)."""

@@ -53,8 +53,9 @@ def diffusion_molteni(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0
 @kernel
 def diffusion_fourtakas(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2):
     """δ-SPH with the hydrostatic part removed (Fourtakas et al. 2019):
-    ψ_ij uses (ρ_j - ρ_i) - (ρ_j^H - ρ_i^H), ρ_j^H - ρ_i^H = ρ0[(1 + ρ0 g·x_ij / B)^(1/γ) - 1]."""
-    s = 1.0 + rho0 * g_dot_xij / b
+    ψ_ij uses (ρ_j - ρ_i) - (ρ_j^H - ρ_i^H), with p_j^H - p_i^H = ρ0 g·(x_j - x_i) = -ρ0 g·x_ij,
+    so ρ_j^H - ρ_i^H = ρ0[(1 - ρ0 g·x_ij / B)^(1/γ) - 1]; zero on a hydrostatic column."""
+    s = 1.0 - rho0 * g_dot_xij / b
     if s < 1e-12:
         s = 1e-12
     drho_h = rho0 * (s**inv_gamma - 1.0)
@@ -97,23 +98,23 @@ def clump_monaghan(f_q, inv_f_dp, n):
 
 
 # ---------------------------------------------------------------- viscosity (eq. 44 and options)
-# signature: (m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij)
-# returns (coef_v, coef_w): acceleration += coef_v v_ij + coef_w ∇_iW_ij, with f_ij = (dW/dr)/r.
+# signature: (m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h)
+# returns (coef_v, coef_w): acceleration += coef_v v_ij + coef_w ∇_iW_ij.
 @kernel
-def viscosity_none(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+def viscosity_none(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h):
     """Inviscid."""
     return 0.0, 0.0
 
 
 @kernel
-def viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+def viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h):
     """Laminar viscosity, Morris et al. 1997, eq. 44:
     m_j (μ_i+μ_j) x_ij·∇_iW_ij / (ρ_i ρ_j (r² + 0.01 h²)) v_ij  [m/s²]."""
     return m_j * (mu_i + mu_j) * xij_dot_dw / (rho_i * rho_j * (r2 + eta2)), 0.0
 
 
 @kernel
-def viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h, f_ij):
+def viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h):
     """Monaghan 1992 artificial viscosity (option, not in the paper): for approaching pairs
     -m_j Π_ij ∇_iW_ij with Π_ij = -α c h (v_ij·x_ij) / (ρ̄_ij (r² + 0.01h²))."""
     if vij_dot_xij >= 0.0:
@@ -124,7 +125,7 @@ def viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_
 
 @kernel
 def viscosity_morris_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
-                                alpha_c_h, f_ij):
+                                alpha_c_h):
     """Laminar (eq. 44) plus artificial viscosity: both terms above, sharing 1/(r² + 0.01h²)."""
     m_inv = m_j / (r2 + eta2)
     cv = m_inv * (mu_i + mu_j) * xij_dot_dw / (rho_i * rho_j)

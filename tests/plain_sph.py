@@ -30,9 +30,14 @@ def continuity(s):
     F = grad_factor(k, r) * m
     vij = f.v[:, None, :] - f.v[None, :, :]
     drho = (f.m[None, :] * F * (vij * d).sum(-1)).sum(1)
-    if cfg.diffusion == "molteni":
+    if cfg.diffusion in ("molteni", "fourtakas"):
         r2 = r**2
-        drho += (cfg.diffusion_delta * cfg.h * cfg.sound_speed * 2 * (f.rhat[:, None] - f.rhat[None, :]) * F * r2
+        diff = f.rhat[:, None] - f.rhat[None, :]
+        if cfg.diffusion == "fourtakas":
+            # hydrostatic density difference rho_j^H - rho_i^H from p_j^H - p_i^H = rho0 g.(x_j - x_i)
+            dp_h = cfg.rho0 * (s.g3[None, None, :cfg.dim] * (-d)).sum(-1)
+            diff = diff + cfg.rho0 * ((1 + dp_h / cfg.b) ** (1 / cfg.gamma) - 1)
+        drho += (cfg.diffusion_delta * cfg.h * cfg.sound_speed * 2 * diff * F * r2
                  / (r2 + 0.01 * cfg.h**2) * (f.m / f.rhat)[None, :] * m).sum(1)
     dw, rw, mw = pairs(f.x, w.x, 2 * cfg.h, per)
     Fw = grad_factor(k, rw) * mw

@@ -46,9 +46,16 @@ def error_of(overrides, path=DB):
     (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.466, 0.19], open: [y+]}]"], ["walls[0] (tank)", "outside the domain"]),
     (["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.4572, 0.19], open: [top]}]"], ["walls[0].open", "y+"]),
     (["walls=[{name: g, type: slab, min: [0.1, 0.0], max: [0.11, 0.1], motion: {type: linear}}]"],
-     ["motion.velocity", "required"]),
+     ["walls[0].motion.velocity", "required"]),
     (["time.dt=1e-3"], ["time.dt", "cfl limit", "auto"]),
     (["stability.density_band=[1.1, 1.2]"], ["stability.density_band"]),
+    (["sph.dx=[1,"], ["--set", "not valid YAML"]),
+    (["domain.periodic=[true, false]", "domain.max=[0.008, 0.2]", "domain.min=[0.0, -0.01]",
+      "fluid_blocks=[{name: c, min: [0.0, 0.0], max: [0.005, 0.1]}]", "walls=[]"],
+     ["domain.max[0]", "periodic", "at least"]),
+    (["walls=[{name: g, type: slab, min: [0.1, 0.0], max: [0.11, 0.1], motion: {type: sinusoidal, amplitude: [0.01, 0.0]}}]"],
+     ["walls[0].motion.frequency", "required", "sinusoidal"]),
+    (["walls=[{name: g, type: slab, min: [0.1, 0.0], max: [0.09, 0.1]}]"], ["walls[0].max[0]", "0.09", "exceed"]),
 ])
 def test_bad_scene_is_a_clear_error(overrides, must_contain):
     msg = error_of(overrides)

@@ -9,11 +9,17 @@ from sph.cell_list import brute_force_pairs
 from sph.solver import FluidSolver, SPHConfig, WallBlock
 from sph.geometry import lattice_points, slab
 
+# every viscosity x anti-clump combination of the solver's registries, every density diffusion
 MODELS = [
     dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.0, clump="monaghan", diffusion="molteni"),
     dict(kernel="cubic_spline", viscosity="none", artificial_alpha=0.1, clump="none", diffusion="none"),
-    dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.05, clump="monaghan", diffusion="none",
+    dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.05, clump="monaghan", diffusion="fourtakas",
          clump_eps_pos=0.01),
+    dict(kernel="cubic_spline", viscosity="none", artificial_alpha=0.0, clump="monaghan", diffusion="fourtakas"),
+    dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.0, clump="none", diffusion="none"),
+    dict(kernel="wendland_c2", viscosity="none", artificial_alpha=0.1, clump="monaghan", diffusion="molteni"),
+    dict(kernel="cubic_spline", viscosity="morris", artificial_alpha=0.1, clump="none", diffusion="molteni"),
+    dict(kernel="wendland_c2", viscosity="none", artificial_alpha=0.0, clump="none", diffusion="none"),
 ]
 
 
@@ -62,9 +68,31 @@ def test_drivers_equal_plain_python(rng, dim, models):
     np.testing.assert_allclose(s.fluid.acc, acc, rtol=1e-8, atol=1e-8 * np.abs(acc).max())
 
 
+def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
+    """Fourtakas et al. (2019) remove the hydrostatic density gradient from δ-SPH: on a column at
+    hydrostatic density Molteni's form diffuses (mostly where the kernel is truncated, at the
+    surface and the bottom), Fourtakas' does not to first order; what remains (measured 7%) is the
+    second-order error of its ρ_j^H - ρ_i^H = ρ0[(1 + Δp/B)^(1/γ) - 1] against the exact
+    difference of the Tait densities.  The sign error this guards against doubled the term."""
+    from sph.geometry import hydrostatic_density
+    rates = {}
+    for model in ("molteni", "fourtakas"):
+        dx = 0.01
+        x = lattice_points([0.0, 0.0], [0.1, 0.3], dx)
+        cfg = SPHConfig(dim=2, dx=dx, h=1.3 * dx, domain_lo=np.array([0.0, -0.05]), domain_hi=np.array([0.1, 0.4]),
+                        periodic=(True, False), sound_speed=15.0, gravity=np.array([0.0, -9.81]), diffusion=model)
+        rho = hydrostatic_density(0.3, x[:, 1], 1000.0, cfg.b, cfg.gamma, 9.81)
+        s = FluidSolver(cfg, x, rho, np.zeros_like(x), [])
+        s._continuity()
+        rates[model] = np.abs(s.fluid.drho).max()
+    assert rates["fourtakas"] < 0.1 * rates["molteni"]
+
+
 def test_threads_do_not_change_results(rng):
     """Gather-only loops: 1 and 2 threads give bit-identical accelerations."""
     import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads (NUMBA_NUM_THREADS < 2 here)")
     s = make_solver(rng, 2, [True, False], MODELS[0])
     n0 = numba.get_num_threads()
     numba.set_num_threads(1)

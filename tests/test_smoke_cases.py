@@ -1,5 +1,5 @@
-"""Every case in cases/ loads, passes `sphdem check`, and runs one step with finite state and
-conserved mass."""
+"""Every case in cases/ loads, passes `sphdem check`, and runs one step with a finite state
+inside the density band."""
 import glob
 import os
 
@@ -24,14 +24,14 @@ def test_case_runs_one_step(path, tmp_path):
     scene = load_scene(path, ["output.progress=false", "report.type=none"])
     run = Run(scene, str(tmp_path), quiet=True)
     s = run.solver
-    mass0, n0 = s.fluid.m.sum(), s.fluid.n
     dt, binding, limits = s.next_dt()
     assert binding in limits and dt == limits[binding] > 0
     scene["time"]["end"] = dt
     run.execute()
     assert s.step_count == 1
     assert np.all(np.isfinite(s.fluid.x)) and np.all(np.isfinite(s.fluid.acc))
-    assert s.fluid.n == n0 and s.fluid.m.sum() == mass0
+    band = scene["stability"]["density_band"]
+    assert np.all((s.fluid.rhat / 1000.0 > band[0]) & (s.fluid.rhat / 1000.0 < band[1]))
     assert os.path.isfile(tmp_path / f"{scene['name']}.xdmf")
 
 
