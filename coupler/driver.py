@@ -44,6 +44,7 @@ class Run:
         self.next_frame = 0.0
         self.next_ckpt = self.ckpt_every
         self.next_front = 0.0
+        self.last_front_t = -math.inf   # time of the last surge-front sample written
         self.wall_seconds = 0.0
         self.particle_steps = 0
 
@@ -106,6 +107,7 @@ class Run:
                 fh.write(f"# surge front: largest fluid coordinate along axis {self.scene['output']['front_axis']}\n"
                          "time_s,front_m\n")
             fh.write(f"{s.t:.9g},{s.front(self.scene['output']['front_axis']):.9g}\n")
+        self.last_front_t = s.t
 
     # ------------------------------------------------------------------ the loop
     def execute(self, fresh=True):
@@ -123,19 +125,13 @@ class Run:
         steps0 = s.step_count
         try:
             while s.t < end - 1e-12 * max(end, 1.0):
-                dt, binding, limits = s.next_dt()
-                if binding != "fixed" and s.cfg.fixed_dt > 0:
-                    raise InstabilityError(
-                        f"run stopped at t = {s.t:.6g} s: the fixed time.dt = {s.cfg.fixed_dt:g} s exceeds the "
-                        f"{binding} limit {limits[binding]:.3g} s reached by the flow; use time.dt: auto.",
-                        {"reason": "time step above stability limit", "limit": f"{binding} {limits[binding]:.3g} s",
-                         "time": s.t, "step": s.step_count, "particles": []})
+                dt, binding, _ = s.next_dt()
                 dt = min(dt, end - s.t)
                 s.step(dt)
                 self.particle_steps += s.fluid.n + s.walls.n
                 s.check()
-                if self.front_every == 0.0 and s.step_count % 10 == 0 or \
-                        self.front_every > 0.0 and s.t >= self.next_front - 1e-12:
+                if (self.front_every == 0.0 and s.step_count % 10 == 0) or \
+                        (self.front_every > 0.0 and s.t >= self.next_front - 1e-12):
                     self.record_front()
                     self.next_front += self.front_every
                 if s.t >= self.next_frame - 1e-12:
@@ -159,7 +155,8 @@ class Run:
         self.wall_seconds += time.perf_counter() - t_wall0
         if not self.frames or self.frames[-1][0] < s.t:
             self.write_frame()
-        self.record_front()
+        if self.last_front_t < s.t:
+            self.record_front()
         self.write_checkpoint()
         summary = self.write_summary(status="completed")
         rep = reports.make_report(self.scene, self.out_dir)

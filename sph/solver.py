@@ -220,13 +220,19 @@ class FluidSolver:
                                cfg.cfl, cfg.viscous_factor, cfg.force_factor)
 
     def next_dt(self):
+        """(dt, binding limit name or 'fixed', all limits).  A fixed dt that the flow has made
+        unstable stops the run (InstabilityError naming the limit)."""
         limits = self.dt_limits()
         binding = min(limits, key=limits.get)
-        if self.cfg.fixed_dt > 0.0:
-            if self.cfg.fixed_dt > limits[binding] * (1.0 + 1e-9):
-                return self.cfg.fixed_dt, binding, limits
-            return self.cfg.fixed_dt, "fixed", limits
-        return limits[binding], binding, limits
+        if self.cfg.fixed_dt <= 0.0:
+            return limits[binding], binding, limits
+        if self.cfg.fixed_dt > limits[binding] * (1.0 + 1e-9):
+            raise stability.InstabilityError(
+                f"run stopped at t = {self.t:.6g} s: the fixed time.dt = {self.cfg.fixed_dt:g} s exceeds the "
+                f"{binding} limit {limits[binding]:.3g} s reached by the flow; use time.dt: auto.",
+                {"reason": "time step above stability limit", "limit": f"{binding} {limits[binding]:.3g} s",
+                 "time": self.t, "step": self.step_count, "particles": []})
+        return self.cfg.fixed_dt, "fixed", limits
 
     def step(self, dt):
         """Advance from t to t + dt (KDK, sph/integrator.py)."""

@@ -165,3 +165,14 @@ def test_each_instability_is_diagnosed(tmp_path, what, reason):
         s.check()
     assert reason in str(exc.value)
     assert exc.value.diagnosis["particles"][0]["id"] == int(s.fluid.id[i])
+
+
+def test_fixed_dt_that_the_flow_makes_unstable_stops_the_run(tmp_path):
+    """A fixed dt accepted at the start stops the run once the flow's CFL limit drops below it."""
+    scene = load_scene(DB, ["time.dt=1.5e-5", "output.progress=false"])
+    s = Run(scene, str(tmp_path), quiet=True).solver
+    assert s.next_dt()[1] == "fixed"
+    s.fluid.v[5] = [30.0, 0.0]          # CFL: 0.25 h / (c_s + 30 m/s) = 9e-6 s < 1.5e-5 s
+    with pytest.raises(InstabilityError) as exc:
+        s.next_dt()
+    assert "time.dt" in str(exc.value) and "cfl" in str(exc.value)
