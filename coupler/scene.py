@@ -211,7 +211,7 @@ def build_fluid_problem(scene):
         else:
             rho = np.full(x.shape[0], cfg.rho0)
         v = np.zeros_like(x) + (np.asarray(b["velocity"]) if b["velocity"] is not None else 0.0)
-        xs.append(x), rhos.append(rho), vs.append(v), owner.append(np.full(x.shape[0], i))
+        xs.append(x), rhos.append(rho), vs.append(v), owner.append(np.full(x.shape[0], i, dtype=np.int32))
     walls = []
     for w in scene["walls"]:
         if w["type"] == "tank":
@@ -219,9 +219,12 @@ def build_fluid_problem(scene):
         else:
             pts, boxes = geometry.slab(w["min"], w["max"], dx)
         walls.append(WallBlock(w["name"], pts, boxes, _motion_params(w["motion"])))
-    x = np.concatenate(xs)
-    _check_placement(scene, x, np.concatenate(owner), walls, cfg)
-    return cfg, x, np.concatenate(rhos), np.concatenate(vs), walls
+    def joined(parts):                   # one block: no copy
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+    x = joined(xs)
+    del xs
+    _check_placement(scene, x, joined(owner), walls, cfg)
+    return cfg, x, joined(rhos), joined(vs), walls
 
 
 def _check_placement(scene, x, owner, walls, cfg):
@@ -240,13 +243,18 @@ def _check_placement(scene, x, owner, walls, cfg):
                                  f"'walls[{k}] ({w.name})': fluid particle at {np.round(x[i], 6).tolist()} lies in "
                                  f"the wall material {np.round(blo, 6).tolist()} .. {np.round(bhi, 6).tolist()}; "
                                  "fluid must sit on the wetted side of every wall.")
-    # duplicate fluid particles (overlapping fluid blocks)
-    keys = np.floor(x / cfg.dx).astype(np.int64)
-    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
-    if np.any(counts > 1):
-        i = first[np.argmax(counts > 1)]
-        raise SceneError(f"scene key 'fluid_blocks': blocks overlap near {np.round(x[i], 6).tolist()} "
-                         "(two fluid particles at one lattice site); make the boxes disjoint.")
+    # overlapping fluid blocks would put two particles at one lattice site (box test: no
+    # per-particle scratch memory)
+    blocks = scene["fluid_blocks"]
+    for a in range(len(blocks)):
+        for b in range(a):
+            lo_ab = np.maximum(blocks[a]["min"], blocks[b]["min"])
+            hi_ab = np.minimum(blocks[a]["max"], blocks[b]["max"])
+            if np.all(hi_ab - lo_ab > 0.5 * cfg.dx):
+                raise SceneError(f"scene key 'fluid_blocks': blocks overlap: 'fluid_blocks[{a}] ({blocks[a]['name']})' "
+                                 f"and 'fluid_blocks[{b}] ({blocks[b]['name']})' share the box "
+                                 f"{np.round(lo_ab, 6).tolist()} .. {np.round(hi_ab, 6).tolist()}; "
+                                 "make the boxes disjoint.")
 
 
 def expected_velocity(scene):

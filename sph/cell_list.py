@@ -52,6 +52,30 @@ class Grid:
         else:
             self.row_offsets = np.stack([reach, np.zeros_like(reach)], axis=1).astype(np.int64)
         self.parts = 2 if self.periodic[-1] else 1
+        # half stencil for symmetric pair loops: the rows after the own row in row-major order
+        # (with the rest of the own row, `half_segment`), so each unordered pair of cells is
+        # visited once
+        ahead = np.arange(1, self.split + 1)
+        if self.dim == 3:
+            rows = [(0, o1) for o1 in ahead] + [(o0, o1) for o0 in ahead for o1 in reach]
+        else:
+            rows = [(o0, 0) for o0 in ahead]
+        self.half_row_offsets = np.array(rows, dtype=np.int64).reshape(-1, 2)
+        self.slabs = self._slabs()
+
+    def _slabs(self):
+        """Cell-index bounds of the slabs (layers along axis 0, each >= split layers thick) that
+        the symmetric pair loops colour alternately: a pair loop writes only into its own slab
+        and the next one, so slabs of one colour never write the same particle.  A periodic
+        axis 0 needs an even slab count (the last slab writes into the first): merge if odd."""
+        n0, w = int(self.ncell[0]), self.split
+        layers = list(range(0, n0, w)) + [n0]
+        if len(layers) > 2 and layers[-1] - layers[-2] < w:
+            del layers[-2]
+        if self.periodic[0] and (len(layers) - 1) % 2 == 1 and len(layers) > 2:
+            del layers[-2]
+        per_layer = self.ncells // n0
+        return np.array(layers, dtype=np.int64) * per_layer
 
 
 
@@ -124,6 +148,53 @@ def neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts):
     return base + lo, base + hi + 1
 
 
+@kernel
+def half_segment(seg, k, q0, q1, ql, base, start, ncell, periodic, split, half_offsets, parts):
+    """Slots [k_lo, k_hi) of `order` in segment `seg` of the half stencil of the particle at slot
+    k of cell (q0, q1, ql), whose row starts at cell `base`: seg 0 = the rest of its own cell and
+    the next `split` cells of its row, seg 1 = their wrapped piece on a periodic last axis,
+    seg >= 2 = the full runs of the later rows (`Grid.half_row_offsets`).  There are
+    2 + len(half_offsets) * parts segments; each unordered pair is in exactly one of them."""
+    dim = ncell.size
+    last = ncell[dim - 1]
+    if seg == 0:
+        hi = min(ql + split, last - 1)
+        return k + 1, start[base + hi + 1]
+    if seg == 1:
+        if periodic[dim - 1] and ql + split >= last:
+            return start[base], start[base + ql + split - last + 1]
+        return 0, 0
+    c, c1 = neighbour_row(q0, q1, ql, seg - 2, ncell, periodic, split, half_offsets, parts)
+    if c < 0:
+        return 0, 0
+    return start[c], start[c1]
+
+
+@kernel
+def slab_groups(start, slabs, colour, bounds):
+    """Split the slabs colour, colour + 2, ... into len(bounds) - 1 contiguous runs holding about
+    equal numbers of particles (load balance): run g is entries bounds[g] .. bounds[g+1] of that
+    list.  The grouping changes only which thread does a slab, never the result."""
+    ngroups = bounds.size - 1
+    m = (slabs.size - colour) // 2
+    total = 0
+    for t in range(m):
+        sl = colour + 2 * t
+        total += start[slabs[sl + 1]] - start[slabs[sl]]
+    bounds[0] = 0
+    g = 1
+    acc = 0
+    for t in range(m):
+        sl = colour + 2 * t
+        acc += start[slabs[sl + 1]] - start[slabs[sl]]
+        while g < ngroups and acc * ngroups >= g * total:
+            bounds[g] = t + 1
+            g += 1
+    while g <= ngroups:
+        bounds[g] = m
+        g += 1
+
+
 @serial
 def assign_cells(x, lo, cell_size, ncell, cell):
     """cell[i] = row-major index of the cell holding x[i]; positions outside are clamped."""
@@ -142,17 +213,23 @@ def assign_cells(x, lo, cell_size, ncell, cell):
 
 @serial
 def counting_sort(cell, ncells, start, order):
-    """Stable counting sort of particles by cell: fills start (ncells+1) and order (N)."""
+    """Stable counting sort of particles by cell: fills start (ncells+1) and order (N) in place
+    (no scratch array: memory is what the cell list holds)."""
     start[:] = 0
     for i in range(cell.size):
         start[cell[i] + 1] += 1
     for c in range(ncells):
         start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    for i in range(cell.size):
-        c = cell[i]
-        order[fill[c]] = i
-        fill[c] += 1
+    # start[c + 1] is now the end of cell c; fill each cell from its end, last particle first
+    # (stable), which leaves start[c + 1] at the beginning of cell c ...
+    for i in range(cell.size - 1, -1, -1):
+        c = cell[i] + 1
+        start[c] -= 1
+        order[start[c]] = i
+    # ... so shift down by one entry
+    for c in range(ncells):
+        start[c] = start[c + 1]
+    start[ncells] = cell.size
 
 
 class CellList:

@@ -8,14 +8,23 @@ boundary layers at -Δx/2, -3Δx/2, ...: fluid and wall particles keep the latti
 import numpy as np
 
 
-def lattice_points(lo, hi, dx):
-    """Cell-centre lattice points of spacing dx filling the box [lo, hi] (m); (N, dim)."""
+def lattice_axes(lo, hi, dx):
+    """Per-axis coordinates lo + (k + 1/2) dx inside [lo, hi] (m) of the cell-centre lattice."""
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
     axes = []
     for k in range(lo.size):
         n = int(np.floor((hi[k] - lo[k]) / dx + 1e-9))
         axes.append(lo[k] + (np.arange(n) + 0.5) * dx)
+    return axes
+
+
+def lattice_points(lo, hi, dx):
+    """Cell-centre lattice points of spacing dx filling the box [lo, hi] (m); (N, dim)."""
+    return _product(lattice_axes(lo, hi, dx))
+
+
+def _product(axes):
     grids = np.meshgrid(*axes, indexing="ij")
     return np.stack([g.ravel() for g in grids], axis=1)
 
@@ -49,9 +58,15 @@ def tank(lo, hi, dx, layers, open_faces=()):
             else:
                 blo[k] = hi[k]
             boxes.append((blo, bhi))
-    pts = lattice_points(outer_lo, outer_hi, dx)
-    inside = np.all((pts > lo) & (pts < hi), axis=1)
-    return pts[~inside], boxes
+    # the outer box's lattice minus the wetted interior, built one layer (axis 0) at a time so
+    # the interior's points are never all held at once (setup memory ~ the wall particles)
+    axes = lattice_axes(outer_lo, outer_hi, dx)
+    layers_pts = []
+    for x0 in axes[0]:
+        pts = _product([np.array([x0])] + axes[1:])
+        inside = np.all((pts > lo) & (pts < hi), axis=1)
+        layers_pts.append(pts[~inside])
+    return (np.concatenate(layers_pts) if layers_pts else np.zeros((0, dim))), boxes
 
 
 def slab(lo, hi, dx):

@@ -34,22 +34,17 @@ def kick(v, acc, half_dt):
 
 
 @cached_driver
-def drift(x, v, dt, lo, period):
-    """x += dt · v, wrapped into [lo, lo + period) on periodic axes."""
+def kick_drift(x, v, acc, half_dt, dt, lo, period):
+    """v += half_dt · acc, then x += dt · v wrapped on periodic axes (the first two lines of
+    the step in one pass over the particles)."""
     n, dim = x.shape
     for i in numba.prange(n):
         for d in range(dim):
+            v[i, d] += half_dt * acc[i, d]
             xi = x[i, d] + dt * v[i, d]
             if period[d] > 0.0:
                 xi = lo[d] + (xi - lo[d]) - period[d] * math.floor((xi - lo[d]) / period[d])
             x[i, d] = xi
-
-
-@cached_driver
-def advance_density(rhat, drho, dt):
-    """ρ̂ += dt · dρ̂/dt."""
-    for i in numba.prange(rhat.size):
-        rhat[i] += dt * drho[i]
 
 
 @cached_driver

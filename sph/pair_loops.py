@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from sph.cell_list import cell_coords, neighbour_row
+from sph.cell_list import cell_coords, half_segment, neighbour_row, slab_groups
 from sph.jit import cached_driver, driver, kernel
 from sph.terms import (anticlump_coefficient, continuity_pair, pressure_over_rho2, pressure_pair, tait_density,
                         tait_pressure)
@@ -56,58 +56,80 @@ def difference_from(a0, a1, a2, w, j):
 @driver
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, start_w, order_w,
-                    ncell, periodic, split, row_offsets, parts, period, h, f_scale, kdfq, diffusion, diff_coef,
-                    rho0, b, inv_gamma, g, eta2, drho):
+                    ncell, periodic, split, row_offsets, half_offsets, parts, slabs, period, h, f_scale, kdfq,
+                    diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
-    density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed)."""
+    density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed).
+    Fluid pairs are visited once (half stencil) and added to both particles; see the module
+    docstring for why this is race-free and independent of the thread count."""
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    for i in numba.prange(n):
-        acc = 0.0
-        ci = cell_f[i]
-        xi0, xi1, xi2 = position(xf, i)
-        vi0, vi1, vi2 = position(vf, i)
-        rhat_i = rhat_f[i]
-        q0, q1, ql = cell_coords(ci, ncell)
-        for s in range(row_offsets.shape[0] * parts):
-            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
-            if c < 0:
-                continue
-            for k in range(start_f[c], start_f[c1]):
-                j = order_f[k]
-                if j == i:
-                    continue
-                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
-                if r2 >= support2:
-                    continue
-                r = math.sqrt(r2)
-                fij = f_scale * kdfq(r * inv_h)
-                u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
-                acc += continuity_pair(m_f[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
-                gx = g[0] * d0 + g[1] * d1 + g[2] * d2
-                acc += diffusion(rhat_i, rhat_f[j], vol_f[j], fij * r2, r2, gx,
-                                 diff_coef, rho0, b, inv_gamma, eta2)
-            for k in range(start_w[c], start_w[c1]):
-                j = order_w[k]
-                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
-                if r2 >= support2:
-                    continue
-                r = math.sqrt(r2)
-                fij = f_scale * kdfq(r * inv_h)
-                u0, u1, u2 = difference_from(vi0, vi1, vi2, vw, j)
-                acc += continuity_pair(m_w[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
-        drho[i] = acc
+    n_seg = 2 + half_offsets.shape[0] * parts
+    bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
+    for colour in range(2):
+        slab_groups(start_f, slabs, colour, bounds)
+        for grp in numba.prange(bounds.size - 1):
+            for t in range(bounds[grp], bounds[grp + 1]):
+                sl = colour + 2 * t
+                if colour == 0:
+                    # first writes to slabs sl and sl + 1 happen here: clear them (no extra pass)
+                    for k in range(start_f[slabs[sl]], start_f[slabs[min(sl + 2, slabs.size - 1)]]):
+                        drho[order_f[k]] = 0.0
+                for k in range(start_f[slabs[sl]], start_f[slabs[sl + 1]]):
+                    i = order_f[k]
+                    acc = 0.0
+                    ci = cell_f[i]
+                    xi0, xi1, xi2 = position(xf, i)
+                    vi0, vi1, vi2 = position(vf, i)
+                    rhat_i = rhat_f[i]
+                    m_i = m_f[i]
+                    vol_i = vol_f[i]
+                    q0, q1, ql = cell_coords(ci, ncell)
+                    base = ci - ql
+                    for seg in range(n_seg):
+                        k_lo, k_hi = half_segment(seg, k, q0, q1, ql, base, start_f, ncell, periodic, split,
+                                                  half_offsets, parts)
+                        for kk in range(k_lo, k_hi):
+                            j = order_f[kk]
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
+                            if r2 >= support2:
+                                continue
+                            fij = f_scale * kdfq(math.sqrt(r2) * inv_h)
+                            u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
+                            div = fij * (u0 * d0 + u1 * d1 + u2 * d2)
+                            gx = g[0] * d0 + g[1] * d1 + g[2] * d2
+                            fr2 = fij * r2
+                            acc += continuity_pair(m_f[j], div) + diffusion(
+                                rhat_i, rhat_f[j], vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
+                            drho[j] += continuity_pair(m_i, div) + diffusion(
+                                rhat_f[j], rhat_i, vol_i, fr2, r2, -gx, diff_coef, rho0, b, inv_gamma, eta2)
+                    for s in range(row_offsets.shape[0] * parts):
+                        c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+                        if c < 0:
+                            continue
+                        for kk in range(start_w[c], start_w[c1]):
+                            j = order_w[kk]
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
+                            if r2 >= support2:
+                                continue
+                            fij = f_scale * kdfq(math.sqrt(r2) * inv_h)
+                            u0, u1, u2 = difference_from(vi0, vi1, vi2, vw, j)
+                            acc += continuity_pair(m_w[j], fij * (u0 * d0 + u1 * d1 + u2 * d2))
+                    drho[i] += acc
 
 
 @driver
-def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
-                       ncell, periodic, split, row_offsets, parts, period, h, w_scale, kf, g, p_w, vfluid_w, wsum_w):
+def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
+                       ncell, periodic, split, row_offsets, parts, period, h, w_scale, kf, g, rho0, b, inv_gamma,
+                       p_w, vfluid_w, wsum_w, rho_w, pr_w, vslip_w):
     """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
     p_w = [Σ_f p_f W_wf + (g - a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf    [Pa]
     vfluid_w = Σ_f v_f W_wf / Σ_f W_wf (Shepard-smoothed fluid velocity) [m/s]
     wsum_w = Σ_f W_wf (0 for a wall particle out of reach of any fluid).
-    p_w is clipped at 0 (no adhesion)."""
+    p_w is clipped at 0 (no adhesion).  Then, per wall particle: ρ_w from p_w by the inverse
+    Tait law, pr_w = p_w/ρ_w², and the no-slip velocity vslip_w = 2 v_w - vfluid_w (v_w where
+    no fluid is in reach)."""
     n = xw.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
@@ -155,114 +177,136 @@ def wall_extrapolation(xw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
             p_w[w] = 0.0
             for d in range(dim):
                 vfluid_w[w, d] = 0.0
+        rho_w[w] = tait_density(p_w[w], rho0, b, inv_gamma)
+        pr_w[w] = pressure_over_rho2(p_w[w], rho_w[w])
+        for d in range(dim):
+            vslip_w[w, d] = 2.0 * vw[w, d] - vfluid_w[w, d] if ws > 0.0 else vw[w, d]
 
 
 @driver
 def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, start_w, order_w,
-                  ncell, periodic, split, row_offsets, parts, period, h, f_scale, kf, kdfq, viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
+                  ncell, periodic, split, row_offsets, half_offsets, parts, slabs, period, h, f_scale, kf, kdfq,
+                  viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
     eq. 47).  Wall particles enter with their extrapolated pressure and, for viscosity, with the
     no-slip velocity vslip_w = 2 v_wall - vfluid_w (Adami et al. 2012).  n_pairs[i] counts the
     neighbours inside the support (for interactions-per-second figures).
-    Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state)."""
+    Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state).
+    Fluid pairs are visited once: the terms are evaluated per unit neighbour mass (C_ij) and
+    a_i += m_j C_ij, a_j -= m_i C_ij, so fluid-fluid momentum is conserved to round-off."""
     n = xf.shape[0]
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
-    for i in numba.prange(n):
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        npair = 0
-        rho_i = rho_f[i]
-        pr_i = pr_f[i]
-        clump_i = anticlump_coefficient(pr_i, clump_neg, clump_pos)
-        ci = cell_f[i]
-        xi0, xi1, xi2 = position(xf, i)
-        vi0, vi1, vi2 = position(vf, i)
-        q0, q1, ql = cell_coords(ci, ncell)
-        for s in range(row_offsets.shape[0] * parts):
-            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
-            if c < 0:
-                continue
-            for k in range(start_f[c], start_f[c1]):
-                j = order_f[k]
-                if j == i:
-                    continue
-                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
-                if r2 >= support2:
-                    continue
-                npair += 1
-                r = math.sqrt(r2)
-                q = r * inv_h
-                fij = f_scale * kdfq(q)
-                rij = (clump_i + anticlump_coefficient(pr_f[j], clump_neg, clump_pos)) * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_f[j], pr_i, pr_f[j], rij)
-                u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
-                cv, cw2 = viscosity(m_f[j], mu, mu, rho_i, rho_f[j], fij * r2, r2,
-                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
-                cw += cw2
-                a0 += cw * fij * d0 + cv * u0
-                a1 += cw * fij * d1 + cv * u1
-                a2 += cw * fij * d2 + cv * u2
-            # wall neighbours: the same pair sum with the wall arrays (written out again on purpose:
-            # factoring both bodies into one kernel measured 9% slower per particle-step)
-            for k in range(start_w[c], start_w[c1]):
-                j = order_w[k]
-                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
-                if r2 >= support2:
-                    continue
-                npair += 1
-                r = math.sqrt(r2)
-                q = r * inv_h
-                fij = f_scale * kdfq(q)
-                rij = (clump_i + anticlump_coefficient(pr_w[j], clump_neg, clump_pos)) * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
-                u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
-                cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
-                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
-                cw += cw2
-                a0 += cw * fij * d0 + cv * u0
-                a1 += cw * fij * d1 + cv * u1
-                a2 += cw * fij * d2 + cv * u2
-        acc[i, 0] = a0 + g[0] + ext_acc[i, 0]
-        acc[i, 1] = a1 + g[1] + ext_acc[i, 1]
-        if dim == 3:
-            acc[i, 2] = a2 + g[2] + ext_acc[i, 2]
-        n_pairs[i] = npair
+    n_seg = 2 + half_offsets.shape[0] * parts
+    bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
+    for colour in range(2):
+        slab_groups(start_f, slabs, colour, bounds)
+        for grp in numba.prange(bounds.size - 1):
+            for t in range(bounds[grp], bounds[grp + 1]):
+                sl = colour + 2 * t
+                if colour == 0:
+                    # first writes to slabs sl and sl + 1 happen here: clear them (no extra pass)
+                    for k in range(start_f[slabs[sl]], start_f[slabs[min(sl + 2, slabs.size - 1)]]):
+                        i = order_f[k]
+                        for d in range(dim):
+                            acc[i, d] = 0.0
+                        n_pairs[i] = 0
+                for k in range(start_f[slabs[sl]], start_f[slabs[sl + 1]]):
+                    i = order_f[k]
+                    a0 = g[0] + ext_acc[i, 0]
+                    a1 = g[1] + ext_acc[i, 1]
+                    a2 = 0.0
+                    if dim == 3:
+                        a2 = g[2] + ext_acc[i, 2]
+                    npair = 0
+                    m_i = m_f[i]
+                    rho_i = rho_f[i]
+                    pr_i = pr_f[i]
+                    clump_i = anticlump_coefficient(pr_i, clump_neg, clump_pos)
+                    ci = cell_f[i]
+                    xi0, xi1, xi2 = position(xf, i)
+                    vi0, vi1, vi2 = position(vf, i)
+                    q0, q1, ql = cell_coords(ci, ncell)
+                    base = ci - ql
+                    for seg in range(n_seg):
+                        k_lo, k_hi = half_segment(seg, k, q0, q1, ql, base, start_f, ncell, periodic, split,
+                                                  half_offsets, parts)
+                        for kk in range(k_lo, k_hi):
+                            j = order_f[kk]
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
+                            if r2 >= support2:
+                                continue
+                            npair += 1
+                            n_pairs[j] += 1
+                            r = math.sqrt(r2)
+                            q = r * inv_h
+                            fij = f_scale * kdfq(q)
+                            rc = clump_i + anticlump_coefficient(pr_f[j], clump_neg, clump_pos)
+                            rij = 0.0
+                            if rc > 0.0:
+                                rij = rc * clump(kf(q), inv_f_dp, clump_n)
+                            cw = pressure_pair(1.0, pr_i, pr_f[j], rij)
+                            u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
+                            cv, cw2 = viscosity(1.0, mu, mu, rho_i, rho_f[j], fij * r2, r2,
+                                                u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
+                            cw = (cw + cw2) * fij
+                            c0 = cw * d0 + cv * u0
+                            c1 = cw * d1 + cv * u1
+                            m_j = m_f[j]
+                            a0 += m_j * c0
+                            a1 += m_j * c1
+                            acc[j, 0] -= m_i * c0
+                            acc[j, 1] -= m_i * c1
+                            if dim == 3:
+                                c2 = cw * d2 + cv * u2
+                                a2 += m_j * c2
+                                acc[j, 2] -= m_i * c2
+                    # wall neighbours: gathered over the full stencil (walls take no reaction here)
+                    for s in range(row_offsets.shape[0] * parts):
+                        c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+                        if c < 0:
+                            continue
+                        for kk in range(start_w[c], start_w[c1]):
+                            j = order_w[kk]
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
+                            if r2 >= support2:
+                                continue
+                            npair += 1
+                            r = math.sqrt(r2)
+                            q = r * inv_h
+                            fij = f_scale * kdfq(q)
+                            rc = clump_i + anticlump_coefficient(pr_w[j], clump_neg, clump_pos)
+                            rij = 0.0
+                            if rc > 0.0:
+                                rij = rc * clump(kf(q), inv_f_dp, clump_n)
+                            cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
+                            u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
+                            cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
+                                                u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
+                            cw = (cw + cw2) * fij
+                            a0 += cw * d0 + cv * u0
+                            a1 += cw * d1 + cv * u1
+                            a2 += cw * d2 + cv * u2
+                    acc[i, 0] += a0
+                    acc[i, 1] += a1
+                    if dim == 3:
+                        acc[i, 2] += a2
+                    n_pairs[i] += npair
 
 
 # ---------------------------------------------------------------- per-particle drivers
 @cached_driver
-def particle_state(rhat, eps, m, rho0, b, gamma, p, rho, pr, vol):
-    """Per-particle quantities of one step: p = Tait(ρ̂/ε) (eq. 46) [Pa], ρ = ρ̂/ε, pr = p/ρ̂²,
-    vol = m/ρ̂ [m^d]."""
+def particle_state(rhat, drho, dt, eps, m, rho0, b, gamma, p, rho, pr, vol):
+    """Advance the density, ρ̂ += dt dρ̂/dt (dt = 0: leave it), then the per-particle quantities
+    of the step: p = Tait(ρ̂/ε) (eq. 46) [Pa], ρ = ρ̂/ε, pr = p/ρ̂², vol = m/ρ̂ [m^d]."""
     for i in numba.prange(rhat.size):
+        if dt != 0.0:
+            rhat[i] += dt * drho[i]
         rho[i] = rhat[i] / eps[i]
         p[i] = tait_pressure(rho[i], rho0, b, gamma)
         pr[i] = pressure_over_rho2(p[i], rhat[i])
         vol[i] = m[i] / rhat[i]
-
-
-@cached_driver
-def wall_state(p, rho0, b, inv_gamma, rho, pr):
-    """Wall particles: ρ from p by the inverse Tait law [kg/m^d], pr = p/ρ²."""
-    for i in numba.prange(p.size):
-        rho[i] = tait_density(p[i], rho0, b, inv_gamma)
-        pr[i] = pressure_over_rho2(p[i], rho[i])
-
-
-@cached_driver
-def no_slip_velocity(v_wall, vfluid, wsum, vslip):
-    """vslip_w = 2 v_wall - vfluid_w where fluid is in reach, else v_wall (Adami et al. 2012)."""
-    n, dim = v_wall.shape
-    for w in numba.prange(n):
-        for d in range(dim):
-            if wsum[w] > 0.0:
-                vslip[w, d] = 2.0 * v_wall[w, d] - vfluid[w, d]
-            else:
-                vslip[w, d] = v_wall[w, d]
-

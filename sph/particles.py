@@ -2,9 +2,37 @@
 
 Every per-particle array is registered by name with its units and a short description; the set
 permutes all of them together (re-sort by cell) and hands them to output and checkpoints by name.
-Vectors are (N, dim) float64, scalars (N,) float64, ids int64.
+Vectors are (N, dim) float64, scalars (N,) float64, ids and block indices int32.
 """
 import numpy as np
+
+from sph.jit import serial
+
+
+@serial
+def permute_rows(a, order, done):
+    """a[k] <- a[order[k]] for every row k, in place, by following the cycles of the
+    permutation (`done`: scratch flags, one byte per row)."""
+    n, width = a.shape
+    saved = np.empty(width, dtype=a.dtype)
+    done[:] = False
+    for k0 in range(n):
+        if done[k0] or order[k0] == k0:
+            done[k0] = True
+            continue
+        for d in range(width):
+            saved[d] = a[k0, d]
+        k = k0
+        while True:
+            done[k] = True
+            src = order[k]
+            if src == k0:
+                for d in range(width):
+                    a[k, d] = saved[d]
+                break
+            for d in range(width):
+                a[k, d] = a[src, d]
+            k = src
 
 
 class ArraySpec:
@@ -36,9 +64,12 @@ class ParticleSet:
         return {name: getattr(self, name) for name in self.specs}
 
     def permute(self, order):
-        """Reorder every registered array by `order` (new[k] = old[order[k]])."""
+        """Reorder every registered array in place by `order` (new[k] = old[order[k]]); no
+        copy of any array is made, so re-sorting does not raise the peak memory."""
+        done = np.empty(self.n, dtype=np.bool_)
         for name in self.specs:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+            a = getattr(self, name)
+            permute_rows(a.reshape(a.shape[0], int(np.prod(a.shape[1:]))), order, done)
 
     def nbytes(self):
         return sum(a.nbytes for a in self.arrays().values())
@@ -49,7 +80,7 @@ def _s(name, units, doc, **kw):
 
 
 FLUID_ARRAYS = [
-    _s("id", "-", "particle id, unique over all sets, stable under re-sorting", dtype=np.int64),
+    _s("id", "-", "particle id, unique over all sets, stable under re-sorting", dtype=np.int32),
     _s("x", "m", "position", vector=True),
     _s("v", "m/s", "velocity", vector=True),
     _s("acc", "m/s^2", "acceleration dv/dt at the current time level", vector=True),
@@ -66,12 +97,12 @@ FLUID_ARRAYS = [
 ]
 
 BOUNDARY_ARRAYS = [
-    _s("id", "-", "particle id", dtype=np.int64),
+    _s("id", "-", "particle id", dtype=np.int32),
     _s("x", "m", "position", vector=True),
     _s("v", "m/s", "prescribed wall velocity", vector=True),
     _s("a", "m/s^2", "prescribed wall acceleration", vector=True),
     _s("x0", "m", "position at t = 0 (moving walls follow x0 + displacement(t))", vector=True),
-    _s("block", "-", "index of the wall block the particle belongs to", dtype=np.int64),
+    _s("block", "-", "index of the wall block the particle belongs to", dtype=np.int32),
     _s("m", "kg (per unit thickness in 2D)", "mass ρ0 Δx^d"),
     _s("p", "Pa", "extrapolated wall pressure (Adami et al. 2012)"),
     _s("rho", "kg/m^d", "density from p by the inverse EOS"),

@@ -79,7 +79,8 @@ class Timers:
 
 
 class FluidSolver:
-    """WCSPH solver state and step.  `fluid`, `walls` are ParticleSets; `t` [s], `step_count`."""
+    """WCSPH solver state and step.  `fluid`, `walls` are ParticleSets; `t` [s], `step_count`.
+    The solver takes ownership of fluid_x, fluid_rho and fluid_v (it integrates them in place)."""
 
     def __init__(self, cfg, fluid_x, fluid_rho, fluid_v, walls):
         self.cfg = cfg
@@ -115,10 +116,12 @@ class FluidSolver:
         n = x.shape[0]
         f = fluid_set(cfg.dim, n)
         f.id[:] = np.arange(n)
-        f.x[:] = x
-        f.v[:] = v
-        f.rhat[:] = rho
-        f.m[:] = rho * self.vol0          # consistent volume Δx^d per particle
+        # the solver takes ownership of the initial arrays (no copies: memory per particle is
+        # what the solver holds, also while it is being built)
+        f.x = np.ascontiguousarray(x, dtype=np.float64).reshape(n, cfg.dim)
+        f.v = np.ascontiguousarray(v, dtype=np.float64).reshape(n, cfg.dim)
+        f.rhat = np.ascontiguousarray(rho, dtype=np.float64).reshape(n)
+        np.multiply(f.rhat, self.vol0, out=f.m)    # consistent volume Δx^d per particle
         self.fluid = f
 
     def _build_walls(self, blocks):
@@ -173,19 +176,21 @@ class FluidSolver:
         self._pressure_and_walls()
         self._momentum()
 
-    def _pressure_and_walls(self):
+    def _pressure_and_walls(self, dt=0.0):
+        """ρ̂ += dt dρ̂/dt (dt = 0 at evaluate), EOS, then the wall boundary state."""
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.particle_state(f.rhat, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr, f.vol)
+        pair_loops.particle_state(f.rhat, f.drho, dt, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr,
+                                  f.vol)
         self.timers.add("eos", time.perf_counter() - tic)
         tic = time.perf_counter()
         if w.n:
-            pair_loops.wall_extrapolation(w.x, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
-                                          self.cell_f.start, self.cell_f.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts,
-                                          self.grid.period, cfg.h, k.w_scale, k.f, self.g3,
-                                          w.p, w.vfluid, w.wsum)
-            pair_loops.wall_state(w.p, cfg.rho0, cfg.b, 1.0 / cfg.gamma, w.rho, w.pr)
-            pair_loops.no_slip_velocity(w.v, w.vfluid, w.wsum, w.vslip)
+            g = self.grid
+            pair_loops.wall_extrapolation(w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
+                                          self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
+                                          g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
+                                          cfg.rho0, cfg.b, 1.0 / cfg.gamma,
+                                          w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip)
         self.timers.add("boundary", time.perf_counter() - tic)
 
     def _momentum(self):
@@ -194,18 +199,22 @@ class FluidSolver:
         pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
                                  w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
-                                 self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h, k.f_scale, k.f, k.dfq,
+                                 *self._grid_args(), cfg.h, k.f_scale, k.f, k.dfq,
                                  self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
                                  cfg.clump_eps_pos, self.alpha_c_h,
                                  self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
+
+    def _grid_args(self):
+        g = self.grid
+        return g.ncell, g.periodic, g.split, g.row_offsets, g.half_row_offsets, g.parts, g.slabs, g.period
 
     def _continuity(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
                                    self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
-                                   self.cell_w.order, self.grid.ncell, self.grid.periodic, self.grid.split, self.grid.row_offsets, self.grid.parts, self.grid.period, cfg.h,
+                                   self.cell_w.order, *self._grid_args(), cfg.h,
                                    k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
                                    1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
         self.timers.add("continuity", time.perf_counter() - tic)
@@ -238,8 +247,7 @@ class FluidSolver:
         """Advance from t to t + dt (KDK, sph/integrator.py)."""
         cfg, f, w = self.cfg, self.fluid, self.walls
         tic = time.perf_counter()
-        integrator.kick(f.v, f.acc, 0.5 * dt)
-        integrator.drift(f.x, f.v, dt, self.grid.lo, self.grid.period)
+        integrator.kick_drift(f.x, f.v, f.acc, 0.5 * dt, dt, self.grid.lo, self.grid.period)
         self.t += dt
         self.step_count += 1
         self.dt = dt
@@ -254,10 +262,7 @@ class FluidSolver:
             self.cell_w.update(w.x)
         self.timers.add("neighbours", time.perf_counter() - tic)
         self._continuity()
-        tic = time.perf_counter()
-        integrator.advance_density(f.rhat, f.drho, dt)
-        self.timers.add("integrate", time.perf_counter() - tic)
-        self._pressure_and_walls()
+        self._pressure_and_walls(dt)
         self._momentum()
         self.pair_count += int(f.n_pairs.sum())
         tic = time.perf_counter()

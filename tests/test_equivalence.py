@@ -89,7 +89,8 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
 
 
 def test_threads_do_not_change_results(rng):
-    """Gather-only loops: 1 and 2 threads give bit-identical accelerations."""
+    """Slabs are fixed by the grid and each is summed serially in a fixed order, so 1 and 2
+    threads give bit-identical accelerations."""
     import numba
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 threads (NUMBA_NUM_THREADS < 2 here)")
@@ -102,3 +103,34 @@ def test_threads_do_not_change_results(rng):
     s.evaluate()
     numba.set_num_threads(n0)
     np.testing.assert_array_equal(a1, s.fluid.acc)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fluid_pair_forces_conserve_momentum(rng, dim):
+    """Without walls, gravity or external forces the pair forces are equal and opposite:
+    Σ m_i a_i = 0 to round-off (each pair is evaluated once and applied to both particles)."""
+    dx = 0.01
+    x = lattice_points(np.zeros(dim), np.full(dim, 0.1), dx)
+    x += rng.uniform(-0.3, 0.3, x.shape) * dx
+    cfg = SPHConfig(dim=dim, dx=dx, h=1.3 * dx, domain_lo=np.full(dim, -0.02), domain_hi=np.full(dim, 0.12),
+                    periodic=(False,) * dim, sound_speed=15.0, gravity=np.zeros(dim), viscosity="morris",
+                    artificial_alpha=0.1, clump="monaghan")
+    rho = 1000.0 * (1 + rng.uniform(-0.02, 0.01, x.shape[0]))    # some negative pressures: anti-clump on
+    s = FluidSolver(cfg, x, rho, rng.normal(0, 0.3, x.shape), [])
+    force = s.fluid.m[:, None] * s.fluid.acc
+    scale = np.abs(force).sum(axis=0)
+    np.testing.assert_array_less(np.abs(force.sum(axis=0)), 1e-13 * scale)
+
+
+def test_in_place_permutation_equals_fancy_indexing(rng):
+    """ParticleSet.permute (cycle-following, no copies) equals new = old[order] for every array."""
+    from sph.particles import fluid_set
+    ps = fluid_set(3, 1000)
+    ref = {}
+    for name, a in ps.arrays().items():
+        a[...] = rng.integers(0, 10**6, a.shape).astype(a.dtype)
+    order = rng.permutation(1000).astype(np.int32)
+    ref = {name: a[order].copy() for name, a in ps.arrays().items()}
+    ps.permute(order)
+    for name, a in ps.arrays().items():
+        np.testing.assert_array_equal(a, ref[name], err_msg=name)

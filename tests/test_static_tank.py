@@ -5,21 +5,35 @@ from conftest import case, run_scene
 
 
 def test_hydrostatic_pressure_after_settling(tmp_path):
-    run = run_scene(case("static_tank_2d.yaml"), tmp_path)
+    """Layer-averaged pressure, time-averaged over t = 0.5 .. 1 s, within 2% of ρ g (H - y).
+    The released lattice rings acoustically (a global compression mode of period ~0.03 s
+    whose instantaneous layer error swings by about ±6% and decays slowly), so a single
+    snapshot measures the phase of that mode, not the settled state: the test averages over
+    ~17 periods (sampled every 20 steps, ~25 samples per period)."""
+    run = run_scene(case("static_tank_2d.yaml"), tmp_path, ["time.end=0.5"])
     s = run.solver
     f = s.fluid
     H, rho0, g = 0.2, 1000.0, 9.81
-    depth = H - f.x[:, 1]
-    # bin-average over layers 2 dx thick, away from the surface (depth >= 0.1 H)
+    # layers 2 dx thick, away from the surface (depth >= 0.1 H)
     edges = np.arange(0.1 * H, H, 2 * s.cfg.dx)
-    idx = np.digitize(depth, edges)
-    worst = 0.0
-    for k in range(1, len(edges)):
-        sel = idx == k
-        p_mean = f.p[sel].mean()
-        p_exact = rho0 * g * depth[sel].mean()
-        worst = max(worst, abs(p_mean - p_exact) / p_exact)
-    assert worst < 0.02, f"worst layer-averaged pressure error {worst:.4f}"
+    p_sum = np.zeros(len(edges) - 1)
+    exact_sum = np.zeros(len(edges) - 1)
+    samples = 0
+    while s.t < 1.0:
+        dt, _, _ = s.next_dt()
+        s.step(dt)
+        s.check()
+        if s.step_count % 20 == 0:
+            depth = H - f.x[:, 1]
+            idx = np.digitize(depth, edges)
+            for k in range(1, len(edges)):
+                sel = idx == k
+                p_sum[k - 1] += f.p[sel].mean()
+                exact_sum[k - 1] += rho0 * g * depth[sel].mean()
+            samples += 1
+    assert samples > 300
+    err = np.abs(p_sum - exact_sum) / exact_sum
+    assert err.max() < 0.02, f"worst time-averaged layer pressure error {err.max():.4f}"
     # the fluid is nearly at rest (what moves is the re-packing of the square start lattice:
     # measured rms speed 1.5% of sqrt(gH) at t = 1 s) and never left the tank
     rms = np.sqrt((f.v ** 2).sum(axis=1).mean())
