@@ -41,8 +41,10 @@ class Grid:
                     f"{(2 * self.split + 1) * radius / self.split:.6g} m long")
         self.lo, self.hi, self.ncell = lo, hi, ncell
         self.cell_size = length / ncell
-        # period per axis, 0 for a non-periodic axis (drivers test `period[k] > 0`)
-        self.period = np.where(self.periodic, length, 0.0)
+        # period per axis, 0 for a non-periodic axis (drivers test `period[k] > 0`); always
+        # three entries (0 for a missing third axis) so drivers can read them without a branch
+        self.period = np.zeros(3)
+        self.period[:self.dim] = np.where(self.periodic, length, 0.0)
         self.ncells = int(np.prod(ncell))
         # offsets of the neighbour rows on the leading axes, (n_rows, 2); o1 = 0 in 2D
         reach = np.arange(-self.split, self.split + 1)

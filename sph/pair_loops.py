@@ -29,19 +29,21 @@ def position(x, i):
 
 
 @kernel
-def separation_from(a0, a1, a2, y, j, period):
-    """(a - y_j) with minimum image on periodic axes; returns (d0, d1, d2, r²)."""
+def separation_from(a0, a1, a2, y, j, p0, p1, p2):
+    """(a - y_j) with minimum image on periodic axes (period p_k > 0, 0 = not periodic);
+    returns (d0, d1, d2, r²).  The periods are scalars so the compiler keeps them in registers
+    (an array read inside a loop that also writes arrays is reloaded every iteration)."""
     d0 = a0 - y[j, 0]
-    if period[0] > 0.0:
-        d0 -= period[0] * math.floor(d0 / period[0] + 0.5)
+    if p0 > 0.0:
+        d0 -= p0 * math.floor(d0 / p0 + 0.5)
     d1 = a1 - y[j, 1]
-    if period[1] > 0.0:
-        d1 -= period[1] * math.floor(d1 / period[1] + 0.5)
+    if p1 > 0.0:
+        d1 -= p1 * math.floor(d1 / p1 + 0.5)
     d2 = 0.0
     if y.shape[1] == 3:
         d2 = a2 - y[j, 2]
-        if period[2] > 0.0:
-            d2 -= period[2] * math.floor(d2 / period[2] + 0.5)
+        if p2 > 0.0:
+            d2 -= p2 * math.floor(d2 / p2 + 0.5)
     return d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2
 
 
@@ -65,6 +67,8 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
+    p0, p1, p2 = period[0], period[1], period[2]
+    g0, g1, g2 = g[0], g[1], g[2]
     n_seg = 2 + half_offsets.shape[0] * parts
     bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
     for colour in range(2):
@@ -92,13 +96,13 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                                                   half_offsets, parts)
                         for kk in range(k_lo, k_hi):
                             j = order_f[kk]
-                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, p0, p1, p2)
                             if r2 >= support2:
                                 continue
                             fij = f_scale * kdfq(math.sqrt(r2) * inv_h)
                             u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                             div = fij * (u0 * d0 + u1 * d1 + u2 * d2)
-                            gx = g[0] * d0 + g[1] * d1 + g[2] * d2
+                            gx = g0 * d0 + g1 * d1 + g2 * d2
                             fr2 = fij * r2
                             acc += continuity_pair(m_f[j], div) + diffusion(
                                 rhat_i, rhat_f[j], vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
@@ -110,7 +114,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                             continue
                         for kk in range(start_w[c], start_w[c1]):
                             j = order_w[kk]
-                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, p0, p1, p2)
                             if r2 >= support2:
                                 continue
                             fij = f_scale * kdfq(math.sqrt(r2) * inv_h)
@@ -133,6 +137,7 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
     n = xw.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
+    p0, p1, p2 = period[0], period[1], period[2]
     dim = xw.shape[1]
     for w in numba.prange(n):
         ws = 0.0
@@ -154,7 +159,7 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
                 continue
             for k in range(start_f[c], start_f[c1]):
                 j = order_f[k]
-                d0, d1, d2, r2 = separation_from(xw0, xw1, xw2, xf, j, period)
+                d0, d1, d2, r2 = separation_from(xw0, xw1, xw2, xf, j, p0, p1, p2)
                 if r2 >= support2:
                     continue
                 wwf = w_scale * kf(math.sqrt(r2) * inv_h)
@@ -201,6 +206,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
+    p0, p1, p2 = period[0], period[1], period[2]
     n_seg = 2 + half_offsets.shape[0] * parts
     bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
     for colour in range(2):
@@ -237,7 +243,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                                                   half_offsets, parts)
                         for kk in range(k_lo, k_hi):
                             j = order_f[kk]
-                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, period)
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xf, j, p0, p1, p2)
                             if r2 >= support2:
                                 continue
                             npair += 1
@@ -272,7 +278,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                             continue
                         for kk in range(start_w[c], start_w[c1]):
                             j = order_w[kk]
-                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, period)
+                            d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, j, p0, p1, p2)
                             if r2 >= support2:
                                 continue
                             npair += 1
