@@ -1,15 +1,21 @@
 """Pair-loop drivers: the only `prange` loops of the SPH solver.  They hold no physics: each
 visits the neighbours of every particle through the cell lists and sums the pair terms it was
-given (sph/terms.py, sph/kernels.py) as first-class function arguments.  Every loop gathers into
-the particle it owns (i) — no scatter, no races, and the result does not depend on the number of
-threads.
+given (sph/terms.py, sph/kernels.py) as function arguments (sph.jit.specialise fixes them per
+scene so the compiled driver is cached).
+
+Continuity and momentum visit each fluid–fluid pair once (the half stencil of
+cell_list.half_segment) and add the term to both particles.  The scatter to the partner is
+race-free without buffers: the grid's slabs along axis 0 (Grid.slabs) are processed in two
+colours, and a particle's half stencil reaches only its own slab and the next, so slabs of one
+colour never write the same particle.  Each slab is summed serially in a fixed order, so the
+result does not depend on the number of threads.  Fluid–wall pairs and the wall extrapolation
+are gathers (the particle being updated owns the sum).
 
 Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles.
 Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
-on one Grid (`ncell`, `periodic`, `split`, `row_offsets`, `parts`: see cell_list.py)
-and `period` (per axis, 0 = not periodic).
-"""
-import math
+on one Grid (`ncell`, `periodic`, `split`, `row_offsets`, `half_offsets`, `parts`, `slabs`: see
+cell_list.py) and `period` (three entries, 0 = not periodic).
+"""import math
 
 import numba
 import numpy as np
@@ -58,19 +64,19 @@ def difference_from(a0, a1, a2, w, j):
 @driver
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, start_w, order_w,
-                    ncell, periodic, split, row_offsets, half_offsets, parts, slabs, period, h, f_scale, kdfq,
+                    ncell, periodic, split, row_offsets, half_offsets, parts, slabs, bounds, period, h, f_scale, kdfq,
                     diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
     density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed).
     Fluid pairs are visited once (half stencil) and added to both particles; see the module
-    docstring for why this is race-free and independent of the thread count."""
+    docstring for why this is race-free and independent of the thread count.  bounds: scratch
+    of (number of threads + 1) entries for the per-thread slab groups."""
     n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
     g0, g1, g2 = g[0], g[1], g[2]
     n_seg = 2 + half_offsets.shape[0] * parts
-    bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
     for colour in range(2):
         slab_groups(start_f, slabs, colour, bounds)
         for grp in numba.prange(bounds.size - 1):
@@ -191,7 +197,7 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
 @driver
 def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, start_w, order_w,
-                  ncell, periodic, split, row_offsets, half_offsets, parts, slabs, period, h, f_scale, kf, kdfq,
+                  ncell, periodic, split, row_offsets, half_offsets, parts, slabs, bounds, period, h, f_scale, kf, kdfq,
                   viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
                   alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
@@ -208,7 +214,6 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
     n_seg = 2 + half_offsets.shape[0] * parts
-    bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
     for colour in range(2):
         slab_groups(start_f, slabs, colour, bounds)
         for grp in numba.prange(bounds.size - 1):

@@ -36,9 +36,10 @@ def permute_rows(a, order, done):
 
 
 class ArraySpec:
-    def __init__(self, name, units, doc, vector=False, dtype=np.float64):
+    def __init__(self, name, units, doc, vector=False, dtype=np.float64, trailing=()):
         self.name, self.units, self.doc = name, units, doc
         self.vector, self.dtype = vector, dtype
+        self.trailing = tuple(trailing)      # extra per-particle shape, e.g. (slots, 3)
 
 
 class ParticleSet:
@@ -52,7 +53,7 @@ class ParticleSet:
 
     def add(self, spec, n=None):
         n = self.n if n is None else n
-        shape = (n, self.dim) if spec.vector else (n,)
+        shape = (n, self.dim) if spec.vector else (n,) + spec.trailing
         self.specs[spec.name] = spec
         setattr(self, spec.name, np.zeros(shape, dtype=spec.dtype))
 

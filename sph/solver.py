@@ -7,11 +7,13 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from sph import integrator, pair_loops, stability, terms
 from sph.boundaries import make_motion
 from sph.cell_list import CellList, Grid
+from sph.jit import specialise
 from sph.kernels import Kernel
 from sph.particles import boundary_set, fluid_set
 
@@ -97,6 +99,12 @@ class FluidSolver:
         self.diffusion = DIFFUSION[cfg.diffusion]
         self.viscosity = VISCOSITY[(cfg.viscosity, cfg.artificial_alpha > 0.0)]
         self.clump = CLUMP[cfg.clump]
+        # the pair drivers with these terms fixed, compiled once per combination and cached
+        k = self.kernel
+        self._continuity_rate = specialise(pair_loops.continuity_rate, kdfq=k.dfq, diffusion=self.diffusion)
+        self._momentum_rate = specialise(pair_loops.momentum_rate, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
+                                         clump=self.clump)
+        self._wall_extrapolation = specialise(pair_loops.wall_extrapolation, kf=k.f)
         self.inv_f_dp = 1.0 / self.kernel.f.py_func(cfg.dx / cfg.h)
         self.eta2 = 0.01 * cfg.h**2
         self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h
@@ -186,7 +194,7 @@ class FluidSolver:
         tic = time.perf_counter()
         if w.n:
             g = self.grid
-            pair_loops.wall_extrapolation(w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
+            self._wall_extrapolation(w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
                                           self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
                                           g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
                                           cfg.rho0, cfg.b, 1.0 / cfg.gamma,
@@ -196,7 +204,7 @@ class FluidSolver:
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
+        self._momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
                                  self.cell_f.start, self.cell_f.order,
                                  w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
                                  *self._grid_args(), cfg.h, k.f_scale, k.f, k.dfq,
@@ -207,12 +215,14 @@ class FluidSolver:
 
     def _grid_args(self):
         g = self.grid
-        return g.ncell, g.periodic, g.split, g.row_offsets, g.half_row_offsets, g.parts, g.slabs, g.period
+        # one slab group per thread (cell_list.slab_groups); the grouping never changes results
+        bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
+        return g.ncell, g.periodic, g.split, g.row_offsets, g.half_row_offsets, g.parts, g.slabs, bounds, g.period
 
     def _continuity(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
-        pair_loops.continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
+        self._continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
                                    self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
                                    self.cell_w.order, *self._grid_args(), cfg.h,
                                    k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
