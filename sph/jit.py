@@ -100,8 +100,11 @@ def specialise(fn, **terms):
     mod_name = f"sphdem_{py.__name__}_{tag}"
     root = os.environ.get("SPHDEM_DRIVER_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "sphdem", "drivers")
-    os.makedirs(root, exist_ok=True)
     path = os.path.join(root, mod_name + ".py")
+    try:
+        os.makedirs(root, exist_ok=True)
+    except OSError:
+        return fn               # no writable cache directory: compile per process instead
     if not os.path.exists(path):
         # written once (never rewritten: a new mtime would invalidate numba's cache)
         fd, tmp = tempfile.mkstemp(dir=root, suffix=".tmp")

@@ -15,7 +15,8 @@ Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particle
 Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
 on one Grid (`ncell`, `periodic`, `split`, `row_offsets`, `half_offsets`, `parts`, `slabs`: see
 cell_list.py) and `period` (three entries, 0 = not periodic).
-"""import math
+"""
+import math
 
 import numba
 import numpy as np
