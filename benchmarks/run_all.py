@@ -38,9 +38,10 @@ def main():
             mine = [r for r in ours["rows"] if r["target_particles"] == 20000 and r["threads"] == th][0]
             out = os.path.join(RES, f"pysph_dam_break_{th}thread.json")
             # t_f = 0.35 s: PySPH 1.0b2's dam break goes unstable near 0.4 s at this resolution
-            # (benchmarks/peers/README.md); its per-step cost is stationary before that
+            # (benchmarks/peers/README.md); its per-step cost is stationary before that.
+            # --repeat 2 keeps the faster of two runs (host noise), as ours keeps a median block
             run([sys.executable, os.path.join(HERE, "peers", "pysph_dam_break.py"), "--particles",
-                 str(mine["particles"]), "--threads", str(th), "--tf", "0.35", "--json", out], check=True)
+                 str(mine["particles"]), "--threads", str(th), "--tf", "0.35", "--repeat", "2", "--json", out], check=True)
             peer = json.load(open(out))
             lines.append(f"| {th} | {peer['particles_total']} / {mine['particles']} | {peer['ns_per_particle_step']:.0f} | "
                          f"{mine['ns_per_particle_step']:.0f} | {peer['ns_per_particle_step'] / mine['ns_per_particle_step']:.2f}x |")

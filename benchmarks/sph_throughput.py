@@ -2,8 +2,8 @@
 RSS and cold-start compile time at ~20k, 80k and 300k particles (fluid + boundary), 1 and 2 threads.
 
 Each measurement runs in its own process (so RSS and compile time are its own).  A run times
-`--steps` steps after a warm-up of 20 steps; the cold-start figure is the time from import to the
-end of the first step with an empty numba cache.  Results: benchmarks/results/sph_throughput.{json,md}.
+`--steps` steps after a warm-up of 20 steps, in blocks of 20, and reports the median block; the
+cold-start figure is the time from import to the end of the first step with an empty numba cache.  Results: benchmarks/results/sph_throughput.{json,md}.
 
     python benchmarks/sph_throughput.py [--sizes 20000 80000 300000] [--threads 1 2] [--steps 200]
 """
@@ -49,18 +49,28 @@ def child(args):
         dt, _, _ = s.next_dt()
         s.step(dt)
     s.timers.total.clear()
+    # timed in blocks of 20 steps; the figure is the median block (this machine's timings are
+    # noisy: single blocks vary by +-30% when the host is busy), total wall kept for the shares
+    blocks = []
     tic = time.perf_counter()
-    for _ in range(args.steps):
+    for k in range(args.steps):
+        if k % 20 == 0:
+            t_block = time.perf_counter()
         dt, _, _ = s.next_dt()
         s.step(dt)
         s.check()
+        if k % 20 == 19:
+            blocks.append((time.perf_counter() - t_block) / 20)
     wall = time.perf_counter() - tic
+    import statistics
+    per_step = statistics.median(blocks) if blocks else wall / args.steps
     import resource
     n = s.fluid.n + s.walls.n
     pairs = int(s.fluid.n_pairs.sum())
     print(json.dumps({"particles": n, "fluid": s.fluid.n, "boundary": s.walls.n, "threads": args.threads,
-                      "steps": args.steps, "wall_s": wall, "ns_per_particle_step": 1e9 * wall / (n * args.steps),
-                      "pair_interactions_per_s": pairs * args.steps / wall, "pairs_per_fluid_particle": pairs / s.fluid.n,
+                      "steps": args.steps, "wall_s": wall, "ns_per_particle_step": 1e9 * per_step / n,
+                      "ns_per_particle_step_blocks": [1e9 * b / n for b in blocks],
+                      "pair_interactions_per_s": pairs / per_step, "pairs_per_fluid_particle": pairs / s.fluid.n,
                       "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
                       "startup_to_first_step_s": cold,
                       "stage_share": {k: v / wall for k, v in sorted(s.timers.total.items(), key=lambda kv: -kv[1])}}))

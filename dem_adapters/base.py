@@ -1,0 +1,129 @@
+"""The DEM adapter contract: what the coupler may ask of any DEM engine (reference, LIGGGHTS,
+YADE, the scripted fake).  Plain numpy arrays keyed by particle id — engines reorder their own
+arrays, so every array handed across carries or follows `ids`.
+
+Units are SI throughout; in 2D a particle is a disc of unit thickness (PFC2D), so masses are
+per metre of thickness [kg/m], forces [N/m], moments of inertia [kg m²/m].  Angular quantities
+have one component in 2D (about z) and three in 3D.
+
+Time levels (leapfrog, as PFC): `state()` gives positions at t^n and velocities at t^{n-1/2}
+(the last half step), which is what the coupler reads before it computes fluid forces for the
+step t^n -> t^{n+1}.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# particle kinds
+FREE = 0          # a free solid particle (sediment, debris)
+STRUCTURE = 1     # a particle of a bonded structure
+
+# bond failure modes (break log)
+TENSION = 1
+SHEAR = 2
+MODE_NAMES = {TENSION: "tension", SHEAR: "shear"}
+
+
+class CapabilityError(ValueError):
+    """A scene needs something the chosen engine cannot do (named, with the engines that can)."""
+
+
+@dataclass
+class Capabilities:
+    """What an engine can do; a scene that needs more fails at load time."""
+    supports_2d_discs: bool = False        # true discs of unit thickness (not plane-constrained spheres)
+    supports_3d_spheres: bool = False
+    supports_bonds: bool = False           # breakable parallel bonds
+    supports_moving_walls: bool = False
+    supports_implicit_drag: bool = False   # re-evaluates β (u_f - v) at every sub-step
+    supports_checkpoint: bool = False
+    supports_mpi: bool = False
+
+
+@dataclass
+class DEMState:
+    """Snapshot of the particles (arrays aligned with `id`)."""
+    id: np.ndarray           # (N,) int32
+    x: np.ndarray            # (N, dim) m
+    v: np.ndarray            # (N, dim) m/s
+    omega: np.ndarray        # (N, 1 | 3) rad/s
+    radius: np.ndarray       # (N,) m
+    mass: np.ndarray         # (N,) kg (per m in 2D)
+    kind: np.ndarray         # (N,) int8: FREE or STRUCTURE
+    bonds: np.ndarray = None     # (N,) int32 intact bonds per particle (None without bonds)
+    breaks: list = field(default_factory=list)   # bond breaks since the last state() call
+
+
+@dataclass
+class FluidCoupling:
+    """What the fluid hands to the DEM for one coupling step, per particle (aligned with `id`).
+    force [N] is applied as is (buoyancy, pressure/structure forces, lubrication); the drag is
+    β (u_fluid - v) [N] with β [N s/m] so an engine can re-evaluate it at each sub-step."""
+    id: np.ndarray
+    force: np.ndarray        # (N, dim)
+    torque: np.ndarray       # (N, 1 | 3)
+    beta: np.ndarray         # (N,) drag coefficient
+    u_fluid: np.ndarray      # (N, dim)
+
+
+@dataclass
+class BondBreak:
+    """One broken bond: when, which pair (ids), how, and the stresses at failure [Pa]."""
+    time: float
+    id_a: int
+    id_b: int
+    mode: int                # TENSION or SHEAR
+    sigma: float             # normal stress, tension positive
+    tau: float               # shear stress
+
+
+class DEMAdapter:
+    """Protocol of a DEM engine (DESIGN.md, 'The DEM adapter contract')."""
+
+    name = "abstract"
+    capabilities = Capabilities()
+
+    def initialize(self, scene_dem, comm=None):
+        """Build particles, walls and bonds from the scene's `dem` section."""
+        raise NotImplementedError
+
+    def critical_dt(self):
+        """The engine's stable step [s] from stiffness and mass."""
+        raise NotImplementedError
+
+    def state(self):
+        """DEMState at the current time (breaks since the last call)."""
+        raise NotImplementedError
+
+    def apply_fluid_coupling(self, coupling):
+        """Set the fluid forces for the next advance() (FluidCoupling)."""
+        raise NotImplementedError
+
+    def advance(self, dt, n_sub):
+        """Run n_sub sub-steps of dt / n_sub; return (ids, impulse [N s]) the particles actually
+        received from the fluid over dt (what the fluid must lose)."""
+        raise NotImplementedError
+
+    def move_walls(self, t):
+        """Place prescribed walls at time t [s]."""
+        raise NotImplementedError
+
+    def checkpoint(self):
+        """Full engine state as a dict of arrays and scalars (contact histories, bonds)."""
+        raise NotImplementedError
+
+    def restore(self, data):
+        raise NotImplementedError
+
+    def finalize(self):
+        pass
+
+
+def require(capabilities, needed, engine, known_engines):
+    """Raise CapabilityError naming each capability in `needed` the engine lacks and the engines
+    (name -> Capabilities) that have it."""
+    missing = [c for c in needed if not getattr(capabilities, c)]
+    if missing:
+        have = {c: sorted(n for n, caps in known_engines.items() if getattr(caps, c)) for c in missing}
+        detail = "; ".join(f"{c} (available in: {', '.join(have[c]) or 'none'})" for c in missing)
+        raise CapabilityError(f"scene key 'dem.engine': engine '{engine}' lacks {detail}.")

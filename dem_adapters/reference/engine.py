@@ -1,0 +1,319 @@
+"""The reference DEM engine: discs (2D, unit thickness, as PFC2D) or spheres (3D) with linear
+contacts, breakable linear parallel bonds and finite walls, integrated by the velocity form of
+leapfrog (kick–drift–kick, positions and velocities at whole steps):
+
+    v += dt/2 (F/m + g),  ω += dt/2 T/I       (kick, forces of the step's start)
+    x += dt v                                  (drift; walls move to t + dt)
+    F, T = contacts + bonds at the new positions with the half-step velocities
+    v += dt/2 (F/m + g),  ω += dt/2 T/I       (kick)
+
+This is PFC's leapfrog written with synchronous velocities (the same trajectory), so a state,
+an energy or a checkpoint refers to one time level.  Every per-particle array lives in one
+registry (`self.p`, sph.particles.ParticleSet): re-sorting by cell permutes all of them,
+contact and bond slots included, and checkpoints store them by name.
+
+Units SI; 2D masses, forces and inertias are per metre of thickness.
+"""
+import math
+
+import numpy as np
+
+from dem_adapters.base import MODE_NAMES, BondBreak, STRUCTURE
+from dem_adapters.reference import loops
+from sph.boundaries import make_motion
+from sph.cell_list import CellList, Grid
+from sph.particles import ArraySpec, ParticleSet
+
+FIX_X, FIX_Y, FIX_Z, FIX_SPIN = 1, 2, 4, 8
+FIX_ALL = 15
+CONTACT_SLOTS = {2: 10, 3: 20}     # contacts per particle (6 / 12 touching equal neighbours + walls)
+BOND_SLOTS = {2: 6, 3: 12}         # hexagonal / close packing coordination
+
+
+def particle_specs(dim, contacts, bonds):
+    s = ArraySpec
+    return [
+        s("id", "-", "particle id (0 .. N-1), stable under re-sorting", dtype=np.int32),
+        s("x", "m", "centre position", vector=True),
+        s("v", "m/s", "velocity", vector=True),
+        s("w", "rad/s", "angular velocity (x, y, z; 2D uses z)", trailing=(3,)),
+        s("force", "N", "contact + bond force of the last evaluation", vector=True),
+        s("torque", "N m", "contact + bond moment of the last evaluation", trailing=(3,)),
+        s("radius", "m", "radius"),
+        s("mass", "kg", "mass (per m of thickness in 2D)"),
+        s("inertia", "kg m^2", "moment of inertia (m R²/2 disc, 2 m R²/5 sphere)"),
+        s("kind", "-", "0 free solid, 1 structure", dtype=np.int8),
+        s("fixed", "-", "kinematic bits: 1 x, 2 y, 4 z velocity, 8 spin held (FIX_ALL = 15)", dtype=np.int8),
+        s("kn", "N/m", "normal contact stiffness of the particle (pairs: in series)"),
+        s("ks", "N/m", "shear contact stiffness of the particle"),
+        s("beta_n", "-", "normal critical damping ratio"),
+        s("beta_s", "-", "shear critical damping ratio"),
+        s("mu", "-", "friction coefficient"),
+        s("f_fluid", "N", "explicit fluid force for the current coupling step", vector=True),
+        s("f_applied", "N", "prescribed external load (tests, scene loads)", vector=True),
+        s("beta", "N s/m", "drag coefficient β (drag = β (u_f - v))"),
+        s("u_fluid", "m/s", "fluid velocity at the particle for the drag", vector=True),
+        s("impulse", "N s", "impulse received from the fluid since the last advance()", vector=True),
+        s("c_partner", "-", "contact partner id (-(w+1): wall w)", dtype=np.int32, trailing=(contacts,)),
+        s("c_shear", "N", "shear spring force on the particle, per contact", trailing=(contacts, 3)),
+        s("c_n", "-", "number of contacts", dtype=np.int32),
+        s("b_partner", "-", "bonded partner id, -1 none or broken", dtype=np.int32, trailing=(bonds,)),
+        s("b_fn", "N", "bond normal force, tension positive", trailing=(bonds,)),
+        s("b_fs", "N", "bond shear force on the particle", trailing=(bonds, 3)),
+        s("b_m", "N m", "bond moment on the particle", trailing=(bonds, 3)),
+        s("b_sigma", "Pa", "bond normal stress at the last evaluation", trailing=(bonds,)),
+        s("b_tau", "Pa", "bond shear stress at the last evaluation", trailing=(bonds,)),
+        s("bond_kn", "Pa/m", "bond normal stiffness per area k̄n"),
+        s("bond_ks", "Pa/m", "bond shear stiffness per area k̄s"),
+        s("bond_area", "m^2", "bond cross-section A (2 R t in 2D, π R² in 3D)"),
+        s("bond_inertia", "m^4", "bond second moment I (2 R³ t/3 in 2D, π R⁴/4 in 3D)"),
+        s("bond_polar", "m^4", "bond polar moment J (0 in 2D, π R⁴/2 in 3D)"),
+        s("bond_radius", "m", "bond radius R̄"),
+        s("sigma_c", "Pa", "bond tensile strength"),
+        s("tau_c", "Pa", "bond shear strength"),
+    ]
+
+
+class Walls:
+    """Finite walls: segments (2D) or rectangles (3D) given by a centre, in-plane unit axes and
+    half-lengths (inf: unbounded), with prescribed motion (sph.boundaries)."""
+
+    def __init__(self, dim):
+        self.dim = dim
+        self.names, self.motions = [], []
+        self.o0 = np.zeros((0, 3))
+        self.o = np.zeros((0, 3))
+        self.e1 = np.zeros((0, 3))
+        self.e2 = np.zeros((0, 3))
+        self.length = np.zeros((0, 2))
+        self.v = np.zeros((0, 3))
+        self.mu = np.zeros(0)
+
+    def add(self, name, centre, axis1, half1, axis2=None, half2=0.0, mu=math.inf, motion=None):
+        c = np.zeros(3)
+        c[:self.dim] = centre
+        a1 = np.zeros(3)
+        a1[:self.dim] = axis1
+        a1 /= np.linalg.norm(a1)
+        a2 = np.zeros(3)
+        if axis2 is not None:
+            a2[:self.dim] = axis2
+            a2 /= np.linalg.norm(a2)
+        big = 1e30
+        self.names.append(name)
+        self.motions.append(make_motion(self.dim, motion))
+        self.o0 = np.vstack([self.o0, c])
+        self.o = self.o0.copy()
+        self.e1 = np.vstack([self.e1, a1])
+        self.e2 = np.vstack([self.e2, a2])
+        self.length = np.vstack([self.length, [min(half1, big), min(half2, big)]])
+        self.v = np.vstack([self.v, np.zeros(3)])
+        self.mu = np.append(self.mu, mu)
+
+    def place(self, t):
+        for k, m in enumerate(self.motions):
+            self.o[k, :self.dim] = self.o0[k, :self.dim] + m.displacement(t)
+            self.v[k, :self.dim] = m.velocity(t)
+
+
+class ReferenceDEM:
+    """The numba DEM.  Build with `add_particles`, `add_bonds`, `walls.add`; then `step(dt)`."""
+
+    def __init__(self, dim, domain_lo, domain_hi, gravity, moment_factor=0.0, resort_every=100, local_damping=0.0):
+        self.dim = dim
+        self.lo = np.asarray(domain_lo, float)
+        self.hi = np.asarray(domain_hi, float)
+        self.gravity = np.zeros(dim) if gravity is None else np.asarray(gravity, float)
+        self.moment_factor = moment_factor
+        self.local_damping = local_damping
+        self.resort_every = resort_every
+        self.p = ParticleSet("dem", dim, 0, particle_specs(dim, CONTACT_SLOTS[dim], BOND_SLOTS[dim]))
+        self.walls = Walls(dim)
+        self.t = 0.0
+        self.step_count = 0
+        self.breaks = []              # BondBreak log since the last state() / take_breaks()
+        self.break_counts = {name: 0 for name in MODE_NAMES.values()}
+        self._ready = False
+
+    # ------------------------------------------------------------------ building
+    def add_particles(self, x, radius, density, kn, ks, mu, beta_n=0.0, beta_s=0.0, v=None, kind=0, fixed=None):
+        """Append particles (positions (N, dim)); radius, density [kg/m³] and the contact
+        parameters are scalars or per particle.  Returns their ids."""
+        x = np.atleast_2d(np.asarray(x, float))
+        n0, k = self.p.n, x.shape[0]
+        ids = np.arange(n0, n0 + k, dtype=np.int32)
+        new = ParticleSet("dem", self.dim, k, self.p.specs.values())
+        new.id[:] = ids
+        new.x[:] = x
+        if v is not None:
+            new.v[:] = v
+        new.radius[:] = radius
+        if self.dim == 2:
+            new.mass[:] = density * math.pi * new.radius**2          # disc of unit thickness
+            new.inertia[:] = 0.5 * new.mass * new.radius**2
+        else:
+            new.mass[:] = density * 4.0 / 3.0 * math.pi * new.radius**3
+            new.inertia[:] = 0.4 * new.mass * new.radius**2
+        new.kn[:], new.ks[:], new.mu[:] = kn, ks, mu
+        new.beta_n[:], new.beta_s[:] = beta_n, beta_s
+        new.kind[:] = kind
+        new.fixed[:] = 0 if fixed is None else fixed
+        new.c_partner[:] = -1
+        new.b_partner[:] = -1
+        self._append(new)
+        return ids
+
+    def _append(self, new):
+        for name in self.p.specs:
+            setattr(self.p, name, np.concatenate([getattr(self.p, name), getattr(new, name)]))
+        self._ready = False
+
+    def add_bonds(self, pairs, kbn, kbs, sigma_c, tau_c):
+        """Bond the particle pairs (ids, (M, 2)) with bond stiffness per area k̄n, k̄s [Pa/m] and
+        strengths [Pa]; bond radius = the smaller particle radius (PAPER.md §4)."""
+        p = self.p
+        order = np.argsort(p.id)                 # index of each id
+        nb = p.b_partner.shape[1]
+        for a, b in np.asarray(pairs, dtype=np.int64):
+            for u, w in ((a, b), (b, a)):
+                i = order[u]
+                free = np.flatnonzero(p.b_partner[i] < 0)
+                if free.size == 0:
+                    raise ValueError(f"particle {u} has more than {nb} bonds")
+                p.b_partner[i, free[0]] = w
+        bonded = np.flatnonzero((p.b_partner >= 0).any(axis=1))
+        r = p.radius[bonded]
+        p.bond_kn[bonded], p.bond_ks[bonded] = kbn, kbs
+        p.sigma_c[bonded], p.tau_c[bonded] = sigma_c, tau_c
+        p.bond_radius[bonded] = r
+        if self.dim == 2:
+            p.bond_area[bonded] = 2.0 * r
+            p.bond_inertia[bonded] = 2.0 * r**3 / 3.0
+            p.bond_polar[bonded] = 0.0
+        else:
+            p.bond_area[bonded] = math.pi * r**2
+            p.bond_inertia[bonded] = 0.25 * math.pi * r**4
+            p.bond_polar[bonded] = 0.5 * math.pi * r**4
+        p.kind[bonded] = STRUCTURE
+
+    def _prepare(self):
+        p = self.p
+        rmax = float(p.radius.max()) if p.n else 1.0
+        self.grid = Grid(self.lo, self.hi, 2.0 * rmax * 1.0001, [False] * self.dim, 1)
+        self.cells = CellList(self.grid, p.n)
+        self.index_of = np.zeros(p.n, dtype=np.int32)
+        loops.index_by_id(p.id, self.index_of)
+        self._partner_new = np.full_like(p.c_partner, -1)
+        self._shear_new = np.zeros_like(p.c_shear)
+        self._n_new = np.zeros_like(p.c_n)
+        self._overflow = np.zeros(p.n, dtype=np.int8)
+        self._broken = np.zeros(p.b_partner.shape, dtype=np.int8)
+        self._g = np.zeros(3)
+        self._g[:self.dim] = self.gravity
+        self.walls.place(self.t)
+        self._ready = True
+        self.forces(0.0)
+
+    # ------------------------------------------------------------------ physics
+    def forces(self, dt):
+        """Contact + bond forces and torques at the current positions; dt is the step over
+        which the shear springs and bonds integrate the relative velocity (0: evaluate only)."""
+        p, g = self.p, self.grid
+        self.cells.update(p.x)
+        loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.id, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
+                             self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic,
+                             g.row_offsets, g.parts, self.walls.o, self.walls.e1, self.walls.e2,
+                             self.walls.length, self.walls.v, self.walls.mu,
+                             p.c_partner, p.c_shear, p.c_n, self._partner_new, self._shear_new, self._n_new,
+                             dt, p.force, p.torque, self._overflow)
+        if self._overflow.any():
+            bad = p.id[np.flatnonzero(self._overflow)][:10].tolist()
+            raise RuntimeError(f"DEM particles {bad} touch more than {p.c_partner.shape[1]} neighbours "
+                               "(overlapping start or an unstable run)")
+        # the new slots become the history of the next step
+        p.c_partner, self._partner_new = self._partner_new, p.c_partner
+        p.c_shear, self._shear_new = self._shear_new, p.c_shear
+        p.c_n, self._n_new = self._n_new, p.c_n
+        if (p.b_partner >= 0).any():
+            n_broken = loops.bond_forces(p.x, p.v, p.w, p.radius, p.id, self.index_of, p.b_partner, p.b_fn,
+                                         p.b_fs, p.b_m, p.bond_kn, p.bond_ks, p.bond_area, p.bond_inertia,
+                                         p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, self.moment_factor,
+                                         dt, p.force, p.torque, p.b_sigma, p.b_tau, self._broken)
+            if n_broken:
+                self._log_breaks()
+
+    def _log_breaks(self):
+        """Log each bond that broke in this step once (from its lower-id side) and remove it
+        from both particles: it never comes back; the pair keeps only the linear contact."""
+        p = self.p
+        rows, slots = np.nonzero(self._broken)
+        for i, b in zip(rows, slots):
+            partner = int(p.b_partner[i, b])
+            if p.id[i] < partner:
+                mode = int(self._broken[i, b])
+                self.breaks.append(BondBreak(self.t, int(p.id[i]), partner, mode,
+                                             float(p.b_sigma[i, b]), float(p.b_tau[i, b])))
+                self.break_counts[MODE_NAMES[mode]] += 1
+        p.b_partner[rows, slots] = -1
+
+    def step(self, dt):
+        """One leapfrog step of dt [s] (KDK, module docstring)."""
+        if not self._ready:
+            self._prepare()
+        p = self.p
+        loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
+                   p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
+        loops.drift(p.x, p.v, dt)
+        self.t += dt
+        self.step_count += 1
+        self.walls.place(self.t)
+        if self.step_count % self.resort_every == 0:
+            self.resort()
+        self.forces(dt)
+        loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
+                   p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
+
+    def resort(self):
+        """Permute every particle array into cell order (memory locality)."""
+        self.cells.update(self.p.x)
+        self.p.permute(self.cells.order)
+        loops.index_by_id(self.p.id, self.index_of)
+
+    def critical_dt(self):
+        """Stable leapfrog step [s]: 2/ω_max with ω_max² bounded per particle by Gershgorin over
+        its contacts (at least two of its own stiffness) and bonds (loops.stiffness_bound)."""
+        if not self._ready:
+            self._prepare()
+        p = self.p
+        if p.n == 0:
+            return math.inf
+        omega2 = np.zeros(p.n)
+        loops.stiffness_bound(p.mass, p.inertia, p.radius, p.kn, p.ks, p.c_n, p.b_partner, p.bond_kn, p.bond_ks,
+                              p.bond_area, 2, omega2)
+        return 2.0 / math.sqrt(omega2.max())
+
+    # ------------------------------------------------------------------ views
+    def by_id(self, name):
+        """Array `name` ordered by particle id."""
+        a = getattr(self.p, name)
+        out = np.empty_like(a)
+        out[self.p.id] = a
+        return out
+
+    def index(self, ids):
+        """Current array rows of particles `ids` (rows change when the arrays are re-sorted)."""
+        if not self._ready:
+            self._prepare()
+        return self.index_of[np.asarray(ids)]
+
+    def intact_bonds(self):
+        """(M, 2) array of intact bonded id pairs (each once)."""
+        p = self.p
+        i, b = np.nonzero(p.b_partner >= 0)
+        a, c = p.id[i], p.b_partner[i, b]
+        keep = a < c
+        return np.stack([a[keep], c[keep]], axis=1)
+
+    def take_breaks(self):
+        out, self.breaks = self.breaks, []
+        return out

@@ -1,0 +1,118 @@
+"""Reference DEM, bonded hexagonal lattice (PAPER.md §4): a block pulled along its rows has the
+Young's modulus and Poisson's ratio it was built from, and first breaks in tension at the stress
+the lattice geometry predicts from the bond strength (docs/theory.md, 'Hexagonal lattice')."""
+import math
+
+import numpy as np
+import pytest
+
+from dem_adapters.reference.engine import FIX_X, ReferenceDEM
+from dem_adapters.reference.packing import (StructureError, build_bonded_block_2d, hex_lattice_2d,
+                                            lattice_stiffness_2d, tension_failure_stress_2d, touching_pairs)
+
+E, NU, RHO, R = 1.0e7, 0.2, 1000.0, 1.0e-3
+SIGMA_C, TAU_C = 1.0e5, 1.0e7          # shear strong: the block must fail in tension
+
+
+def block_height(rows, nu):
+    """Effective depth of an n-row block in uniaxial tension along its rows (docs/theory.md): the
+    section carries n bonds along the load and n - 1 diagonals, each diagonal (1 - 3ν)/2 of a
+    row bond, so F = σ H with H = √3 R [2n + (n - 1)(1 - 3ν)] / (3 (1 - ν))."""
+    return math.sqrt(3) * R * (2 * rows + (rows - 1) * (1 - 3 * nu)) / (3 * (1 - nu))
+
+
+def cut_stress(dem, xc):
+    """Axial force [N per m of thickness] carried across the section x = xc by the bonds and by
+    the normal springs of bonded pairs that overlap (the contact share, 1% of K; nonzero only
+    where a pair is compressed)."""
+    p = dem.p
+    rows, slots = np.nonzero(p.b_partner >= 0)
+    j = dem.index(p.b_partner[rows, slots])
+    cross = (p.x[rows, 0] < xc) & (p.x[j, 0] >= xc)
+    rows, slots, j = rows[cross], slots[cross], j[cross]
+    d = p.x[j] - p.x[rows]
+    dist = np.linalg.norm(d, axis=1)
+    n = d / dist[:, None]
+    ov = np.maximum(p.radius[rows] + p.radius[j] - dist, 0.0)
+    k = p.kn[rows] * p.kn[j] / (p.kn[rows] + p.kn[j])
+    return (p.b_fn[rows, slots] * n[:, 0] + p.b_fs[rows, slots, 0] - k * ov * n[:, 0]).sum()
+
+
+def pull(strain_rate, until, nu=NU):
+    """Pull a 40 x 10 block along x at a uniform strain rate applied at both end columns
+    (kinematic in x, free in y); returns (strain, stress, interior ε_y/ε_x, dem) samples."""
+    length, rows = 80 * R, 10
+    lo, hi = np.array([0.0, 0.0]), np.array([length, 2 * R + (rows - 1) * math.sqrt(3) * R])
+    dem = ReferenceDEM(2, lo - 0.02, hi + 0.02, gravity=None, local_damping=0.7)
+    ids = build_bonded_block_2d(dem, lo, hi, R, RHO, E, nu, SIGMA_C, TAU_C)
+    x0 = dem.p.x.copy()
+    left = x0[:, 0] < 2.5 * R
+    right = x0[:, 0] > x0[:, 0].max() - 1.5 * R
+    dem.p.fixed[left | right] = FIX_X
+    x_ref = x0[:, 0].min()
+    dem.p.v[left | right, 0] = strain_rate * (x0[left | right, 0] - x_ref)
+    mid = (x0[:, 0] > 0.25 * length) & (x0[:, 0] < 0.75 * length)
+    height = block_height(rows, nu)
+    dt = 0.3 * dem.critical_dt()
+    samples = []
+    while True:
+        dem.step(dt)
+        if dem.step_count % 20 == 0 or dem.breaks:
+            u = dem.by_id("x") - x0                      # x0 and the masks are in id order
+            ex = np.polyfit(x0[mid, 0], u[mid, 0], 1)[0]
+            ey = np.polyfit(x0[mid, 1], u[mid, 1], 1)[0]
+            stress = cut_stress(dem, 0.5 * length) / height
+            samples.append((ex, stress, -ey / ex if ex > 0 else 0.0, len(dem.breaks)))
+            if dem.breaks or ex > until:
+                break
+    return np.array(samples), dem
+
+
+def test_lattice_stiffness_inverts_the_elastic_constants():
+    kn, ks = lattice_stiffness_2d(E, NU)
+    assert 2 * math.sqrt(3) * kn * (kn + ks) / (3 * kn + ks) == pytest.approx(E)
+    assert (kn - ks) / (3 * kn + ks) == pytest.approx(NU)
+
+
+@pytest.mark.parametrize("nu", [0.4, 0.5, -1.0])
+def test_poisson_ratio_beyond_the_lattice_is_an_error(nu):
+    with pytest.raises(StructureError, match=r"poisson.*1/3"):
+        lattice_stiffness_2d(E, nu)
+
+
+def test_hexagonal_packing_touches_six_neighbours():
+    x = hex_lattice_2d([0, 0], [0.04, 0.04], R)
+    pairs = touching_pairs(x, R)
+    counts = np.bincount(pairs.ravel(), minlength=x.shape[0])
+    interior = np.all((x > 3 * R) & (x < 0.04 - 3 * R), axis=1)
+    assert np.all(counts[interior] == 6)
+    d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+    np.testing.assert_allclose(d, 2 * R, rtol=1e-12)
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.2, 0.3])
+def test_tension_block_has_the_input_elastic_constants(nu):
+    """Quasi-static pull to 0.2% strain (rate-independent: 0.5, 0.1 and 0.02 /s agree to 0.4%):
+    E within 3% and ν within 3% (0.01 absolute at ν = 0).  In tension only the bonds carry load
+    (the contact share, 1% of K, acts in compression), so the modulus is E / 1.01."""
+    samples, _ = pull(strain_rate=0.1, until=2e-3, nu=nu)
+    ex, stress, ratio, _ = samples[-1]
+    assert stress / ex == pytest.approx(E / 1.01, rel=0.03)
+    assert stress / ex == pytest.approx(E, rel=0.03)
+    assert ratio == pytest.approx(nu, abs=max(0.03 * nu, 0.01))
+
+
+def test_tension_block_fails_in_tension_at_the_predicted_stress():
+    samples, dem = pull(strain_rate=0.5, until=0.1)
+    assert dem.breaks, "no bond broke"
+    assert all(b.mode == 1 for b in dem.breaks)           # tension first
+    assert dem.break_counts["tension"] == len(dem.breaks) and dem.break_counts["shear"] == 0
+    before = samples[-2]                                   # last sample with every bond intact
+    predicted = tension_failure_stress_2d(SIGMA_C, NU)
+    peak = max(s[1] for s in samples[:-1])
+    assert peak == pytest.approx(predicted, rel=0.02)
+    # the broken bonds are the ones along the load (horizontal) and stressed at the strength
+    for b in dem.breaks:
+        assert b.sigma >= SIGMA_C
+    assert before[3] == 0
+
