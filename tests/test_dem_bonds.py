@@ -116,3 +116,40 @@ def test_tension_block_fails_in_tension_at_the_predicted_stress():
         assert b.sigma >= SIGMA_C
     assert before[3] == 0
 
+
+
+def test_impact_on_a_bonded_block_conserves_momentum_and_logs_breaks():
+    """A free disc (twice the radius and density of the block's) strikes a weakly bonded block
+    at 0.5 m/s (no gravity, walls or supports): total momentum is constant to round-off, the
+    disc does not penetrate (largest overlap measured 0.21 R: the structure's contact springs
+    are only the 1% share of K, PAPER.md §4), it rebounds, bonds break in both modes
+    (measured 109 tension, 20 shear) and each is logged once, with the stress that exceeded
+    the strength, and never returns."""
+    strength = 1e3
+    dem = ReferenceDEM(2, [-0.03, -0.03], [0.06, 0.05], gravity=None)
+    build_bonded_block_2d(dem, [0.0, 0.0], [0.02, 0.02], R, RHO, E, NU, strength, strength)
+    n_block = dem.p.n
+    kn = dem.p.kn[0]
+    ball = dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])[0]
+    mom = lambda: (dem.p.mass[:, None] * dem.p.v).sum(axis=0)
+    p0 = mom()
+    scale = np.abs(dem.p.mass[:, None] * dem.p.v).sum()
+    dt = 0.3 * dem.critical_dt()
+    worst = 0.0
+    for _ in range(6000):
+        dem.step(dt)
+        np.testing.assert_allclose(mom(), p0, rtol=0, atol=1e-12 * scale)
+        x = dem.by_id("x")
+        gap = np.linalg.norm(x[:n_block] - x[ball], axis=1) - (R + 2 * R)
+        worst = max(worst, -gap.min())
+    assert worst < 0.5 * R, f"penetration {worst / R:.3f} R"
+    assert dem.by_id("v")[ball, 0] < 0                         # rebounded
+    assert dem.break_counts["tension"] > 0 and dem.break_counts["shear"] > 0
+    pairs = [(b.id_a, b.id_b) for b in dem.breaks]
+    assert len(set(pairs)) == len(pairs)                        # each bond once
+    for b in dem.breaks:
+        assert b.id_a < b.id_b
+        assert (b.sigma > strength) if b.mode == 1 else (b.tau > strength and b.sigma <= strength)
+    assert sum(dem.break_counts.values()) == len(dem.breaks)
+    intact = {tuple(p) for p in dem.intact_bonds().tolist()}
+    assert not (set(pairs) & intact)                            # a broken bond never returns

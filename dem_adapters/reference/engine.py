@@ -197,6 +197,16 @@ class ReferenceDEM:
         p.kind[bonded] = STRUCTURE
 
     def _prepare(self):
+        """Grid, cell list and scratch for the current particles; forces at the start state."""
+        self._allocate()
+        self.forces(0.0)
+
+    def _prepare_after_restore(self):
+        """As _prepare, but keep the restored forces (they were computed with the half-step
+        velocities of the step that produced the checkpoint): resuming is bit-for-bit."""
+        self._allocate()
+
+    def _allocate(self):
         p = self.p
         rmax = float(p.radius.max()) if p.n else 1.0
         self.grid = Grid(self.lo, self.hi, 2.0 * rmax * 1.0001, [False] * self.dim, 1)
@@ -212,7 +222,6 @@ class ReferenceDEM:
         self._g[:self.dim] = self.gravity
         self.walls.place(self.t)
         self._ready = True
-        self.forces(0.0)
 
     # ------------------------------------------------------------------ physics
     def forces(self, dt):

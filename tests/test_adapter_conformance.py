@@ -1,0 +1,100 @@
+"""The DEM adapter contract (dem_adapters/base.py), checked once for every backend installed:
+state keyed by id, the impulse handed back equals what the fluid gave, drag stable at any β,
+checkpoint/restore continues identically.  LIGGGHTS and YADE join this list when their
+adapters land."""
+import math
+
+import numpy as np
+import pytest
+
+from dem_adapters.base import FluidCoupling
+from dem_adapters.fake import FakeDEM
+from dem_adapters.reference.adapter import ReferenceAdapter
+
+X = np.array([[0.1, 0.1], [0.3, 0.12], [0.5, 0.1]])
+R = 0.01
+RHO = 2500.0
+MASS = RHO * math.pi * R * R
+
+
+def reference():
+    a = ReferenceAdapter()
+    a.initialize({"dim": 2, "domain": {"min": [0.0, 0.0], "max": [0.6, 0.3]}, "gravity": None,
+                  "particles": [{"x": X, "radius": R, "density": RHO, "kn": 1e6, "ks": 1e6, "mu": 0.5}]})
+    return a
+
+
+def fake():
+    return FakeDEM(X, R, MASS)
+
+
+BACKENDS = {"reference": reference, "fake": fake}
+
+
+@pytest.fixture(params=sorted(BACKENDS))
+def engine(request):
+    return BACKENDS[request.param]()
+
+
+def coupling(state, force, beta, u, rng):
+    """A FluidCoupling in shuffled id order (engines must match by id, not by position)."""
+    order = rng.permutation(state.id.size)
+    ids = state.id[order]
+    n = ids.size
+    return FluidCoupling(ids, np.broadcast_to(force, (n, 2))[order].copy(), np.zeros((n, 1)),
+                         np.broadcast_to(beta, (n,))[order].copy(), np.broadcast_to(u, (n, 2))[order].copy()), ids
+
+
+def by_id(ids, a):
+    out = np.empty_like(a)
+    out[ids] = a
+    return out
+
+
+def test_state_is_keyed_by_id(engine):
+    s = engine.state()
+    assert sorted(s.id.tolist()) == list(range(3))
+    np.testing.assert_array_equal(by_id(s.id, s.x), X)
+    np.testing.assert_allclose(s.mass, MASS, rtol=1e-12)
+    assert engine.critical_dt() > 0 and math.isfinite(engine.critical_dt())
+
+
+def test_impulse_equals_the_fluid_force_times_dt(engine, rng):
+    force = np.array([[0.3, -0.1], [0.0, 0.2], [-0.5, 0.0]])
+    c, _ = coupling(engine.state(), force, 0.0, 0.0, rng)
+    c.force = force[c.id]
+    engine.apply_fluid_coupling(c)
+    dt = 1e-4
+    ids, impulse = engine.advance(dt, 4)
+    np.testing.assert_allclose(by_id(ids, impulse), force * dt, rtol=1e-12)
+    s = engine.state()
+    np.testing.assert_allclose(by_id(s.id, s.v), force * dt / MASS, rtol=1e-9)
+
+
+def test_drag_is_stable_at_any_beta(engine, rng):
+    """β dt/m = 100: an explicit update would overshoot by 100x; the contract asks for the
+    implicit one, so v relaxes towards u_f without passing it and the impulse is m Δv."""
+    u = np.array([1.0, -0.5])
+    beta = 100.0 * MASS / 1e-3
+    c, _ = coupling(engine.state(), 0.0, beta, u, rng)
+    engine.apply_fluid_coupling(c)
+    ids, impulse = engine.advance(1e-3, 1)
+    s = engine.state()
+    v = by_id(s.id, s.v)
+    assert np.all(np.abs(v) <= np.abs(u) + 1e-15) and np.all(v * u >= 0)
+    np.testing.assert_allclose(by_id(ids, impulse), MASS * v, rtol=1e-12)
+
+
+def test_checkpoint_and_restore_continue_identically(engine, rng):
+    c, _ = coupling(engine.state(), np.array([0.2, 0.1]), 0.01, np.array([0.1, 0.0]), rng)
+    engine.apply_fluid_coupling(c)
+    engine.advance(1e-4, 3)
+    saved = engine.checkpoint()
+    engine.advance(1e-4, 3)
+    a = engine.state()
+    engine.restore(saved)
+    engine.apply_fluid_coupling(c)
+    engine.advance(1e-4, 3)
+    b = engine.state()
+    np.testing.assert_array_equal(by_id(a.id, a.x), by_id(b.id, b.x))
+    np.testing.assert_array_equal(by_id(a.id, a.v), by_id(b.id, b.v))
