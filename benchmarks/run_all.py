@@ -6,6 +6,8 @@
    (benchmarks/peers/), and the ratio of ns per particle-step.
 3. Dam-break accuracy vs cost: front error against Martin & Moyce (n² = 2) and Koshizuka & Oka at
    a/dx = 20, 40, 80 (benchmarks/dam_break_accuracy.py).
+4. Reference DEM throughput on a resting pile, 2D and 3D, ~10k and ~100k particles
+   (benchmarks/dem_throughput.py; the LIGGGHTS/YADE comparison is still to come).
 
 Set SPHDEM_BENCH_SKIP_PEERS=1 to skip PySPH (its first build takes several minutes);
 `--skip-throughput` reuses benchmarks/results/sph_throughput.json.
@@ -49,6 +51,7 @@ def main():
             fh.write("\n".join(lines) + "\n")
         print("\n".join(lines))
     run([sys.executable, os.path.join(HERE, "dam_break_accuracy.py")], check=True)
+    run([sys.executable, os.path.join(HERE, "dem_throughput.py")], check=True)
 
 
 if __name__ == "__main__":

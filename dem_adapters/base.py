@@ -24,6 +24,11 @@ SHEAR = 2
 MODE_NAMES = {TENSION: "tension", SHEAR: "shear"}
 
 
+class DEMInputError(ValueError):
+    """Bad DEM input: the message names the scene key (or argument), the value and what is
+    allowed."""
+
+
 class CapabilityError(ValueError):
     """A scene needs something the chosen engine cannot do (named, with the engines that can)."""
 

@@ -72,13 +72,14 @@ def test_impulse_equals_the_fluid_force_times_dt(engine, rng):
 
 
 def test_drag_is_stable_at_any_beta(engine, rng):
-    """β dt/m = 100: an explicit update would overshoot by 100x; the contract asks for the
-    implicit one, so v relaxes towards u_f without passing it and the impulse is m Δv."""
+    """β h/m = 25 per sub-step (h = dt/4, below the critical step): an explicit update would
+    overshoot and diverge; the contract asks for the implicit one, so v relaxes towards u_f
+    without passing it and the impulse is m Δv."""
     u = np.array([1.0, -0.5])
     beta = 100.0 * MASS / 1e-3
     c, _ = coupling(engine.state(), 0.0, beta, u, rng)
     engine.apply_fluid_coupling(c)
-    ids, impulse = engine.advance(1e-3, 1)
+    ids, impulse = engine.advance(1e-3, 4)
     s = engine.state()
     v = by_id(s.id, s.v)
     assert np.all(np.abs(v) <= np.abs(u) + 1e-15) and np.all(v * u >= 0)

@@ -153,3 +153,34 @@ def test_impact_on_a_bonded_block_conserves_momentum_and_logs_breaks():
     assert sum(dem.break_counts.values()) == len(dem.breaks)
     intact = {tuple(p) for p in dem.intact_bonds().tolist()}
     assert not (set(pairs) & intact)                            # a broken bond never returns
+
+
+def test_checkpoint_resume_is_bit_for_bit_with_contacts_and_bonds():
+    """Restore mid-impact (contacts with shear history, bonds loaded and breaking, a re-sort
+    after the checkpoint) and continue: every array equals the uninterrupted run's."""
+    from dem_adapters.reference.adapter import ReferenceAdapter
+    section = {"dim": 2, "domain": {"min": [-0.03, -0.03], "max": [0.06, 0.05]}, "gravity": [0.0, -9.81],
+               "bonded_blocks": [{"min": [0.0, 0.0], "max": [0.02, 0.02], "radius": R, "density": RHO,
+                                  "youngs_modulus": E, "poisson": NU, "tensile_strength": 1e3,
+                                  "shear_strength": 1e3}]}
+    a = ReferenceAdapter()
+    a.initialize(section)
+    kn = a.dem.p.kn[0]
+    a.dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])
+    dt = 0.3 * a.critical_dt()
+    for _ in range(40):
+        a.advance(100 * dt, 100)       # 4000 steps: the disc hits, bonds break
+    assert a.dem.break_counts["tension"] > 0 and (a.dem.p.c_n > 0).any()
+    saved = a.checkpoint()
+    breaks_before = len(a.dem.breaks)
+    for _ in range(3):
+        a.advance(70 * dt, 70)         # re-sorts at steps 4100 and 4200
+    ref = {k: v.copy() for k, v in a.dem.p.arrays().items()}
+    ref_breaks = [(b.id_a, b.id_b, b.mode) for b in a.dem.breaks[breaks_before:]]
+    a.restore(saved)
+    a.dem.breaks = []
+    for _ in range(3):
+        a.advance(70 * dt, 70)
+    for name, arr in a.dem.p.arrays().items():
+        np.testing.assert_array_equal(arr, ref[name], err_msg=name)
+    assert [(b.id_a, b.id_b, b.mode) for b in a.dem.breaks] == ref_breaks

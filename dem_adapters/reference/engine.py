@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from dem_adapters.base import MODE_NAMES, BondBreak, STRUCTURE
+from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops
 from sph.boundaries import make_motion
 from sph.cell_list import CellList, Grid
@@ -125,6 +125,9 @@ class ReferenceDEM:
         self.hi = np.asarray(domain_hi, float)
         self.gravity = np.zeros(dim) if gravity is None else np.asarray(gravity, float)
         self.moment_factor = moment_factor
+        self.touch_tolerance = 1e-6      # bonds: gap / radius allowed between "touching" particles
+        self.overlap_tolerance = 0.01    # start state: overlap / radius allowed
+        self._dt_checked = None
         self.local_damping = local_damping
         self.resort_every = resort_every
         self.p = ParticleSet("dem", dim, 0, particle_specs(dim, CONTACT_SLOTS[dim], BOND_SLOTS[dim]))
@@ -140,6 +143,18 @@ class ReferenceDEM:
         """Append particles (positions (N, dim)); radius, density [kg/m³] and the contact
         parameters are scalars or per particle.  Returns their ids."""
         x = np.atleast_2d(np.asarray(x, float))
+        if x.shape[1] != self.dim:
+            raise DEMInputError(f"particle positions have {x.shape[1]} components; this is a {self.dim}D scene.")
+        for name, value, ok, allowed in (("radius", radius, lambda a: a > 0, "> 0 m"),
+                                         ("density", density, lambda a: a > 0, "> 0 kg/m³"),
+                                         ("kn", kn, lambda a: a > 0, "> 0 N/m"), ("ks", ks, lambda a: a >= 0, ">= 0 N/m"),
+                                         ("friction", mu, lambda a: a >= 0, ">= 0"),
+                                         ("damping_normal", beta_n, lambda a: (a >= 0) & (a < 1), "0 <= β < 1"),
+                                         ("damping_shear", beta_s, lambda a: (a >= 0) & (a < 1), "0 <= β < 1")):
+            a = np.asarray(value, float)
+            bad = ~ok(a) | ~np.isfinite(a)
+            if np.any(bad):
+                raise DEMInputError(f"particle {name} = {a[bad].ravel()[0]:g} is not allowed; it must be {allowed}.")
         n0, k = self.p.n, x.shape[0]
         ids = np.arange(n0, n0 + k, dtype=np.int32)
         new = ParticleSet("dem", self.dim, k, self.p.specs.values())
@@ -174,7 +189,16 @@ class ReferenceDEM:
         p = self.p
         order = np.argsort(p.id)                 # index of each id
         nb = p.b_partner.shape[1]
-        for a, b in np.asarray(pairs, dtype=np.int64):
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        ia, ib = order[pairs[:, 0]], order[pairs[:, 1]]
+        gap = np.linalg.norm(p.x[ia] - p.x[ib], axis=1) - (p.radius[ia] + p.radius[ib])
+        far = gap > self.touch_tolerance * np.minimum(p.radius[ia], p.radius[ib])
+        if far.any():
+            k = int(np.flatnonzero(far)[0])
+            raise DEMInputError(f"bond between particles {pairs[k, 0]} and {pairs[k, 1]}: they do not touch (gap "
+                                f"{gap[k]:.3g} m); bonds join touching particles only (gap <= "
+                                f"{self.touch_tolerance:g} radius).")
+        for a, b in pairs:
             for u, w in ((a, b), (b, a)):
                 i = order[u]
                 free = np.flatnonzero(p.b_partner[i] < 0)
@@ -197,9 +221,35 @@ class ReferenceDEM:
         p.kind[bonded] = STRUCTURE
 
     def _prepare(self):
-        """Grid, cell list and scratch for the current particles; forces at the start state."""
+        """Grid, cell list and scratch for the current particles; start-state checks; forces
+        at the start state."""
         self._allocate()
+        self._check_start_overlap()
         self.forces(0.0)
+
+    def _check_start_overlap(self):
+        p, g = self.p, self.grid
+        if p.n < 2:
+            return
+        self.cells.update(p.x)
+        rel = np.zeros(p.n)
+        partner = np.full(p.n, -1, dtype=np.int64)
+        loops.worst_overlap(p.x, p.radius, self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic,
+                            g.row_offsets, g.parts, rel, partner)
+        i = int(np.argmax(rel))
+        if rel[i] > self.overlap_tolerance:
+            j = int(partner[i])
+            raise DEMInputError(
+                f"DEM particles {int(p.id[i])} and {int(p.id[j])} overlap by {rel[i]:.3g} of the smaller radius at the "
+                f"start (x = {np.round(p.x[i], 6).tolist()} and {np.round(p.x[j], 6).tolist()}); allowed: "
+                f"{self.overlap_tolerance:g}. Space the particles out or reduce their radius.")
+
+    def check_dt(self, dt, key="dem.dt"):
+        """Raise DEMInputError if dt [s] exceeds the critical step (names the key and the limit)."""
+        limit = self.critical_dt()
+        if not (0.0 < dt <= limit):
+            raise DEMInputError(f"scene key '{key}': {dt:g} s exceeds the DEM critical step {limit:.3g} s "
+                                f"(2/ω_max from stiffness and mass); allowed: 0 < dt <= {limit:.3g} s, or 'auto'.")
 
     def _prepare_after_restore(self):
         """As _prepare, but keep the restored forces (they were computed with the half-step
@@ -269,6 +319,11 @@ class ReferenceDEM:
         """One leapfrog step of dt [s] (KDK, module docstring)."""
         if not self._ready:
             self._prepare()
+        if self._dt_checked is None or dt > self._dt_checked or self.step_count % self.resort_every == 0:
+            # the critical step changes with the contacts: checked at the start, for a larger
+            # dt, and at every re-sort
+            self.check_dt(dt)
+            self._dt_checked = dt
         p = self.p
         loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
                    p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)

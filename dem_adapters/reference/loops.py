@@ -375,3 +375,31 @@ def stiffness_bound(mass, inertia, radius, kn, ks, n_contacts, bond_partner, bon
                 kt += bond_area[i] * (bond_kn[i] + bond_ks[i])
                 kr += bond_area[i] * bond_ks[i]
         omega2[i] = 2.0 * kt / mass[i] + 2.0 * kr * radius[i] * radius[i] / inertia[i]
+
+
+@cached_driver
+def worst_overlap(x, radius, cell, start, order, ncell, periodic, row_offsets, parts, rel, partner):
+    """rel[i] = largest overlap of particle i with another, over the smaller radius (0 if none);
+    partner[i] = that particle's row (-1 if none)."""
+    n = x.shape[0]
+    for i in numba.prange(n):
+        best = 0.0
+        who = -1
+        xi0, xi1, xi2 = vec3(x, i)
+        q0, q1, ql = cell_coords(cell[i], ncell)
+        for s in range(row_offsets.shape[0] * parts):
+            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, 1, row_offsets, parts)
+            if c < 0:
+                continue
+            for k in range(start[c], start[c1]):
+                j = order[k]
+                if j == i:
+                    continue
+                xj0, xj1, xj2 = vec3(x, j)
+                d = math.sqrt((xj0 - xi0) ** 2 + (xj1 - xi1) ** 2 + (xj2 - xi2) ** 2)
+                ov = (radius[i] + radius[j] - d) / min(radius[i], radius[j])
+                if ov > best:
+                    best = ov
+                    who = j
+        rel[i] = best
+        partner[i] = who
