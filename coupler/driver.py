@@ -11,7 +11,6 @@ import os
 import sys
 import time
 
-import numpy as np
 import yaml
 
 from coupler import report as reports

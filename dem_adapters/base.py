@@ -10,6 +10,7 @@ Time levels (leapfrog, as PFC): `state()` gives positions at t^n and velocities 
 (the last half step), which is what the coupler reads before it computes fluid forces for the
 step t^n -> t^{n+1}.
 """
+import abc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,46 +83,47 @@ class BondBreak:
     tau: float               # shear stress
 
 
-class DEMAdapter:
+class DEMAdapter(abc.ABC):
     """Protocol of a DEM engine (DESIGN.md, 'The DEM adapter contract')."""
 
     name = "abstract"
     capabilities = Capabilities()
 
+    @abc.abstractmethod
     def initialize(self, scene_dem, comm=None):
         """Build particles, walls and bonds from the scene's `dem` section."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def critical_dt(self):
         """The engine's stable step [s] from stiffness and mass."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def state(self):
         """DEMState at the current time (breaks since the last call)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def apply_fluid_coupling(self, coupling):
         """Set the fluid forces for the next advance() (FluidCoupling)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def advance(self, dt, n_sub):
         """Run n_sub sub-steps of dt / n_sub; return (ids, impulse [N s]) the particles actually
         received from the fluid over dt (what the fluid must lose)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def move_walls(self, t):
         """Place prescribed walls at time t [s]."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def checkpoint(self):
         """Full engine state as a dict of arrays and scalars (contact histories, bonds)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def restore(self, data):
-        raise NotImplementedError
+        """Continue from a checkpoint() dict exactly as the checkpointed run would have."""
 
     def finalize(self):
-        pass
+        """Release the engine (nothing to do for in-process engines)."""
 
 
 def require(capabilities, needed, engine, known_engines):

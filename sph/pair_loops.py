@@ -19,7 +19,6 @@ cell_list.py) and `period` (three entries, 0 = not periodic).
 import math
 
 import numba
-import numpy as np
 
 from sph.cell_list import cell_coords, half_segment, neighbour_row, slab_groups
 from sph.jit import cached_driver, driver, kernel
@@ -72,7 +71,6 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
     Fluid pairs are visited once (half stencil) and added to both particles; see the module
     docstring for why this is race-free and independent of the thread count.  bounds: scratch
     of (number of threads + 1) entries for the per-thread slab groups."""
-    n = xf.shape[0]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
@@ -209,7 +207,6 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
     Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state).
     Fluid pairs are visited once: the terms are evaluated per unit neighbour mass (C_ij) and
     a_i += m_j C_ij, a_j -= m_i C_ij, so fluid-fluid momentum is conserved to round-off."""
-    n = xf.shape[0]
     dim = xf.shape[1]
     support2 = 4.0 * h * h
     inv_h = 1.0 / h

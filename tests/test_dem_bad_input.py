@@ -1,5 +1,4 @@
 """Bad DEM input stops with a message naming the key or argument, the value and what is allowed."""
-import numpy as np
 import pytest
 
 from dem_adapters.base import DEMInputError

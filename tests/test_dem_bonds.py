@@ -44,7 +44,7 @@ def pull(strain_rate, until, nu=NU):
     length, rows = 80 * R, 10
     lo, hi = np.array([0.0, 0.0]), np.array([length, 2 * R + (rows - 1) * math.sqrt(3) * R])
     dem = ReferenceDEM(2, lo - 0.02, hi + 0.02, gravity=None, local_damping=0.7)
-    ids = build_bonded_block_2d(dem, lo, hi, R, RHO, E, nu, SIGMA_C, TAU_C)
+    build_bonded_block_2d(dem, lo, hi, R, RHO, E, nu, SIGMA_C, TAU_C)
     x0 = dem.p.x.copy()
     left = x0[:, 0] < 2.5 * R
     right = x0[:, 0] > x0[:, 0].max() - 1.5 * R

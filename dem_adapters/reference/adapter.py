@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from dem_adapters.base import Capabilities, DEMAdapter, DEMState
+from dem_adapters.base import Capabilities, DEMAdapter, DEMInputError, DEMState
 from dem_adapters.reference.engine import ReferenceDEM
 from dem_adapters.reference.packing import build_bonded_block_2d
 
@@ -37,7 +37,8 @@ class ReferenceAdapter(DEMAdapter):
                                    fixed=blk.get("fixed"))
         for k, blk in enumerate(section.get("bonded_blocks", [])):
             if dim != 2:
-                raise NotImplementedError("bonded blocks are 2D only so far (dem.bonded_blocks in a 3D scene)")
+                raise DEMInputError(f"scene key 'dem.bonded_blocks[{k}]': bonded blocks are 2D only so far "
+                                    "(no 3D close-packed generator yet); allowed in scenes with dim: 2.")
             build_bonded_block_2d(self.dem, blk["min"], blk["max"], blk["radius"], blk["density"],
                                   blk["youngs_modulus"], blk["poisson"], blk["tensile_strength"],
                                   blk["shear_strength"], blk.get("friction", 0.5), key=f"dem.bonded_blocks[{k}]")

@@ -10,20 +10,12 @@ the shear spring force on the owner.  Each step reads last step's slots and writ
 import math
 
 import numba
-import numpy as np
 
 from dem_adapters.reference.terms import (bond_stresses, bond_update, cross, effective_mass, linear_contact,
                                           rotate_into_plane)
 from sph.cell_list import cell_coords, neighbour_row
+from sph.pair_loops import position        # row i of an (N, dim) array as 3 components
 from sph.jit import cached_driver, kernel
-
-
-@kernel
-def vec3(a, i):
-    """Row i of an (N, dim) array as three components (0 for a missing third)."""
-    if a.shape[1] == 3:
-        return a[i, 0], a[i, 1], a[i, 2]
-    return a[i, 0], a[i, 1], 0.0
 
 
 @kernel
@@ -80,8 +72,8 @@ def contact_forces(x, v, w, radius, mass, pid, kn, ks, beta_n, beta_s, mu,
         t2 = 0.0
         nc = 0
         overflow[i] = 0
-        xi0, xi1, xi2 = vec3(x, i)
-        vi0, vi1, vi2 = vec3(v, i)
+        xi0, xi1, xi2 = position(x, i)
+        vi0, vi1, vi2 = position(v, i)
         ri = radius[i]
         q0, q1, ql = cell_coords(cell[i], ncell)
         for s in range(row_offsets.shape[0] * parts):
@@ -92,7 +84,7 @@ def contact_forces(x, v, w, radius, mass, pid, kn, ks, beta_n, beta_s, mu,
                 j = order[k]
                 if j == i:
                     continue
-                xj0, xj1, xj2 = vec3(x, j)
+                xj0, xj1, xj2 = position(x, j)
                 d0 = xj0 - xi0
                 d1 = xj1 - xi1
                 d2 = xj2 - xi2
@@ -110,7 +102,7 @@ def contact_forces(x, v, w, radius, mass, pid, kn, ks, beta_n, beta_s, mu,
                 n2 = d2 / dist
                 ai0, ai1, ai2, aj0, aj1, aj2 = pair_arms(ri, radius[j], ov, n0, n1, n2)
                 ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, ai0, ai1, ai2)
-                vj0, vj1, vj2 = vec3(v, j)
+                vj0, vj1, vj2 = position(v, j)
                 cj0, cj1, cj2 = contact_velocity(vj0, vj1, vj2, w, j, aj0, aj1, aj2)
                 r0 = ci0 - cj0
                 r1 = ci1 - cj1
@@ -225,8 +217,8 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
     n, nb = bond_partner.shape
     count = 0
     for i in numba.prange(n):
-        xi0, xi1, xi2 = vec3(x, i)
-        vi0, vi1, vi2 = vec3(v, i)
+        xi0, xi1, xi2 = position(x, i)
+        vi0, vi1, vi2 = position(v, i)
         ri = radius[i]
         f0 = 0.0
         f1 = 0.0
@@ -239,7 +231,7 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             if bond_partner[i, b] < 0:
                 continue
             j = index_of[bond_partner[i, b]]
-            xj0, xj1, xj2 = vec3(x, j)
+            xj0, xj1, xj2 = position(x, j)
             d0 = xj0 - xi0
             d1 = xj1 - xi1
             d2 = xj2 - xi2
@@ -250,7 +242,7 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             ov = ri + radius[j] - dist
             ai0, ai1, ai2, aj0, aj1, aj2 = pair_arms(ri, radius[j], ov, n0, n1, n2)
             ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, ai0, ai1, ai2)
-            vj0, vj1, vj2 = vec3(v, j)
+            vj0, vj1, vj2 = position(v, j)
             cj0, cj1, cj2 = contact_velocity(vj0, vj1, vj2, w, j, aj0, aj1, aj2)
             r0 = ci0 - cj0
             r1 = ci1 - cj1
@@ -385,7 +377,7 @@ def worst_overlap(x, radius, cell, start, order, ncell, periodic, row_offsets, p
     for i in numba.prange(n):
         best = 0.0
         who = -1
-        xi0, xi1, xi2 = vec3(x, i)
+        xi0, xi1, xi2 = position(x, i)
         q0, q1, ql = cell_coords(cell[i], ncell)
         for s in range(row_offsets.shape[0] * parts):
             c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, 1, row_offsets, parts)
@@ -395,7 +387,7 @@ def worst_overlap(x, radius, cell, start, order, ncell, periodic, row_offsets, p
                 j = order[k]
                 if j == i:
                     continue
-                xj0, xj1, xj2 = vec3(x, j)
+                xj0, xj1, xj2 = position(x, j)
                 d = math.sqrt((xj0 - xi0) ** 2 + (xj1 - xi1) ** 2 + (xj2 - xi2) ** 2)
                 ov = (radius[i] + radius[j] - d) / min(radius[i], radius[j])
                 if ov > best:
