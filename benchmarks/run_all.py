@@ -7,7 +7,8 @@
 3. Dam-break accuracy vs cost: front error against Martin & Moyce (n² = 2) and Koshizuka & Oka at
    a/dx = 20, 40, 80 (benchmarks/dam_break_accuracy.py).
 4. Reference DEM throughput on a resting pile, 2D and 3D, ~10k and ~100k particles
-   (benchmarks/dem_throughput.py; the LIGGGHTS/YADE comparison is still to come).
+   (benchmarks/dem_throughput.py), and LIGGGHTS 3.8 on the same 3D pile
+   (benchmarks/peers/liggghts_pile.py; YADE is still to come).
 
 Set SPHDEM_BENCH_SKIP_PEERS=1 to skip PySPH (its first build takes several minutes);
 `--skip-throughput` reuses benchmarks/results/sph_throughput.json.
@@ -52,6 +53,9 @@ def main():
         print("\n".join(lines))
     run([sys.executable, os.path.join(HERE, "dam_break_accuracy.py")], check=True)
     run([sys.executable, os.path.join(HERE, "dem_throughput.py")], check=True)
+    if os.environ.get("SPHDEM_BENCH_SKIP_PEERS") != "1":
+        run(["bash", os.path.join(HERE, "peers", "setup_liggghts.sh")], check=True)
+        run([sys.executable, os.path.join(HERE, "peers", "liggghts_pile.py")], check=True)
 
 
 if __name__ == "__main__":
