@@ -195,22 +195,22 @@ class FluidSolver:
         if w.n:
             g = self.grid
             self._wall_extrapolation(w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
-                                          self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
-                                          g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
-                                          cfg.rho0, cfg.b, 1.0 / cfg.gamma,
-                                          w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip)
+                                     self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
+                                     g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
+                                     cfg.rho0, cfg.b, 1.0 / cfg.gamma,
+                                     w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip)
         self.timers.add("boundary", time.perf_counter() - tic)
 
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         self._momentum_rate(f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.cell,
-                                 self.cell_f.start, self.cell_f.order,
-                                 w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
-                                 *self._grid_args(), cfg.h, k.f_scale, k.f, k.dfq,
-                                 self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
-                                 cfg.clump_eps_pos, self.alpha_c_h,
-                                 self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
+                            self.cell_f.start, self.cell_f.order,
+                            w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.start, self.cell_w.order,
+                            *self._grid_args(), cfg.h, k.f_scale, k.f, k.dfq,
+                            self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
+                            cfg.clump_eps_pos, self.alpha_c_h,
+                            self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
 
     def _grid_args(self):
@@ -223,10 +223,10 @@ class FluidSolver:
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         self._continuity_rate(f.x, f.v, f.rhat, f.m, f.vol, self.cell_f.cell, self.cell_f.start,
-                                   self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
-                                   self.cell_w.order, *self._grid_args(), cfg.h,
-                                   k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
-                                   1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
+                              self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
+                              self.cell_w.order, *self._grid_args(), cfg.h,
+                              k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
+                              1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
         self.timers.add("continuity", time.perf_counter() - tic)
 
     # ------------------------------------------------------------------ time step
