@@ -21,6 +21,14 @@ import numba
 CACHE = os.environ.get("SPHDEM_NO_CACHE", "0") != "1"
 PARALLEL = os.environ.get("SPHDEM_SERIAL", "0") != "1"
 
+# Threading layer: OpenMP first.  numba prefers TBB when a libtbb is installed, and the one
+# Debian's LIGGGHTS/YADE packages pull in (libtbb12 2021.8) made every parallel call slower and
+# leakier the longer a process ran (measured: a 395-particle loop went from 2 µs to 635 µs per
+# call over 8000 calls, +10 MiB per 2000; with OpenMP it stays at 2 µs).  NUMBA_THREADING_LAYER
+# still overrides this.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
 
 def kernel(fn):
     """Compile a pure one-pair / one-particle function, inlined into its callers at numba-IR

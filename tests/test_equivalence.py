@@ -134,3 +134,16 @@ def test_in_place_permutation_equals_fancy_indexing(rng):
     ps.permute(order)
     for name, a in ps.arrays().items():
         np.testing.assert_array_equal(a, ref[name], err_msg=name)
+
+
+def test_parallel_loops_run_on_openmp():
+    """sph.jit puts OpenMP first: with the TBB that Debian's LIGGGHTS/YADE install, numba's TBB
+    layer slowed every parallel call the longer a process ran (2 µs -> 635 µs per call over
+    8000 calls, growing memory), which a test suite or a long run then pays."""
+    import os
+    import numba
+    from sph import integrator
+    if "NUMBA_THREADING_LAYER" in os.environ:
+        pytest.skip("threading layer chosen by the environment (NUMBA_THREADING_LAYER)")
+    integrator.max_norm(np.ones((4, 2)))
+    assert numba.threading_layer() in ("omp", "workqueue")
