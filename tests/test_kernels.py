@@ -6,6 +6,9 @@ import pytest
 
 from sph.kernels import KERNELS, Kernel
 
+# numpy >= 2 calls it trapezoid; the project supports numpy >= 1.24 (Debian's, beside YADE)
+trapezoid = getattr(np, "trapezoid", None) or np.trapz
+
 
 @pytest.mark.parametrize("name", sorted(KERNELS))
 @pytest.mark.parametrize("dim", [2, 3])
@@ -14,7 +17,7 @@ def test_normalisation(name, dim):
     k = Kernel(name, dim, h=0.37)
     r = np.linspace(0.0, 2 * k.h, 200001)
     shell = 2 * math.pi * r if dim == 2 else 4 * math.pi * r**2
-    integral = np.trapezoid(np.array([k.w(x) for x in r]) * shell, r)
+    integral = trapezoid(np.array([k.w(x) for x in r]) * shell, r)
     assert integral == pytest.approx(1.0, abs=1e-8)
 
 
