@@ -12,20 +12,35 @@ def _threads(n):
         numba.set_num_threads(n)
 
 
-def cmd_run(args):
+def make_run(scene, out, quiet=False):
+    """The run a scene needs: DEM-only scenes never touch the SPH solver."""
+    from coupler.dem_scene import has_dem
+    if has_dem(scene):
+        from coupler.dem_run import DEMRun
+        return DEMRun(scene, out, quiet=quiet)
     from coupler.driver import Run
+    return Run(scene, out, quiet=quiet)
+
+
+def cmd_run(args):
     from coupler.scene import load_scene
     scene = load_scene(args.scene, args.set)
     out = args.out or os.path.join("out", scene["name"])
-    Run(scene, out, quiet=args.quiet).execute()
+    make_run(scene, out, quiet=args.quiet).execute()
     return 0
 
 
 def cmd_check(args):
+    from coupler.dem_scene import has_dem
     from coupler.driver import Run, describe
     from coupler.scene import build_fluid_problem, load_scene
     from sph.solver import FluidSolver
     scene = load_scene(args.scene, args.set)
+    if has_dem(scene):
+        from coupler.dem_run import DEMRun
+        print(DEMRun(scene, os.devnull, quiet=True).describe())
+        print("scene OK")
+        return 0
     cfg, x, rho, v, walls = build_fluid_problem(scene)
     Run.check_fixed_dt(cfg)
     print(describe(scene, FluidSolver(cfg, x, rho, v, walls)))
@@ -36,7 +51,6 @@ def cmd_check(args):
 def cmd_resume(args):
     import yaml
 
-    from coupler.driver import Run
     from coupler.schema import resolve
     from sph.output import read_checkpoint
     _, _, scene_yaml = read_checkpoint(args.checkpoint)
@@ -44,7 +58,7 @@ def cmd_resume(args):
     if args.end is not None:
         scene["time"]["end"] = args.end
     out = args.out or os.path.dirname(os.path.dirname(os.path.abspath(args.checkpoint)))
-    run = Run(scene, out, quiet=args.quiet)
+    run = make_run(scene, out, quiet=args.quiet)
     run.restore(args.checkpoint)
     run.execute(fresh=False)
     return 0

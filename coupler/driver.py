@@ -113,6 +113,9 @@ class Run:
         s, end = self.solver, self.scene["time"]["end"]
         self.prepare_dirs()
         if fresh:
+            for name in ("front.csv", "failure.json"):   # a fresh run starts new files
+                if os.path.exists(self._path(name)):
+                    os.remove(self._path(name))
             self.print_setup()
             self.write_frame()
             self.record_front()

@@ -8,11 +8,13 @@ walls, an empty scene, periodic axes long enough; the fixed-dt check is driver.R
 import copy
 import math
 import os
+import re
 
 import numpy as np
 import yaml
 
-from coupler.schema import SceneError, resolve
+from coupler.dem_scene import check_dem_scene, has_dem
+from coupler.schema import SceneError, motion_params, resolve
 from sph import geometry
 from sph.solver import SPHConfig, WallBlock
 from sph.terms import dt_limits
@@ -56,8 +58,21 @@ def read_raw(path, _seen=()):
     return raw
 
 
+def _override_path(item, key):
+    """'a.b[2].c' -> ['a', 'b', 2, 'c']."""
+    parts = []
+    for name in key.strip().split("."):
+        m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)", name)
+        if not m:
+            raise SceneError(f"--set {item!r}: '{name}' is not a key (expected name or name[index]).")
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return parts
+
+
 def apply_overrides(raw, overrides):
-    """Apply `key.path=value` strings (value parsed as YAML) to a raw scene mapping."""
+    """Apply `key.path=value` strings (value parsed as YAML; list items as `blocks[0].key`) to a
+    raw scene mapping."""
     raw = copy.deepcopy(raw)
     for item in overrides or ():
         if "=" not in item:
@@ -69,12 +84,26 @@ def apply_overrides(raw, overrides):
             raise SceneError(f"--set {item!r}: the value {text!r} is not valid YAML "
                              "(numbers, true/false, [lists] or {mappings}).") from None
         node = raw
-        parts = key.strip().split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise SceneError(f"--set {item!r}: '{p}' is not a section.")
-        node[parts[-1]] = value
+        parts = _override_path(item, key)
+        for p, nxt in zip(parts[:-1], parts[1:]):
+            if isinstance(p, int):
+                if not isinstance(node, list) or p >= len(node):
+                    raise SceneError(f"--set {item!r}: index [{p}] does not exist (the list has "
+                                     f"{len(node) if isinstance(node, list) else 0} items).")
+                node = node[p]
+            else:
+                if not isinstance(node, dict):
+                    raise SceneError(f"--set {item!r}: '{p}' is not inside a section.")
+                node = node.setdefault(p, [] if isinstance(nxt, int) else {})
+            if not isinstance(node, (dict, list)):
+                raise SceneError(f"--set {item!r}: '{p}' is not a section or list.")
+        last = parts[-1]
+        if isinstance(last, int):
+            if not isinstance(node, list) or last >= len(node):
+                raise SceneError(f"--set {item!r}: index [{last}] does not exist.")
+        elif not isinstance(node, dict):
+            raise SceneError(f"--set {item!r}: '{last}' is not inside a section.")
+        node[last] = value
     return raw
 
 
@@ -132,11 +161,21 @@ def check_scene(scene):
     hi = np.asarray(scene["domain"]["max"], float)
     if np.any(hi <= lo):
         raise SceneError(f"scene key 'domain': max {hi.tolist()} must exceed min {lo.tolist()} on every axis.")
+    if has_dem(scene):
+        check_dem_scene(scene)
+        if not scene["fluid_blocks"] and not scene["walls"]:
+            return                      # a pure DEM scene: nothing of the SPH sections is used
+        raise SceneError("scene keys 'fluid_blocks'/'walls' together with DEM particles or structures: fluid–DEM "
+                         "coupling is not available yet (the coupler issue); a scene is either fluid-only or "
+                         "DEM-only for now.")
     if not scene["fluid_blocks"] and not scene["walls"]:
-        raise SceneError("the scene is empty: it has no fluid_blocks and no walls; add at least one fluid block.")
+        raise SceneError("the scene is empty: it has no fluid_blocks, walls, dem_particles or dem_structures; "
+                         "add at least one fluid block or DEM block.")
     if not scene["fluid_blocks"]:
         raise SceneError("scene key 'fluid_blocks': empty; an SPH scene needs at least one fluid block.")
     dx = scene["sph"]["dx"]
+    if dx is None:
+        raise SceneError("scene key 'sph.dx' is required: a scene with fluid_blocks needs the particle spacing [m].")
     band = scene["stability"]["density_band"]
     if not (0 < band[0] < 1 < band[1]):
         raise SceneError(f"scene key 'stability.density_band': got {band}; need 0 < low < 1 < high.")
@@ -172,14 +211,6 @@ def check_scene(scene):
         if m["type"] == "linear" and m["stop"] <= m["start"]:
             raise SceneError(f"scene key '{key}.motion.stop' ({w['name']}): got {m['stop']}; it must exceed "
                              f"motion.start = {m['start']} s.")
-
-
-def _motion_params(m):
-    if m["type"] == "fixed":
-        return {"type": "fixed"}
-    if m["type"] == "linear":
-        return {"type": "linear", "velocity": m["velocity"], "start": m["start"], "stop": m["stop"]}
-    return {"type": "sinusoidal", "amplitude": m["amplitude"], "frequency": m["frequency"], "start": m["start"]}
 
 
 def build_fluid_problem(scene):
@@ -218,7 +249,7 @@ def build_fluid_problem(scene):
             pts, boxes = geometry.tank(w["min"], w["max"], dx, wall_layers(scene, w), tuple(w["open"]))
         else:
             pts, boxes = geometry.slab(w["min"], w["max"], dx)
-        walls.append(WallBlock(w["name"], pts, boxes, _motion_params(w["motion"])))
+        walls.append(WallBlock(w["name"], pts, boxes, motion_params(w["motion"])))
     def joined(parts):                   # one block: no copy
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
     x = joined(xs)

@@ -16,7 +16,8 @@ class SceneError(ValueError):
 
 
 class F:
-    """One scene key.  kind: float | int | str | bool | choice | vector | pair | bools | faces."""
+    """One scene key.  kind: float | int | str | bool | choice | vector | pair | bools | faces |
+    points (list of vectors) | floats (list of numbers) | dofs (subset of x, y, z, spin)."""
 
     def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False, choices=None, auto=False):
         self.default, self.kind, self.unit, self.doc = default, kind, unit, doc
@@ -38,6 +39,17 @@ MOTION = {
     "amplitude": F(None, "vector", "m", "sinusoidal: displacement amplitude"),
     "frequency": F(None, "float", "Hz", "sinusoidal: frequency", positive=True),
 }
+
+
+
+def motion_params(m):
+    """The sph.boundaries.make_motion spec of a resolved `motion` section."""
+    if m["type"] == "fixed":
+        return {"type": "fixed"}
+    if m["type"] == "linear":
+        return {"type": "linear", "velocity": m["velocity"], "start": m["start"], "stop": m["stop"]}
+    return {"type": "sinusoidal", "amplitude": m["amplitude"], "frequency": m["frequency"], "start": m["start"]}
+
 
 SCHEMA = {
     "name": F("scene", "str", doc="name of the scene (used for output file names)"),
@@ -70,7 +82,7 @@ SCHEMA = {
         "gamma": F(7.0, "float", doc="Tait exponent (eq. 46)", positive=True),
     },
     "sph": {
-        "dx": F(REQUIRED, "float", "m", "particle spacing", positive=True),
+        "dx": F(None, "float", "m", "particle spacing (required when the scene has fluid_blocks)", positive=True),
         "h_over_dx": F(1.3, "float", doc="smoothing length / particle spacing", positive=True),
         "kernel": F("wendland_c2", "choice", doc="smoothing kernel (eq. 41)", choices=["wendland_c2", "cubic_spline"]),
         "viscosity": F("morris", "choice", doc="laminar viscosity model (eq. 44)", choices=["morris", "none"]),
@@ -107,6 +119,98 @@ SCHEMA = {
                     "ceil(2h/dx)", positive=True, auto=True),
         "motion": MOTION,
     }, doc="fixed or moving boundary particles (no-slip, Adami et al. 2012)"),
+    "dem": {
+        "engine": F("reference", "choice", doc="DEM engine behind the adapter (dem_adapters/)",
+                    choices=["reference"]),
+        "dt": F("auto", "float", "s", "DEM time step; 'auto' = dt_factor x the critical step 2/omega_max "
+                "(stiffness and mass, checked again as contacts change)", positive=True, auto=True),
+        "dt_factor": F(0.5, "float", doc="DEM step / critical step when dem.dt is auto (0 < f <= 1)", positive=True),
+        "local_damping": F(0.0, "float", doc="PFC local (non-viscous) damping coefficient, 0 <= alpha < 1; "
+                           "for quasi-static loading only", nonneg=True),
+        "resort_every": F(100, "int", doc="DEM steps between re-sorts of the particle arrays by cell", positive=True),
+        "overlap_limit": F(0.5, "float", doc="a contact overlap above this fraction of the smaller radius "
+                           "stops the run (too soft contacts or too large a step)", positive=True),
+    },
+    "dem_particles": Blocks({
+        "name": F("particles", "str", doc="block name (in errors and output)"),
+        "arrangement": F("hex", "choice", doc="hex: touching discs/spheres in rows (odd rows shifted by R, "
+                         "rows sqrt(3) R apart; 3D: such layers stacked 2R apart) filling the box min..max; "
+                         "square: a square/cubic lattice of spacing 2R; list: the given positions",
+                         choices=["hex", "square", "list"]),
+        "min": F(None, "vector", "m", "hex/square: lower corner of the box the particles fill"),
+        "max": F(None, "vector", "m", "hex/square: upper corner of the box"),
+        "positions": F(None, "points", "m", "list: particle centres"),
+        "radius": F(REQUIRED, "float", "m", "particle radius (2D: a disc of unit thickness)", positive=True),
+        "density": F(REQUIRED, "float", "kg/m^3", "solid density", positive=True),
+        "kn": F("auto", "float", "N/m", "normal contact stiffness of one particle (a pair acts in series: "
+                "kn/2 for equal particles); 'auto' = from youngs_modulus", positive=True, auto=True),
+        "ks": F("auto", "float", "N/m", "shear contact stiffness of one particle; 'auto' = kn x "
+                "2(1 - nu)/(2 - nu) (Mindlin's ratio)", nonneg=True, auto=True),
+        "youngs_modulus": F(None, "float", "Pa", "with kn: auto, the pair stiffness is A E / L with A = 2R t, "
+                            "L = 2R (2D: E t) or A = pi R^2 (3D: pi E R / 2), as PFC's deformability method",
+                            positive=True),
+        "poisson": F(0.3, "float", doc="Poisson's ratio for ks: auto"),
+        "friction": F(0.5, "float", doc="Coulomb friction coefficient mu (eq. 13)", nonneg=True),
+        "damping_normal": F(0.0, "float", doc="normal critical damping ratio beta_n (eq. 15), 0 <= beta < 1",
+                            nonneg=True),
+        "damping_shear": F(0.0, "float", doc="shear critical damping ratio beta_s (eq. 16), 0 <= beta < 1",
+                           nonneg=True),
+        "velocity": F(None, "vector", "m/s", "initial velocity; default at rest"),
+    }, doc="free solid particles (sediment, debris, granular columns) with linear contacts (PAPER.md §3)"),
+    "dem_structures": Blocks({
+        "name": F("structure", "str", doc="structure name"),
+        "type": F("block", "choice", doc="block: a hexagonally packed bonded body filling the box min..max "
+                  "(beams, walls, plates are blocks)", choices=["block"]),
+        "min": F(REQUIRED, "vector", "m", "lower corner of the box"),
+        "max": F(REQUIRED, "vector", "m", "upper corner of the box"),
+        "radius": F(REQUIRED, "float", "m", "particle radius (= bond radius)", positive=True),
+        "density": F(REQUIRED, "float", "kg/m^3", "particle density", positive=True),
+        "youngs_modulus": F(REQUIRED, "float", "Pa", "Young's modulus E of the structure's material "
+                            "(sets the bond and contact stiffness, PAPER.md §4)", positive=True),
+        "poisson": F(REQUIRED, "float", doc="Poisson's ratio nu (2D hexagonal lattice: -1 < nu <= 1/3)"),
+        "tensile_strength": F(REQUIRED, "float", "Pa", "bond tensile strength sigma_c", positive=True),
+        "shear_strength": F(REQUIRED, "float", "Pa", "bond shear strength tau_c", positive=True),
+        "friction": F(0.5, "float", doc="friction of the contacts (after a bond breaks)", nonneg=True),
+        "damping_normal": F(0.0, "float", doc="normal critical damping ratio of the contacts", nonneg=True),
+        "damping_shear": F(0.0, "float", doc="shear critical damping ratio of the contacts", nonneg=True),
+    }, doc="bonded structures that can crack (linear parallel bonds, PAPER.md §4)"),
+    "dem_walls": Blocks({
+        "name": F("wall", "str", doc="wall name"),
+        "type": F(REQUIRED, "choice", doc="segment (2D: start..end), line (2D) / plane (3D): infinite, "
+                  "through point with normal; rectangle (3D): centre, two in-plane axes, half lengths",
+                  choices=["segment", "line", "plane", "rectangle"]),
+        "start": F(None, "vector", "m", "segment: first end point"),
+        "end": F(None, "vector", "m", "segment: second end point"),
+        "point": F(None, "vector", "m", "line/plane: a point on it"),
+        "normal": F(None, "vector", "-", "line/plane: normal direction (either side is solid)"),
+        "centre": F(None, "vector", "m", "rectangle: centre"),
+        "axis1": F(None, "vector", "-", "rectangle: first in-plane direction"),
+        "axis2": F(None, "vector", "-", "rectangle: second in-plane direction"),
+        "half_lengths": F(None, "pair", "m", "rectangle: half lengths along axis1 and axis2"),
+        "friction": F(0.5, "float", doc="friction coefficient of the wall (a contact uses the smaller of "
+                      "the wall's and the particle's)", nonneg=True),
+        "motion": MOTION,
+    }, doc="rigid DEM walls with the linear contact, fixed or moving (a gate lifted at a given speed)"),
+    "dem_constraints": Blocks({
+        "name": F("support", "str", doc="constraint name"),
+        "min": F(REQUIRED, "vector", "m", "lower corner of the box; DEM particles whose centre lies in it are held"),
+        "max": F(REQUIRED, "vector", "m", "upper corner of the box"),
+        "fix": F(["x", "y", "z", "spin"], "dofs", doc="held degrees of freedom: x, y, z (velocity "
+                 "components) and spin"),
+        "velocity": F(None, "vector", "m/s", "prescribed velocity of the held components (a grip pulled "
+                      "at a given speed); default 0"),
+    }, doc="kinematic supports and grips; the reaction (sum of contact and bond forces on the held "
+           "particles) is written to dem_series.csv"),
+    "dem_loads": Blocks({
+        "name": F("load", "str", doc="load name"),
+        "min": F(REQUIRED, "vector", "m", "lower corner of the box; the load is shared equally by the DEM "
+                 "particles whose centre lies in it"),
+        "max": F(REQUIRED, "vector", "m", "upper corner of the box"),
+        "force": F(REQUIRED, "vector", "N", "total force (2D: per metre of thickness, N/m)"),
+        "start": F(0.0, "float", "s", "time the load starts", nonneg=True),
+        "ramp": F(0.0, "float", "s", "the load rises linearly from 0 over this time (0: applied at once)",
+                  nonneg=True),
+    }, doc="prescribed external forces on DEM particles (a cantilever's tip load)"),
     "stability": {
         "density_band": F([0.8, 1.2], "pair", doc="allowed rho/rho0 range; outside it the run stops"),
     },
@@ -116,10 +220,25 @@ SCHEMA = {
         "front_every": F(0.0, "float", "s", "time between surge-front samples (0 = every 10 steps)", nonneg=True),
         "front_axis": F(0, "int", doc="axis of the surge-front position (max of the fluid coordinate)", nonneg=True),
         "progress": F(True, "bool", doc="print a progress line on long runs"),
+        "snapshots": F([], "floats", "s", "times at which a PNG picture of the particles is written "
+                       "(snapshots/); a frame is also written at each"),
+        "series_every": F(0.0, "float", "s", "DEM scenes: time between rows of dem_series.csv (centre of "
+                          "mass, front, energy, bonds, reactions); 0 = every 100 DEM steps", nonneg=True),
     },
     "report": {
-        "type": F("none", "choice", doc="plot written after the run", choices=["none", "dam_break_front"]),
+        "type": F("none", "choice", doc="plot and figures written after the run: dam_break_front (surge "
+                  "front vs Martin & Moyce); granular_collapse (DEM pile front and centre of mass vs time); "
+                  "tension_test (stress-strain of a gripped structure, E and failure stress); cantilever "
+                  "(tip deflection vs F L^3 / (3 E I))",
+                  choices=["none", "dam_break_front", "granular_collapse", "tension_test", "cantilever"]),
         "column_width": F(None, "float", "m", "dam_break_front: initial column width a", positive=True),
+        "structure": F(0, "int", doc="tension_test/cantilever: index of the structure in dem_structures",
+                       nonneg=True),
+        "grip": F(1, "int", doc="tension_test: index of the moving grip in dem_constraints", nonneg=True),
+        "load": F(0, "int", doc="cantilever: index of the tip load in dem_loads", nonneg=True),
+        "monotonic_from": F(0.0, "float", "s", "granular_collapse: time from which the front must not "
+                            "retreat (e.g. once a gate has cleared the pile; before that it holds the front)",
+                            nonneg=True),
     },
 }
 
@@ -186,6 +305,19 @@ def _value(path, v, spec, dim):
                 raise _err(path, v, "expected booleans")
             return list(v)
         return [_number(f"{path}[{i}]", e, F(0, "float", spec.unit)) for i, e in enumerate(v)]
+    if k == "points":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise _err(path, v, f"expected a non-empty list of points, each a list of {dim} numbers")
+        return [_value(f"{path}[{i}]", e, F(0, "vector", spec.unit), dim) for i, e in enumerate(v)]
+    if k == "floats":
+        if not isinstance(v, (list, tuple)):
+            raise _err(path, v, "expected a list of numbers")
+        return [_number(f"{path}[{i}]", e, F(0, "float", spec.unit, nonneg=True)) for i, e in enumerate(v)]
+    if k == "dofs":
+        names = ["x", "y", "z"][:dim] + ["spin"]
+        if not isinstance(v, (list, tuple)) or not v or any(e not in names for e in v):
+            raise _err(path, v, f"expected a list from {names}")
+        return list(v)
     if k == "faces":
         names = [f"{a}{s}" for a in "xyz"[:dim] for s in "-+"]
         if not isinstance(v, (list, tuple)) or any(e not in names for e in v):
@@ -218,7 +350,7 @@ def _section(path, raw, fields, dim):
             elif spec.default is REQUIRED:
                 raise SceneError(f"scene key '{p}' is required: {spec.doc} [{spec.unit}].")
             else:
-                out[key] = spec.default
+                out[key] = list(spec.default) if isinstance(spec.default, list) else spec.default
     return out
 
 

@@ -58,6 +58,11 @@ class DEMState:
     kind: np.ndarray         # (N,) int8: FREE or STRUCTURE
     bonds: np.ndarray = None     # (N,) int32 intact bonds per particle (None without bonds)
     breaks: list = field(default_factory=list)   # bond breaks since the last state() call
+    force: np.ndarray = None     # (N, dim) N: contact + bond force of the last evaluation (optional)
+    bond_pairs: np.ndarray = None    # (M, 2) int32 ids of the intact bonds, each once (optional)
+    bond_sigma: np.ndarray = None    # (M,) Pa normal stress of each intact bond, tension positive
+    bond_tau: np.ndarray = None      # (M,) Pa shear stress of each intact bond
+    inertia: np.ndarray = None       # (N,) kg m² moment of inertia (per m in 2D; optional)
 
 
 @dataclass

@@ -17,8 +17,11 @@ FRAME_FIELDS = {  # set -> (dataset name, particle array, vector?)
     "fluid": [("velocity", "v", True), ("density", None, False), ("pressure", "p", False),
               ("mass", "m", False), ("voidage", "eps", False)],
     "boundary": [("velocity", "v", True), ("density", "rho", False), ("pressure", "p", False)],
+    "dem": [("velocity", "v", True), ("angular_velocity", "omega", True), ("radius", "radius", False),
+            ("mass", "mass", False), ("bonds", "bonds", False), ("force", "force", True)],
 }
-KIND_CODE = {"fluid": 0, "boundary": 1}
+KIND_CODE = {"fluid": 0, "boundary": 1}   # DEM particles: 2 free solid, 3 structure (their own `kind`)
+LINE_FIELDS = {"bonds": [("sigma", "sigma"), ("tau", "tau")]}   # per-line (cell) data, Pa
 
 
 def git_revision():
@@ -59,19 +62,28 @@ def _pad3(a):
     return a
 
 
-def write_frame(path, sets, t, step, dim, meta):
-    """One frame: for each particle set its ids, kind, positions and fields; run metadata as attrs."""
+def write_frame(path, sets, t, step, dim, meta, lines=None):
+    """One frame: for each particle set its ids, kind, positions and fields; run metadata as attrs.
+    lines: {name: object with `pairs` (M, 2) row indices into the set 'dem' and LINE_FIELDS}
+    (bonds, drawn by ParaView as line cells)."""
     def w(tmp):
         with h5py.File(tmp, "w") as f:
             f.attrs.update({"time": t, "step": step, "dim": dim, **meta})
             for name, ps in sets.items():
                 g = f.create_group(name)
                 g.create_dataset("id", data=ps.id)
-                g.create_dataset("kind", data=np.full(ps.n, KIND_CODE[name], dtype=np.int8))
+                kind = getattr(ps, "kind_code", None)   # per-particle kind (DEM sets)
+                g.create_dataset("kind", data=np.full(ps.n, KIND_CODE[name], dtype=np.int8) if kind is None
+                                 else np.asarray(kind, dtype=np.int8))
                 g.create_dataset("x", data=_pad3(ps.x))
                 for dname, arr, vec in FRAME_FIELDS[name]:
                     data = ps.rhat / ps.eps if arr is None else getattr(ps, arr)
                     g.create_dataset(dname, data=_pad3(data) if vec else data)
+            for name, ln in (lines or {}).items():
+                g = f.create_group(name)
+                g.create_dataset("pairs", data=np.asarray(ln.pairs, dtype=np.int32).reshape(-1, 2))
+                for dname, arr in LINE_FIELDS[name]:
+                    g.create_dataset(dname, data=np.asarray(getattr(ln, arr), float))
     _atomic(path, w)
 
 
@@ -85,11 +97,30 @@ def read_frame(path):
     return out
 
 
-def write_xdmf(path, frames, counts):
+def write_xdmf(path, frames, counts, line_counts=None):
     """XDMF 3 sidecar: one temporal collection per particle set over the frame files.
 
-    frames: list of (time, frame file path relative to the xdmf); counts: {set: n particles}."""
+    frames: list of (time, frame file path relative to the xdmf); counts: {set: n particles};
+    line_counts: {line set: [M per frame]} for line cells over the 'dem' points (bonds)."""
     lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "  <Domain>"]
+    for name, per_frame in (line_counts or {}).items():
+        n = counts["dem"]
+        lines.append(f'    <Grid Name="{name}" GridType="Collection" CollectionType="Temporal">')
+        for (t, rel), m in zip(frames, per_frame):
+            if m == 0:            # every bond broken: no line cells in this frame
+                continue
+            lines += [f'      <Grid Name="{name}" GridType="Uniform">', f'        <Time Value="{t:.9g}"/>',
+                      f'        <Topology TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2">'
+                      f'<DataItem Dimensions="{m} 2" NumberType="Int" Precision="4" Format="HDF">{rel}:/{name}/pairs'
+                      '</DataItem></Topology>',
+                      f'        <Geometry GeometryType="XYZ"><DataItem Dimensions="{n} 3" NumberType="Float" '
+                      f'Precision="8" Format="HDF">{rel}:/dem/x</DataItem></Geometry>']
+            for dname, _ in LINE_FIELDS[name]:
+                lines.append(f'        <Attribute Name="{dname}" AttributeType="Scalar" Center="Cell"><DataItem '
+                             f'Dimensions="{m}" NumberType="Float" Precision="8" Format="HDF">{rel}:/{name}/{dname}'
+                             '</DataItem></Attribute>')
+            lines.append("      </Grid>")
+        lines.append("    </Grid>")
     for name, n in counts.items():
         lines.append(f'    <Grid Name="{name}" GridType="Collection" CollectionType="Temporal">')
         for t, rel in frames:

@@ -73,7 +73,8 @@ def test_empty_scene(tmp_path):
 
 def test_missing_required_key(tmp_path):
     p = tmp_path / "s.yaml"
-    p.write_text("dim: 2\ndomain: {min: [0, 0], max: [1, 1]}\ntime: {end: 1}\n")
+    p.write_text("dim: 2\ndomain: {min: [0, 0], max: [1, 1]}\ntime: {end: 1}\n"
+                 "fluid_blocks: [{min: [0, 0], max: [0.5, 0.5]}]\n")
     msg = error_of([], str(p))
     assert "sph.dx" in msg and "required" in msg
 

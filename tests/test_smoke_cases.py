@@ -1,5 +1,5 @@
 """Every case in cases/ loads, passes `sphdem check`, and runs one step with a finite state
-inside the density band."""
+(fluid: inside the density band)."""
 import glob
 import os
 
@@ -8,18 +8,36 @@ import pytest
 
 from conftest import CASES, ROOT
 from coupler.cli import main
+from coupler.dem_scene import has_dem
 from coupler.driver import Run
 from coupler.scene import load_scene
 
 ALL = sorted(glob.glob(os.path.join(CASES, "*.yaml")))
+DEM_CASES = [p for p in ALL if has_dem(load_scene(p))]
+FLUID_CASES = [p for p in ALL if p not in DEM_CASES]
 
 
 def test_there_are_cases():
     names = {os.path.basename(p) for p in ALL}
     assert {"dam_break_2d.yaml", "dam_break_3d.yaml", "static_tank_2d.yaml", "poiseuille_2d.yaml"} <= names
+    assert {"dry_collapse_2d.yaml", "dry_collapse_3d.yaml", "cantilever_2d.yaml", "tension_block_2d.yaml",
+            "impact_2d.yaml"} <= names
 
 
-@pytest.mark.parametrize("path", ALL, ids=os.path.basename)
+@pytest.mark.parametrize("path", DEM_CASES, ids=os.path.basename)
+def test_dem_case_runs_one_step(path, tmp_path):
+    from coupler.dem_run import DEMRun
+    scene = load_scene(path, ["output.progress=false", "report.type=none", "output.snapshots=[]"])
+    run = DEMRun(scene, str(tmp_path), quiet=True)
+    scene["time"]["end"] = run.dt
+    assert 0 < run.dt <= run.dt_critical
+    run.execute()
+    st = run.adapter.state()
+    assert run.step == 1 and np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.v))
+    assert os.path.isfile(tmp_path / f"{scene['name']}.xdmf")
+
+
+@pytest.mark.parametrize("path", FLUID_CASES, ids=os.path.basename)
 def test_case_runs_one_step(path, tmp_path):
     scene = load_scene(path, ["output.progress=false", "report.type=none"])
     run = Run(scene, str(tmp_path), quiet=True)
@@ -35,7 +53,15 @@ def test_case_runs_one_step(path, tmp_path):
     assert os.path.isfile(tmp_path / f"{scene['name']}.xdmf")
 
 
-@pytest.mark.parametrize("path", ALL, ids=os.path.basename)
+@pytest.mark.parametrize("path", DEM_CASES, ids=os.path.basename)
+def test_check_prints_what_a_dem_scene_implies(path, capsys):
+    assert main(["check", path]) == 0
+    out = capsys.readouterr().out
+    for text in ("DEM only", "particles", "bonds", "critical step", "dt =", "steps to", "run time"):
+        assert text in out
+
+
+@pytest.mark.parametrize("path", FLUID_CASES, ids=os.path.basename)
 def test_check_prints_what_the_scene_implies(path, capsys):
     assert main(["check", path]) == 0
     out = capsys.readouterr().out

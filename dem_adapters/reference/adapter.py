@@ -1,12 +1,14 @@
 """The reference engine behind the adapter contract (dem_adapters/base.py).
 
-`initialize(section)` takes a plain dict (the resolved scene's `dem` section):
+`initialize(section)` takes a plain dict (coupler/dem_scene.build_dem_section):
 
-    dim, domain: {min, max}, gravity (m/s², list), local_damping (0..1),
+    dim, domain: {min, max}, gravity (m/s², list), local_damping (0..1), resort_every,
     particles: [{x: (N, dim), radius, density, kn, ks, mu, beta_n, beta_s, v?, fixed?}],
     bonded_blocks: [{min, max, radius, density, youngs_modulus, poisson, tensile_strength,
-                     shear_strength, friction?}],
-    walls: [{name, centre, axis, half_length, axis2?, half_length2?, friction?, motion?}]
+                     shear_strength, friction?, beta_n?, beta_s?, key?}],
+    walls: [{name, centre, axis, half_length, axis2?, half_length2?, friction?, motion?}],
+    constraints: [{name, min, max, fix: subset of x y z spin, velocity?}]   (box of centres),
+    loads: [{name, min, max, force (total), start, ramp}]                   (shared equally)
 
 Fluid coupling arrives keyed by particle id and is applied at every sub-step, the drag
 implicitly (`supports_implicit_drag`).
@@ -15,9 +17,12 @@ import math
 
 import numpy as np
 
+from dem_adapters import lattice
 from dem_adapters.base import Capabilities, DEMAdapter, DEMInputError, DEMState
-from dem_adapters.reference.engine import ReferenceDEM
-from dem_adapters.reference.packing import build_bonded_block_2d
+from dem_adapters.reference import loops, packing
+from dem_adapters.reference.engine import FIX_SPIN, FIX_X, FIX_Y, FIX_Z, ReferenceDEM
+
+FIX_BITS = {"x": FIX_X, "y": FIX_Y, "z": FIX_Z, "spin": FIX_SPIN}
 
 
 class ReferenceAdapter(DEMAdapter):
@@ -30,22 +35,61 @@ class ReferenceAdapter(DEMAdapter):
         dim = int(section["dim"])
         dom = section["domain"]
         self.dem = ReferenceDEM(dim, dom["min"], dom["max"], section.get("gravity"),
-                                local_damping=section.get("local_damping", 0.0))
+                                local_damping=section.get("local_damping", 0.0),
+                                resort_every=section.get("resort_every", 100))
         for blk in section.get("particles", []):
             self.dem.add_particles(blk["x"], blk["radius"], blk["density"], blk["kn"], blk["ks"], blk["mu"],
                                    blk.get("beta_n", 0.0), blk.get("beta_s", 0.0), v=blk.get("v"),
                                    fixed=blk.get("fixed"))
         for k, blk in enumerate(section.get("bonded_blocks", [])):
-            if dim != 2:
-                raise DEMInputError(f"scene key 'dem.bonded_blocks[{k}]': bonded blocks are 2D only so far "
-                                    "(no 3D close-packed generator yet); allowed in scenes with dim: 2.")
-            build_bonded_block_2d(self.dem, blk["min"], blk["max"], blk["radius"], blk["density"],
-                                  blk["youngs_modulus"], blk["poisson"], blk["tensile_strength"],
-                                  blk["shear_strength"], blk.get("friction", 0.5), key=f"dem.bonded_blocks[{k}]")
+            key = blk.get("key", f"dem.bonded_blocks[{k}]")
+            build = packing.build_bonded_block_2d if dim == 2 else getattr(packing, "build_bonded_block_3d", None)
+            if build is None:
+                raise DEMInputError(f"scene key '{key}': bonded structures are 2D only in this version (no 3D "
+                                    "close-packed generator yet); allowed in scenes with dim: 2.")
+            build(self.dem, blk["min"], blk["max"], blk["radius"], blk["density"], blk["youngs_modulus"],
+                  blk["poisson"], blk["tensile_strength"], blk["shear_strength"], blk.get("friction", 0.5),
+                  blk.get("beta_n", 0.0), blk.get("beta_s", 0.0), key=key)
         for w in section.get("walls", []):
             self.dem.walls.add(w["name"], w["centre"], w["axis"], w.get("half_length", math.inf), w.get("axis2"),
                                w.get("half_length2", 0.0), w.get("friction", math.inf), w.get("motion"))
+        self._apply_constraints(section.get("constraints", []))
+        self.loads = [self._members(ld) for ld in section.get("loads", [])]
+        self._loads_spec = section.get("loads", [])
 
+    def _members(self, block):
+        p = self.dem.p
+        return p.id[lattice.in_box(p.x, block["min"], block["max"])].copy()
+
+    def _apply_constraints(self, constraints):
+        """Hold the listed velocity components (at the prescribed value) and/or the spin of the
+        particles whose centre lies in each box."""
+        p = self.dem.p
+        for c in constraints:
+            rows = lattice.in_box(p.x, c["min"], c["max"])
+            bits = 0
+            for name in c["fix"]:
+                bits |= FIX_BITS[name]
+            p.fixed[rows] |= bits
+            vel = np.zeros(self.dem.dim) if c.get("velocity") is None else np.asarray(c["velocity"], float)
+            for d, name in enumerate("xyz"[:self.dem.dim]):
+                if name in c["fix"]:
+                    p.v[rows, d] = vel[d]
+            if "spin" in c["fix"]:
+                p.w[rows] = 0.0
+
+    def _place_loads(self, t):
+        """Prescribed loads at time t: the total force shared equally, ramped linearly from 0."""
+        if not self.loads:
+            return
+        p = self.dem.p
+        p.f_applied[:] = 0.0
+        for ids, spec in zip(self.loads, self._loads_spec):
+            if t < spec["start"]:
+                continue
+            ramp = spec.get("ramp", 0.0)
+            scale = 1.0 if ramp <= 0.0 else min(1.0, (t - spec["start"]) / ramp)
+            p.f_applied[self.dem.index(ids)] += scale * np.asarray(spec["force"], float) / ids.size
     def critical_dt(self):
         return self.dem.critical_dt()
 
@@ -53,8 +97,26 @@ class ReferenceAdapter(DEMAdapter):
         p = self.dem.p
         rot = p.w[:, 2:3] if self.dem.dim == 2 else p.w
         bonds = (p.b_partner >= 0).sum(axis=1).astype(np.int32)
+        i, b = np.nonzero((p.b_partner >= 0) & (p.id[:, None] < p.b_partner))
+        pairs = np.stack([p.id[i], p.b_partner[i, b]], axis=1).astype(np.int32)
         return DEMState(p.id.copy(), p.x.copy(), p.v.copy(), rot.copy(), p.radius.copy(), p.mass.copy(),
-                        p.kind.copy(), bonds, self.dem.take_breaks())
+                        p.kind.copy(), bonds, self.dem.take_breaks(), force=p.force.copy(), bond_pairs=pairs,
+                        bond_sigma=p.b_sigma[i, b].copy(), bond_tau=p.b_tau[i, b].copy(),
+                        inertia=p.inertia.copy())
+
+    def worst_overlap(self):
+        """(largest overlap / smaller radius, id_a, id_b) over the particle pairs now."""
+        d = self.dem
+        p, g = d.p, d.grid
+        if p.n < 2:
+            return 0.0, -1, -1
+        d.cells.update(p.x)
+        rel = np.zeros(p.n)
+        partner = np.full(p.n, -1, dtype=np.int64)
+        loops.worst_overlap(p.x, p.radius, d.cells.cell, d.cells.start, d.cells.order, g.ncell, g.periodic,
+                            g.row_offsets, g.parts, rel, partner)
+        i = int(np.argmax(rel))
+        return float(rel[i]), int(p.id[i]), int(p.id[partner[i]]) if partner[i] >= 0 else -1
 
     def apply_fluid_coupling(self, c):
         p = self.dem.p
@@ -72,6 +134,7 @@ class ReferenceAdapter(DEMAdapter):
         p.impulse[:] = 0.0
         h = dt / n_sub
         for _ in range(n_sub):
+            self._place_loads(self.dem.t)
             self.dem.step(h)
         return p.id.copy(), p.impulse.copy()
 

@@ -1,0 +1,214 @@
+"""Pictures and figures of DEM runs (`report.type` in the scene, `output.snapshots`).
+
+- snapshot_png: the particles at one time (discs to scale, coloured by speed; structure
+  particles outlined, intact bonds drawn as lines, walls in black).  3D scenes are drawn in the
+  plane of axis 0 and the last axis.
+- granular_collapse: front (max of x + r along axis 0) and centre of mass vs time
+  (collapse.png, centre_of_mass.csv), whether the front advanced monotonically from
+  report.monotonic_from on (it may retreat by at most 0.1% of the smallest radius).
+- tension_test: stress (grip reaction / section) against strain (grip separation) of a block
+  pulled by a moving grip: the Young's modulus and the peak stress, with the hexagonal-lattice
+  predictions of docs/theory.md.
+- cantilever: tip deflection (mean displacement of the loaded particles) against the
+  Euler–Bernoulli value F L³ / (3 E I).
+"""
+import json
+import math
+import os
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def read_series(out_dir):
+    """Columns of dem_series.csv as {name: array}."""
+    path = os.path.join(out_dir, "dem_series.csv")
+    with open(path) as fh:
+        header = [ln for ln in fh if not ln.startswith("#")][0].strip().split(",")
+    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=2, ndmin=2)
+    return {name: data[:, k] for k, name in enumerate(header)}
+
+
+def snapshot_png(path, st, t, wall_segments, scene):
+    """One picture of the particles at time t [s] (module docstring)."""
+    plt = _plt()
+    from matplotlib.collections import EllipseCollection, LineCollection
+    dim = scene["dim"]
+    ax_v = dim - 1
+    xy = st.x[:, [0, ax_v]]
+    speed = np.linalg.norm(st.v, axis=1)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    lo, hi = scene["domain"]["min"], scene["domain"]["max"]
+    d = 2 * st.radius
+    vmax = max(float(speed.max()), 1e-12)
+    coll = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=xy, offset_transform=ax.transData,
+                             cmap="viridis", edgecolors=np.where(st.kind[:, None] == 1, [[0.6, 0.1, 0.1, 1.0]],
+                                                                 [[0.2, 0.2, 0.2, 0.6]]), linewidths=0.3)
+    coll.set_array(speed)
+    coll.set_clim(0.0, vmax)
+    ax.add_collection(coll)
+    if st.bond_pairs is not None and st.bond_pairs.size:
+        row = np.empty(st.id.max() + 1, dtype=np.int64)
+        row[st.id] = np.arange(st.id.size)
+        segs = np.stack([xy[row[st.bond_pairs[:, 0]]], xy[row[st.bond_pairs[:, 1]]]], axis=1)
+        ax.add_collection(LineCollection(segs, colors="0.9", linewidths=0.4))
+    for a, b in wall_segments:
+        ax.plot([a[0], b[0]], [a[ax_v], b[ax_v]], "k-", lw=2)
+    fig.colorbar(coll, ax=ax, label="speed [m/s]")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[ax_v], hi[ax_v])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel(f"{'xyz'[ax_v]} [m]")
+    ax.set_title(f"{scene['name']}: t = {t:.4g} s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def granular_collapse(scene, out_dir):
+    s = read_series(out_dir)
+    dim = scene["dim"]
+    axes = "xyz"[:dim]
+    t, front = s["time_s"], s["front_x_m"]
+    r_min = min(b["radius"] for b in scene["dem_particles"]) if scene["dem_particles"] else 0.0
+    after = t >= scene["report"]["monotonic_from"] - 1e-12
+    drops = np.maximum.accumulate(front[after]) - front[after] if after.any() else np.zeros(1)
+    tol = 1e-3 * r_min
+    with open(os.path.join(out_dir, "centre_of_mass.csv"), "w") as fh:
+        fh.write("# centre of mass of all DEM particles (from dem_series.csv)\n")
+        fh.write("time_s," + ",".join(f"com_{a}_m" for a in axes) + ",front_x_m\n")
+        for k in range(t.size):
+            fh.write(f"{t[k]:.9g}," + ",".join(f"{s[f'com_{a}_m'][k]:.9g}" for a in axes) + f",{front[k]:.9g}\n")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(t, front, "k-", label="front (max x + r)")
+    ax.plot(t, s["com_x_m"], "b-", label="centre of mass x")
+    ax.plot(t, s[f"com_{axes[-1]}_m"], "r-", label=f"centre of mass {axes[-1]}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position [m]")
+    ax.legend()
+    ax.set_title(f"{scene['name']}: granular collapse")
+    fig.tight_layout()
+    png = os.path.join(out_dir, "collapse.png")
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    rep = {"type": "granular_collapse", "plot": png, "front_start_m": float(front[0]), "front_end_m": float(front[-1]),
+           "runout_m": float(front[-1] - front[0]),
+           "com_drop_m": float(s[f"com_{axes[-1]}_m"][0] - s[f"com_{axes[-1]}_m"][-1]),
+           "largest_front_retreat_m": float(drops.max()), "front_monotonic": bool(drops.max() <= tol),
+           "monotonic_tolerance_m": tol, "monotonic_from_s": scene["report"]["monotonic_from"]}
+    with open(os.path.join(out_dir, "collapse.json"), "w") as fh:
+        json.dump(rep, fh, indent=2)
+    return rep
+
+
+def tension_test(scene, out_dir):
+    """E and peak stress of a block pulled by dem_constraints[grip] along its rows (axis 0),
+    the opposite end held by the other constraint.  Stress = grip reaction / H_n with H_n the
+    effective depth of an n-row hexagonal block (docs/theory.md, 'Finite block'); strain = grip
+    separation change / initial separation."""
+    from dem_adapters.reference.packing import tension_failure_stress_2d
+    rep_cfg = scene["report"]
+    st = scene["dem_structures"][rep_cfg["structure"]]
+    grip = scene["dem_constraints"][rep_cfg["grip"]]
+    other = [c for k, c in enumerate(scene["dem_constraints"]) if k != rep_cfg["grip"]][0]
+    s = read_series(out_dir)
+    R, nu, E = st["radius"], st["poisson"], st["youngs_modulus"]
+    rows = int(math.floor((st["max"][1] - st["min"][1] - 2 * R) / (math.sqrt(3) * R) + 1e-9)) + 1
+    height = math.sqrt(3) * R * (2 * rows + (rows - 1) * (1 - 3 * nu)) / (3 * (1 - nu))
+    gauge = 0.5 * (grip["min"][0] + grip["max"][0]) - 0.5 * (other["min"][0] + other["max"][0])
+    gauge = abs(gauge)
+    strain = (s[f"displacement_{grip['name']}_x_m"] - s[f"displacement_{other['name']}_x_m"]) / gauge
+    stress = s[f"reaction_{grip['name']}_x_N"] / height * np.sign(strain[-1] if strain[-1] else 1.0)
+    breaks = s["breaks_tension"] + s["breaks_shear"]
+    intact = breaks == 0
+    peak = float(stress[intact].max()) if intact.any() else float("nan")
+    elastic = intact & (stress > 0.1 * peak) & (stress < 0.6 * peak)
+    E_fit = float(np.polyfit(strain[elastic], stress[elastic], 1)[0]) if elastic.sum() >= 3 else float("nan")
+    predicted = tension_failure_stress_2d(st["tensile_strength"], nu)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(strain, stress / 1e3, "k.-", ms=2, label="sphdem")
+    ax.plot([0, predicted / E], [0, predicted / 1e3], "b--", label="E input, to the predicted failure stress")
+    ax.axhline(predicted / 1e3, color="r", ls=":", label="predicted failure stress (lattice)")
+    ax.set_xlabel("strain (grip separation)")
+    ax.set_ylabel("stress [kPa]")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{scene['name']}: uniaxial tension")
+    fig.tight_layout()
+    png = os.path.join(out_dir, "stress_strain.png")
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    rep = {"type": "tension_test", "plot": png, "youngs_modulus_input_Pa": E, "youngs_modulus_measured_Pa": E_fit,
+           "E_ratio": E_fit / E, "peak_stress_Pa": peak, "predicted_failure_stress_Pa": predicted,
+           "peak_ratio": peak / predicted, "section_height_m": height, "gauge_m": gauge,
+           "breaks_tension": int(s["breaks_tension"][-1]), "breaks_shear": int(s["breaks_shear"][-1])}
+    with open(os.path.join(out_dir, "tension.json"), "w") as fh:
+        json.dump(rep, fh, indent=2)
+    return rep
+
+
+def cantilever(scene, out_dir):
+    """Tip deflection (mean displacement of the loaded particles along the load) at the end of
+    the run vs F L³ / (3 E I): L from the clamp's free edge to the load's centre, I = H³/12 per
+    unit thickness with H the height of the structure's box."""
+    rep_cfg = scene["report"]
+    st = scene["dem_structures"][rep_cfg["structure"]]
+    load = scene["dem_loads"][rep_cfg["load"]]
+    clamp = scene["dem_constraints"][0]
+    s = read_series(out_dir)
+    axis = int(np.argmax(np.abs(load["force"])))
+    F = float(load["force"][axis])
+    name = "xyz"[axis]
+    delta = s[f"displacement_{load['name']}_{name}_m"]
+    L = 0.5 * (load["min"][0] + load["max"][0]) - clamp["max"][0]
+    H = st["max"][axis] - st["min"][axis]
+    width = 1.0 if scene["dim"] == 2 else st["max"][1] - st["min"][1]
+    inertia = width * H**3 / 12.0
+    eb = F * L**3 / (3.0 * st["youngs_modulus"] * inertia)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(s["time_s"], delta / eb, "k-", label="tip deflection / (F L³ / 3EI)")
+    ax.axhline(1.0, color="b", ls="--")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("δ / δ_EB")
+    ax.legend()
+    fig.tight_layout()
+    png = os.path.join(out_dir, "cantilever.png")
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    tail = delta[int(0.9 * delta.size):]
+    rep = {"type": "cantilever", "plot": png, "tip_deflection_m": float(delta[-1]), "euler_bernoulli_m": eb,
+           "ratio": float(delta[-1] / eb), "last_10pct_spread": float((tail.max() - tail.min()) / abs(eb)),
+           "length_m": L, "height_m": H}
+    with open(os.path.join(out_dir, "cantilever.json"), "w") as fh:
+        json.dump(rep, fh, indent=2)
+    return rep
+
+
+REPORTS = {"granular_collapse": granular_collapse, "tension_test": tension_test, "cantilever": cantilever}
+
+
+def make_report(scene, out_dir):
+    fn = REPORTS.get(scene["report"]["type"])
+    return fn(scene, out_dir) if fn else None
+
+
+def describe(rep):
+    if rep["type"] == "granular_collapse":
+        return (f"collapse: front {rep['front_start_m']:.4g} -> {rep['front_end_m']:.4g} m (runout {rep['runout_m']:.4g} m), "
+                f"monotonic: {rep['front_monotonic']}; plot {rep['plot']}")
+    if rep["type"] == "tension_test":
+        return (f"tension: E measured / input = {rep['E_ratio']:.3f}; peak stress / lattice prediction = "
+                f"{rep['peak_ratio']:.3f}; breaks {rep['breaks_tension']} tension, {rep['breaks_shear']} shear; "
+                f"plot {rep['plot']}")
+    if rep["type"] == "cantilever":
+        return f"cantilever: tip deflection / (F L³/3EI) = {rep['ratio']:.3f}; plot {rep['plot']}"
+    return ""

@@ -1,0 +1,200 @@
+"""The DEM part of a scene: checks that need the whole scene, and the engine-neutral `dem`
+section handed to an adapter's `initialize` (dem_adapters/base.py).
+
+Free particles are placed here (dem_adapters/lattice.py) so every engine gets the same
+positions; bonded structures are described by their box and material, and each engine packs
+and bonds them itself.  Contact stiffness given as a Young's modulus follows PFC's
+deformability method: the pair stiffness is A E / L with L = 2R, A = 2R t (2D, t = 1 m) or
+A = π R² (3D), i.e. E t or π E R / 2; one particle carries twice that (a pair is two particle
+springs in series).  The shear stiffness defaults to Mindlin's ratio ks/kn = 2(1 − ν)/(2 − ν).
+"""
+import math
+
+import numpy as np
+
+from coupler.schema import SceneError, motion_params
+from dem_adapters.lattice import hex_rows, in_box, square_grid
+
+
+def has_dem(scene):
+    """True when the scene holds DEM particles or structures."""
+    return bool(scene["dem_particles"] or scene["dem_structures"])
+
+
+def _inside_domain(scene, key, lo, hi):
+    dlo = np.asarray(scene["domain"]["min"], float)
+    dhi = np.asarray(scene["domain"]["max"], float)
+    if np.any(np.asarray(lo) < dlo - 1e-12) or np.any(np.asarray(hi) > dhi + 1e-12):
+        raise SceneError(f"scene key '{key}': box {list(lo)} .. {list(hi)} lies outside the domain "
+                         f"{dlo.tolist()} .. {dhi.tolist()}; enlarge 'domain' or move the block.")
+
+
+def _box(key, blk):
+    lo, hi = blk["min"], blk["max"]
+    if lo is None or hi is None:
+        raise SceneError(f"scene key '{key}.min'/'{key}.max': required for this block [m].")
+    if any(b <= a for a, b in zip(lo, hi)):
+        raise SceneError(f"scene key '{key}.max': got {hi}; it must exceed min = {lo} on every axis.")
+    return np.asarray(lo, float), np.asarray(hi, float)
+
+
+def check_dem_scene(scene):
+    """Checks of the DEM blocks that need more than one key (types and signs are schema checks)."""
+    d = scene["dem"]
+    if d["dt_factor"] > 1.0:
+        raise SceneError(f"scene key 'dem.dt_factor': got {d['dt_factor']}; allowed 0 < dt_factor <= 1 "
+                         "(the step as a fraction of the critical step).")
+    if d["local_damping"] >= 1.0:
+        raise SceneError(f"scene key 'dem.local_damping': got {d['local_damping']}; allowed 0 <= alpha < 1.")
+    for i, b in enumerate(scene["dem_particles"]):
+        key = f"dem_particles[{i}]"
+        if b["arrangement"] == "list":
+            if b["positions"] is None:
+                raise SceneError(f"scene key '{key}.positions': required for arrangement: list [m].")
+            x = np.asarray(b["positions"], float)
+            _inside_domain(scene, f"{key}.positions", x.min(axis=0) - b["radius"], x.max(axis=0) + b["radius"])
+        else:
+            lo, hi = _box(key, b)
+            _inside_domain(scene, key, lo, hi)
+            if np.any(hi - lo < 2 * b["radius"] * (1 - 1e-9)):
+                raise SceneError(f"scene key '{key}': box {list(lo)} .. {list(hi)} is narrower than one particle "
+                                 f"diameter {2 * b['radius']:g} m on some axis.")
+        if b["kn"] == "auto" and b["youngs_modulus"] is None:
+            raise SceneError(f"scene key '{key}.kn': 'auto' needs '{key}.youngs_modulus' [Pa]; give one of them.")
+        if not -1.0 < b["poisson"] < 0.5:
+            raise SceneError(f"scene key '{key}.poisson': got {b['poisson']}; allowed -1 < nu < 0.5.")
+        for k in ("damping_normal", "damping_shear"):
+            if b[k] >= 1.0:
+                raise SceneError(f"scene key '{key}.{k}': got {b[k]}; allowed 0 <= beta < 1.")
+    for i, s in enumerate(scene["dem_structures"]):
+        key = f"dem_structures[{i}]"
+        lo, hi = _box(key, s)
+        _inside_domain(scene, key, lo, hi)
+        for k in ("damping_normal", "damping_shear"):
+            if s[k] >= 1.0:
+                raise SceneError(f"scene key '{key}.{k}': got {s[k]}; allowed 0 <= beta < 1.")
+    for i, w in enumerate(scene["dem_walls"]):
+        wall_geometry(scene["dim"], f"dem_walls[{i}]", w)
+    for group in ("dem_constraints", "dem_loads"):
+        for i, b in enumerate(scene[group]):
+            _box(f"{group}[{i}]", b)
+    rep = scene["report"]
+    for name, group in (("structure", "dem_structures"), ("grip", "dem_constraints"), ("load", "dem_loads")):
+        wanted = {"tension_test": ("structure", "grip"), "cantilever": ("structure", "load")}.get(rep["type"], ())
+        if name in wanted and rep[name] >= len(scene[group]):
+            raise SceneError(f"scene key 'report.{name}': got {rep[name]}; the scene has {len(scene[group])} "
+                             f"{group} (allowed 0..{len(scene[group]) - 1}).")
+
+
+def _unit(key, v):
+    v = np.asarray(v, float)
+    n = float(np.linalg.norm(v))
+    if n == 0.0:
+        raise SceneError(f"scene key '{key}': got {v.tolist()}; a direction must be non-zero.")
+    return v / n
+
+
+def wall_geometry(dim, key, w):
+    """(centre, axis1, half1, axis2, half2) of a DEM wall: a segment/line in 2D, a plane or
+    rectangle in 3D (half lengths inf for unbounded)."""
+    t = w["type"]
+    need = {"segment": ("start", "end"), "line": ("point", "normal"), "plane": ("point", "normal"),
+            "rectangle": ("centre", "axis1", "axis2", "half_lengths")}[t]
+    allowed_dim = {"segment": 2, "line": 2, "plane": 3, "rectangle": 3}[t]
+    if dim != allowed_dim:
+        alt = {"segment": "rectangle", "line": "plane", "plane": "line", "rectangle": "segment"}[t]
+        raise SceneError(f"scene key '{key}.type': {t} walls are for {allowed_dim}D scenes; in {dim}D use {alt}.")
+    for k in need:
+        if w[k] is None:
+            raise SceneError(f"scene key '{key}.{k}': required for a {t} wall.")
+    if t == "segment":
+        a, b = np.asarray(w["start"], float), np.asarray(w["end"], float)
+        length = float(np.linalg.norm(b - a))
+        if length == 0.0:
+            raise SceneError(f"scene key '{key}.end': equals start {w['start']}; a segment needs two distinct points.")
+        return 0.5 * (a + b), (b - a) / length, 0.5 * length, None, 0.0
+    n = _unit(f"{key}.normal", w["normal"]) if t != "rectangle" else None
+    if t == "line":
+        return np.asarray(w["point"], float), np.array([-n[1], n[0]]), math.inf, None, 0.0
+    if t == "plane":
+        helper = np.eye(3)[int(np.argmin(np.abs(n)))]
+        e1 = np.cross(n, helper)
+        e1 /= np.linalg.norm(e1)
+        return np.asarray(w["point"], float), e1, math.inf, np.cross(n, e1), math.inf
+    e1, e2 = _unit(f"{key}.axis1", w["axis1"]), _unit(f"{key}.axis2", w["axis2"])
+    if abs(float(np.dot(e1, e2))) > 1e-9:
+        raise SceneError(f"scene key '{key}.axis2': {w['axis2']} is not perpendicular to axis1 {w['axis1']}.")
+    h1, h2 = w["half_lengths"]
+    if h1 <= 0 or h2 <= 0:
+        raise SceneError(f"scene key '{key}.half_lengths': got {w['half_lengths']}; both must be > 0 m.")
+    return np.asarray(w["centre"], float), e1, h1, e2, h2
+
+
+def contact_stiffness(dim, b):
+    """Per-particle (kn, ks) [N/m] of a free-particle block (module docstring)."""
+    kn = b["kn"]
+    if kn == "auto":
+        r = b["radius"]
+        pair = b["youngs_modulus"] * (1.0 if dim == 2 else 0.5 * math.pi * r)
+        kn = 2.0 * pair
+    ks = b["ks"]
+    if ks == "auto":
+        nu = b["poisson"]
+        ks = kn * 2.0 * (1.0 - nu) / (2.0 - nu)
+    return kn, ks
+
+
+def particle_positions(b):
+    if b["arrangement"] == "list":
+        return np.asarray(b["positions"], float)
+    if b["arrangement"] == "hex":
+        return hex_rows(b["min"], b["max"], b["radius"])
+    return square_grid(b["min"], b["max"], b["radius"])
+
+
+def build_dem_section(scene):
+    """The adapter's `initialize` input for a resolved scene (plain dicts and arrays)."""
+    from coupler.scene import gravity     # (scene.py imports this module for its checks)
+    dim = scene["dim"]
+    parts = []
+    for i, b in enumerate(scene["dem_particles"]):
+        x = particle_positions(b)
+        if x.shape[0] == 0:
+            raise SceneError(f"scene key 'dem_particles[{i}]' ({b['name']}): the box holds no particle of radius "
+                             f"{b['radius']:g} m.")
+        kn, ks = contact_stiffness(dim, b)
+        parts.append({"name": b["name"], "x": x, "radius": b["radius"], "density": b["density"], "kn": kn, "ks": ks,
+                      "mu": b["friction"], "beta_n": b["damping_normal"], "beta_s": b["damping_shear"],
+                      "v": None if b["velocity"] is None else np.asarray(b["velocity"], float)})
+    walls = []
+    for i, w in enumerate(scene["dem_walls"]):
+        c, e1, h1, e2, h2 = wall_geometry(dim, f"dem_walls[{i}]", w)
+        walls.append({"name": w["name"], "centre": c, "axis": e1, "half_length": h1, "axis2": e2,
+                      "half_length2": h2, "friction": w["friction"], "motion": motion_params(w["motion"])})
+    structures = [{"name": s["name"], "min": s["min"], "max": s["max"], "radius": s["radius"], "density": s["density"],
+                   "youngs_modulus": s["youngs_modulus"], "poisson": s["poisson"],
+                   "tensile_strength": s["tensile_strength"], "shear_strength": s["shear_strength"],
+                   "friction": s["friction"], "beta_n": s["damping_normal"], "beta_s": s["damping_shear"],
+                   "key": f"dem_structures[{i}]"} for i, s in enumerate(scene["dem_structures"])]
+    constraints = [{"name": c["name"], "min": c["min"], "max": c["max"],
+                    "fix": [f for f in c["fix"] if f in ("x", "y", "z")[:dim] or f == "spin"],
+                    "velocity": c["velocity"]} for c in scene["dem_constraints"]]
+    loads = [{"name": ld["name"], "min": ld["min"], "max": ld["max"], "force": ld["force"], "start": ld["start"],
+              "ramp": ld["ramp"]} for ld in scene["dem_loads"]]
+    return {"dim": dim, "domain": {"min": scene["domain"]["min"], "max": scene["domain"]["max"]},
+            "gravity": gravity(scene).tolist(), "local_damping": scene["dem"]["local_damping"],
+            "resort_every": scene["dem"]["resort_every"], "particles": parts, "bonded_blocks": structures,
+            "walls": walls, "constraints": constraints, "loads": loads}
+
+
+def group_members(ids, x, blocks, kind):
+    """Ids of the particles whose centre lies in each block's box (at the start); a box that
+    holds none is a scene error naming it."""
+    out = []
+    for i, b in enumerate(blocks):
+        m = ids[in_box(x, b["min"], b["max"])]
+        if m.size == 0:
+            raise SceneError(f"scene key '{kind}[{i}]' ({b['name']}): the box {b['min']} .. {b['max']} holds no DEM "
+                             "particle centre.")
+        out.append(np.sort(m))
+    return out

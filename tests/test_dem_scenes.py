@@ -1,0 +1,180 @@
+"""Pure DEM scenes through `sphdem run` (coupler/dem_run.py): the paper's dry collapse, the
+bonded tension block and the impact as cases, their output (frames with bonds as line cells,
+series, break log, snapshots), bit-for-bit resume, clear errors and a diagnosed failure."""
+import json
+import math
+import os
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import CASES
+from coupler.cli import main, make_run
+from coupler.dem_report import read_series
+from coupler.scene import load_scene
+from coupler.schema import SceneError
+from sph.stability import InstabilityError
+
+
+def run_case(name, out, overrides=()):
+    scene = load_scene(os.path.join(CASES, name), list(overrides) + ["output.progress=false"])
+    run = make_run(scene, str(out), quiet=True)
+    return run, run.execute()
+
+
+def test_dem_scene_does_no_sph_work(tmp_path, monkeypatch):
+    """A DEM-only scene never builds the fluid solver."""
+    import sph.solver
+
+    def refuse(*a, **k):
+        raise AssertionError("the SPH solver was built for a DEM-only scene")
+    monkeypatch.setattr(sph.solver, "FluidSolver", refuse)
+    monkeypatch.setattr("coupler.driver.FluidSolver", refuse)
+    run, summary = run_case("impact_2d.yaml", tmp_path, ["time.end=0.0005"])
+    assert summary["status"] == "completed" and summary["steps"] > 0
+
+
+def test_dry_collapse_runs_to_half_a_second_and_the_front_advances(tmp_path):
+    """PAPER.md §7 dry dam break (33 aluminium discs, 6-5-6-5-6-5): runs to 0.5 s; the stack
+    collapses (centre of mass falls, the front moves out by many diameters) and, once the plate
+    has cleared the stack (0.053 s; before, it holds the front), the front never retreats by more
+    than 0.1% of a radius; after the plate has cleared the stack (t > 0.08 s)
+    the total mechanical energy only decreases (damping and friction dissipate).  Snapshots at
+    0, 0.1, 0.3, 0.5 s and the centre-of-mass CSV are written."""
+    run, summary = run_case("dry_collapse_2d.yaml", tmp_path)
+    assert summary["status"] == "completed" and summary["time"] == pytest.approx(0.5, abs=1e-12)
+    rep = summary["report"]
+    r = 0.005
+    assert rep["monotonic_from_s"] == 0.06 and rep["front_monotonic"] and rep["largest_front_retreat_m"] <= 1e-3 * r
+    assert rep["runout_m"] > 10 * r
+    assert rep["com_drop_m"] > 0.2 * 0.0263
+    for t in ("0.000", "0.100", "0.300", "0.500"):
+        assert os.path.getsize(tmp_path / "snapshots" / f"snapshot_{t}s.png") > 10_000
+    com = np.loadtxt(tmp_path / "centre_of_mass.csv", delimiter=",", comments="#", skiprows=2)
+    assert com[0, 0] == 0.0 and com[-1, 0] == pytest.approx(0.5)
+    s = read_series(tmp_path)
+    mass = 33 * 2700 * math.pi * r**2
+    energy = s["kinetic_energy_J"] + mass * 9.81 * s["com_y_m"]
+    late = s["time_s"] > 0.08
+    rise = np.diff(energy[late])
+    assert rise.max() <= 1e-6 * energy[0], f"energy rose by {rise.max():.3g} J"
+    assert energy[-1] < energy[late][0]
+
+
+def test_tension_block_case(tmp_path):
+    """The grip-loaded block has the input modulus within 3% and fails in tension only; the
+    first bonds break next to the moving grip (a stress concentration: the peak load is below
+    the uniform-strain lattice prediction, docs/validation.md), and every break is logged once."""
+    run, summary = run_case("tension_block_2d.yaml", tmp_path)
+    rep = summary["report"]
+    assert rep["E_ratio"] == pytest.approx(1.0, abs=0.03)
+    assert rep["breaks_tension"] > 0 and rep["breaks_shear"] == 0
+    assert summary["bond_breaks"] == {"tension": rep["breaks_tension"], "shear": 0}
+    rows = np.genfromtxt(tmp_path / "breaks.csv", delimiter=",", comments="#", skip_header=2, dtype=None,
+                         encoding=None)
+    assert len(rows) == rep["breaks_tension"]
+    assert len({(a, b) for _, a, b, *_ in rows}) == len(rows)
+    assert all(sig >= 1.0e5 for *_, sig, _ in rows)
+    x0 = h5py.File(tmp_path / "frames" / "frame_00000.h5", "r")["dem/x"][()]
+    first = rows[0]
+    assert x0[first[1], 0] > 0.07 and x0[first[2], 0] > 0.07
+
+
+def test_impact_case_output_and_momentum(tmp_path):
+    """The impact case: momentum (no gravity, walls or supports) constant to round-off in every
+    series row; breaks in both modes; frames hold the particles sorted by id and the intact
+    bonds as line cells (initial bonds minus the breaks so far), listed in the XDMF."""
+    run, summary = run_case("impact_2d.yaml", tmp_path)
+    s = read_series(tmp_path)
+    p = np.stack([s["momentum_x_Ns"], s["momentum_y_Ns"]], axis=1)
+    scale = 2 * 1000.0 * math.pi * 0.002**2 * 0.5
+    assert np.abs(p - p[0]).max() <= 1e-12 * scale
+    assert summary["bond_breaks"]["tension"] > 0 and summary["bond_breaks"]["shear"] > 0
+    n_breaks = sum(summary["bond_breaks"].values())
+    frames = sorted(os.listdir(tmp_path / "frames"))
+    with h5py.File(tmp_path / "frames" / frames[0], "r") as f0, h5py.File(tmp_path / "frames" / frames[-1], "r") as f1:
+        assert np.array_equal(f0["dem/id"][()], np.arange(f0["dem/id"].shape[0]))
+        b0, b1 = f0["bonds/pairs"].shape[0], f1["bonds/pairs"].shape[0]
+        assert b0 - b1 == n_breaks
+        assert set(np.unique(f1["dem/kind"][()])) == {2, 3}
+        v1 = f1["dem/velocity"][()]
+        striker = np.flatnonzero(f1["dem/kind"][()] == 2)
+        assert striker.tolist() == [0]                    # free particles come first
+        assert v1[0, 0] < 0.0                             # rebounded
+    xdmf = (tmp_path / "impact_2d.xdmf").read_text()
+    assert 'TopologyType="Polyline"' in xdmf and "/bonds/pairs" in xdmf
+
+
+def test_resume_is_bit_for_bit(tmp_path):
+    """Stop the impact half way (checkpoint with contact shear springs, bonds and breaks),
+    resume with `sphdem resume`, and the final frame equals the uninterrupted run's exactly."""
+    full, half = tmp_path / "full", tmp_path / "half"
+    run_case("impact_2d.yaml", full)
+    run_case("impact_2d.yaml", half, ["time.end=0.005"])
+    ckpt = half / "checkpoints" / open(half / "checkpoints" / "latest").read().strip()
+    assert main(["resume", str(ckpt), "--end", "0.01", "--quiet"]) == 0
+    last = sorted(os.listdir(full / "frames"))[-1]
+    with h5py.File(full / "frames" / last, "r") as a, h5py.File(half / "frames" / last, "r") as b:
+        for key in ("dem/x", "dem/velocity", "dem/angular_velocity", "dem/force", "bonds/pairs", "bonds/sigma"):
+            assert np.array_equal(a[key][()], b[key][()]), key
+    assert open(full / "breaks.csv").read() == open(half / "breaks.csv").read()
+
+
+@pytest.mark.parametrize("overrides, must_contain", [
+    (["dem_particles[0].radius=0"], ["dem_particles[0].radius", "> 0"]),
+    (["dem.dt=1.0e-3"], ["dem.dt", "critical step"]),
+    (["dem_walls[0].type=plane"], ["dem_walls[0].type", "3D"]),
+    (["dem_particles[0].positions=[[0.01, 0.01], [0.012, 0.01]]", "dem_particles[0].arrangement=list"],
+     ["overlap", "particles 0 and 1"]),
+    (["dem_particles[0].kn=auto"], ["dem_particles[0].kn", "youngs_modulus"]),
+    (["dem_particles[0].damping_normal=1.5"], ["dem_particles[0].damping_normal", "beta < 1"]),
+])
+def test_bad_dem_scene_is_a_clear_error(tmp_path, overrides, must_contain):
+    base = tmp_path / "s.yaml"
+    base.write_text("name: s\ndim: 2\ndomain: {min: [0, 0], max: [0.1, 0.1]}\ntime: {end: 0.01}\n"
+                    "dem_particles: [{name: p, arrangement: hex, min: [0, 0], max: [0.02, 0.02], radius: 0.005, "
+                    "density: 2700, kn: 1.0e6}]\ndem_walls: [{name: floor, type: segment, start: [0, 0], "
+                    "end: [0.1, 0]}]\n")
+    with pytest.raises(SceneError) as exc:
+        make_run(load_scene(str(base), overrides), str(tmp_path / "out"), quiet=True)
+    msg = str(exc.value)
+    for text in must_contain:
+        assert text in msg, f"{text!r} not in: {msg}"
+    assert len(msg) < 600
+
+
+def test_structure_poisson_beyond_the_lattice_names_the_key(tmp_path):
+    with pytest.raises(SceneError, match=r"dem_structures\[0\]\.poisson.*1/3"):
+        make_run(load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem_structures[0].poisson=0.45"]),
+                 str(tmp_path), quiet=True)
+
+
+def test_a_box_without_particles_is_an_error(tmp_path):
+    with pytest.raises(SceneError, match=r"dem_constraints\[1\]' \(moving_grip\).*no DEM"):
+        make_run(load_scene(os.path.join(CASES, "tension_block_2d.yaml"),
+                            ["dem_constraints[1].min=[0.09, 0.0]", "dem_constraints[1].max=[0.1, 0.02]"]),
+                 str(tmp_path), quiet=True)
+
+
+def test_unstable_run_stops_with_a_diagnosis_and_keeps_output(tmp_path):
+    """Two soft discs driven into each other at 5 m/s overlap beyond dem.overlap_limit: the run
+    stops naming both particles and the limit, writes failure.json and a frame of the failed
+    state, and keeps the frames and checkpoint written before."""
+    p = tmp_path / "s.yaml"
+    p.write_text("name: soft\ndim: 2\ngravity: [0, 0]\ndomain: {min: [0, 0], max: [0.1, 0.1]}\ntime: {end: 0.02}\n"
+                 "dem: {overlap_limit: 0.3, dt: 1.0e-4}\n"
+                 "dem_particles:\n"
+                 "  - {name: a, arrangement: list, positions: [[0.03, 0.05]], radius: 0.005, density: 1000, "
+                 "kn: 20.0, velocity: [5.0, 0.0]}\n"
+                 "  - {name: b, arrangement: list, positions: [[0.07, 0.05]], radius: 0.005, density: 1000, "
+                 "kn: 20.0, velocity: [-5.0, 0.0]}\n"
+                 "output: {every: 0.001}\n")
+    run = make_run(load_scene(str(p), ["output.progress=false"]), str(tmp_path / "out"), quiet=True)
+    with pytest.raises(InstabilityError, match="overlap"):
+        run.execute()
+    diag = json.loads((tmp_path / "out" / "failure.json").read_text())
+    assert sorted(diag["particles"]) == [0, 1] and "overlap_limit" in diag["limit"]
+    assert os.path.exists(tmp_path / "out" / diag["failed_state_frame"])
+    assert os.path.exists(tmp_path / "out" / "frames" / "frame_00000.h5")
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "unstable"
