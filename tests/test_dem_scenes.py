@@ -178,3 +178,21 @@ def test_unstable_run_stops_with_a_diagnosis_and_keeps_output(tmp_path):
     assert os.path.exists(tmp_path / "out" / diag["failed_state_frame"])
     assert os.path.exists(tmp_path / "out" / "frames" / "frame_00000.h5")
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "unstable"
+
+
+@pytest.mark.validate
+def test_dry_collapse_3d_runs_and_the_front_advances(tmp_path):
+    """The 3D counterpart (99 spheres in 3 layers between front and back walls): the same
+    checks as in 2D (make validate; ~1.7 M steps)."""
+    run, summary = run_case("dry_collapse_3d.yaml", tmp_path)
+    assert summary["status"] == "completed"
+    rep = summary["report"]
+    r = 0.005
+    assert rep["front_monotonic"] and rep["runout_m"] > 10 * r and rep["com_drop_m"] > 0.2 * 0.0263
+    s = read_series(tmp_path)
+    mass = 99 * 2700 * 4.0 / 3.0 * math.pi * r**3
+    energy = s["kinetic_energy_J"] + mass * 9.81 * s["com_z_m"]
+    late = s["time_s"] > 0.08
+    assert np.diff(energy[late]).max() <= 1e-6 * energy[0]
+    for t in ("0.000", "0.100", "0.300", "0.500"):
+        assert os.path.getsize(tmp_path / "snapshots" / f"snapshot_{t}s.png") > 10_000
