@@ -83,20 +83,29 @@ def inner(a):
     rho = RHO if a.dim == 3 else RHO * 3.0 / (4.0 * R)
     mass = rho * 4.0 / 3.0 * math.pi * R**3
     inertia_sphdem = (0.4 if a.dim == 3 else 0.5) * mass * R**2
+    # The floor is rigid, as sphdem's walls (a wall contact has the particle's own kn = ks = K and
+    # dashpot 2 β sqrt(m K)): its material is RIGID times stiffer (and more viscous), so in series
+    # a floor contact gets K (1 - 1/RIGID) — and a sphere pair K/2.
+    RIGID = 1e6
     if a.law == "frict":
+        # kn = 2 E1 R1 E2 R2/(E1 R1 + E2 R2), ks = the same with E_i poisson_i (poisson = ks/kn)
         mat = O.materials.append(FrictMat(young=0.5 * K / R, poisson=1.0, frictionAngle=math.atan(MU), density=rho))
+        wall_mat = O.materials.append(FrictMat(young=RIGID * 0.5 * K / R, poisson=1.0, frictionAngle=math.atan(MU),
+                                               density=rho))
         ip2, law2, local_damping = Ip2_FrictMat_FrictMat_FrictPhys(), Law2_ScGeom_FrictPhys_CundallStrack(), BETA
     else:
         # per-material values; YADE takes the pair's kn, ks, cn, cs in series (x1 x2 / (x1 + x2))
         c_pair = 2.0 * BETA * math.sqrt(0.5 * mass * 0.5 * K)
         mat = O.materials.append(ViscElMat(kn=K, ks=K, cn=2 * c_pair, cs=2 * c_pair, frictionAngle=math.atan(MU),
                                            density=rho))
+        wall_mat = O.materials.append(ViscElMat(kn=RIGID * K, ks=RIGID * K, cn=RIGID * 2 * c_pair,
+                                                cs=RIGID * 2 * c_pair, frictionAngle=math.atan(MU), density=rho))
         ip2, law2, local_damping = Ip2_ViscElMat_ViscElMat_ViscElPhys(), Law2_ScGeom_ViscElPhys_Basic(), 0.0
     ids = O.bodies.append([utils.sphere(p, R, material=mat) for p in pile(a.dim, a.n)])
     if a.dim == 2:
         for i in ids:
             O.bodies[i].state.blockedDOFs = "zXY"
-    floor = O.bodies.append(utils.wall(0.0, axis=1, sense=1, material=mat))
+    floor = O.bodies.append(utils.wall(0.0, axis=1, sense=1, material=wall_mat))
     O.engines = [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Wall_Aabb()]),
@@ -127,7 +136,7 @@ def inner(a):
            "pwave_dt": utils.PWaveTimeStep(), "local_damping": local_damping,
            "ns_per_particle_step": 1e9 * per_step / n, "steps_per_s": 1.0 / per_step,
            "contacts_per_particle": ev / n, "contacts_per_s": ev / per_step,
-           "block_s": blocks, "build_s": t_build, "pair_kn": pair_kn(O),
+           "block_s": blocks, "build_s": t_build, "pair_kn_ks": pair_kn(O, floor, False), "floor_kn_ks": pair_kn(O, floor, True),
            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
     with open(a.json, "w") as fh:
         json.dump(row, fh, indent=2)
@@ -145,9 +154,9 @@ def contact_counts(O, floor, n):
     return nc
 
 
-def pair_kn(O):
+def pair_kn(O, floor, wall):
     for i in O.interactions:
-        if i.isReal:
+        if i.isReal and (floor in (i.id1, i.id2)) == wall:
             return [i.phys.kn, i.phys.ks]
     return None
 
