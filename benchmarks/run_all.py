@@ -6,12 +6,18 @@
    (benchmarks/peers/), and the ratio of ns per particle-step.
 3. Dam-break accuracy vs cost: front error against Martin & Moyce (n² = 2) and Koshizuka & Oka at
    a/dx = 20, 40, 80 (benchmarks/dam_break_accuracy.py).
-4. Reference DEM throughput on a resting pile, 2D and 3D, ~10k and ~100k particles
-   (benchmarks/dem_throughput.py), and LIGGGHTS 3.8 on the same 3D pile
-   (benchmarks/peers/liggghts_pile.py; YADE is still to come).
+4. Reference DEM throughput on the resting pile, 2D and 3D, ~10k and ~100k particles, and a
+   bonded 2D beam (~10k / ~100k discs, steps/s) (benchmarks/dem_throughput.py).
+5. DEM peers on the same pile, run natively on one core / thread: LIGGGHTS 3.8 (3D;
+   benchmarks/peers/liggghts_pile.py, its own input file, Hooke contact) and YADE 2023.02a
+   (2D and 3D; benchmarks/peers/yade_pile.py, its own script run by `yade -n -x -j1`), each
+   installed from the Debian packages by benchmarks/peers/setup_liggghts.sh / setup_yade.sh
+   (apt, root or sudo).  The combined table benchmarks/results/dem_peers.{md,json} gives
+   ns/particle-step of sphdem (1 thread), LIGGGHTS and YADE and the ratios peer / sphdem.
 
-Set SPHDEM_BENCH_SKIP_PEERS=1 to skip PySPH (its first build takes several minutes);
-`--skip-throughput` reuses benchmarks/results/sph_throughput.json.
+Set SPHDEM_BENCH_SKIP_PEERS=1 to skip the peers (PySPH, LIGGGHTS, YADE; PySPH's first build
+takes several minutes); `--skip-throughput` reuses benchmarks/results/sph_throughput.json;
+`--dem-peers-table` only rebuilds dem_peers.{md,json} from the JSON already in results/.
 """
 import json
 import os
@@ -28,8 +34,56 @@ def run(cmd, **kw):
     return subprocess.run(cmd, cwd=ROOT, **kw)
 
 
+def dem_peer_table():
+    """benchmarks/results/dem_peers.{md,json}: for each dim and size of the pile, ns/particle-step
+    of sphdem (1 thread), LIGGGHTS (1 core) and YADE (1 thread, both contact laws) and the ratios
+    peer / sphdem (> 1: sphdem is faster), from the JSON the three benchmarks wrote."""
+    def load(name):
+        path = os.path.join(RES, name)
+        return json.load(open(path)) if os.path.exists(path) else []
+    ours = [r for r in load("dem_throughput.json") if r.get("case", "pile") == "pile" and r["threads"] == 1]
+    lig = {(3, r["particles"]): r for r in load("peer_liggghts.json")}
+    yade = {(r["dim"], r["particles"], r["law"]): r for r in load("peer_yade.json")}
+    rows = []
+    for o in sorted(ours, key=lambda r: (r["dim"], r["particles"])):
+        key = (o["dim"], o["particles"])
+        row = {"dim": o["dim"], "particles": o["particles"],
+               "sphdem": {k: o.get(k) for k in ("ns_per_particle_step", "contacts_per_particle", "dt")}}
+        for name, peer in (("liggghts", lig.get(key)), ("yade_frict", yade.get(key + ("frict",))),
+                           ("yade_viscel", yade.get(key + ("viscel",)))):
+            if peer:
+                row[name] = {k: peer.get(k) for k in ("ns_per_particle_step", "contacts_per_particle", "dt")}
+                row[name]["ratio_to_sphdem"] = peer["ns_per_particle_step"] / o["ns_per_particle_step"]
+        rows.append(row)
+
+    def cell(row, name):
+        p = row.get(name)
+        if not p:
+            return "- | -"
+        c = p["contacts_per_particle"]
+        return f"{p['ns_per_particle_step']:.0f} ({c:.1f}) | {p['ratio_to_sphdem']:.2f}" if c is not None else \
+            f"{p['ns_per_particle_step']:.0f} | {p['ratio_to_sphdem']:.2f}"
+    lines = ["ns per particle-step on one core (contacts per particle, mean over the timed blocks); "
+             "ratio = peer / sphdem (> 1: sphdem is faster).  YADE frict: Cundall-Strack law with local damping 0.3; "
+             "YADE viscel: linear spring-dashpot (sphdem's law).  benchmarks/peers/README.md.", "",
+             "| dim | particles | sphdem (1 thread) | LIGGGHTS (1 core) | LIGGGHTS / sphdem | YADE frict (1 thread) | "
+             "YADE frict / sphdem | YADE viscel (1 thread) | YADE viscel / sphdem |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        s = r["sphdem"]
+        lines.append(f"| {r['dim']}D | {r['particles']} | {s['ns_per_particle_step']:.0f} ({s['contacts_per_particle']:.1f}) | "
+                     f"{cell(r, 'liggghts')} | {cell(r, 'yade_frict')} | {cell(r, 'yade_viscel')} |")
+    with open(os.path.join(RES, "dem_peers.json"), "w") as fh:
+        json.dump(rows, fh, indent=2)
+    with open(os.path.join(RES, "dem_peers.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def main():
     os.makedirs(RES, exist_ok=True)
+    if "--dem-peers-table" in sys.argv:
+        return dem_peer_table()
     if "--skip-throughput" not in sys.argv:
         run([sys.executable, os.path.join(HERE, "sph_throughput.py")], check=True)
     ours = json.load(open(os.path.join(RES, "sph_throughput.json")))
@@ -56,6 +110,10 @@ def main():
     if os.environ.get("SPHDEM_BENCH_SKIP_PEERS") != "1":
         run(["bash", os.path.join(HERE, "peers", "setup_liggghts.sh")], check=True)
         run([sys.executable, os.path.join(HERE, "peers", "liggghts_pile.py")], check=True)
+        run(["bash", os.path.join(HERE, "peers", "setup_yade.sh")], check=True)
+        # the driver is stdlib only; each pile runs in `yade -n -x -j1` (YADE's own python3.11)
+        run([sys.executable, os.path.join(HERE, "peers", "yade_pile.py")], check=True)
+        dem_peer_table()
 
 
 if __name__ == "__main__":
