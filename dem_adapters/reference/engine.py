@@ -12,25 +12,43 @@ an energy or a checkpoint refers to one time level.  Every per-particle array li
 registry (`self.p`, sph.particles.ParticleSet): re-sorting by cell permutes all of them,
 contact and bond slots included, and checkpoints store them by name.
 
+Contacts are found through a Verlet neighbour list with a skin (neighbours.py): a half list of
+candidate pairs, rebuilt when some particle has moved more than half the skin and at every
+re-sort; each listed pair is evaluated once and its force scattered to both particles
+(loops.contact_forces).
+
 Units SI; 2D masses, forces and inertias are per metre of thickness.
 """
 import math
 
+import numba
 import numpy as np
 
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops
+from dem_adapters.reference.neighbours import NeighbourList, skin_for
 from sph.boundaries import make_motion
-from sph.cell_list import CellList, Grid
+from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet
 
 FIX_X, FIX_Y, FIX_Z, FIX_SPIN = 1, 2, 4, 8
 FIX_ALL = 15
-CONTACT_SLOTS = {2: 10, 3: 20}     # contacts per particle (6 / 12 touching equal neighbours + walls)
+WALL_SLOTS = {2: 4, 3: 6}          # wall contacts per particle (a box corner touches 2 / 3)
 BOND_SLOTS = {2: 6, 3: 12}         # hexagonal / close packing coordination
 
 
+def slot_specs(contacts):
+    """The neighbour-list slots (neighbours.py), `contacts` wide."""
+    s = ArraySpec
+    return [s("c_partner", "-", "neighbour-list partner id of each slot owned by the particle", dtype=np.int32,
+              trailing=(contacts,)),
+            s("c_shear", "N", "shear spring force on the owner, per slot (0 while apart)", trailing=(contacts, 3))]
+
+
 def particle_specs(dim, contacts, bonds):
+    """Every per-particle array; `contacts` is the neighbour-list slot width (each list build
+    sets it to the most pairs an owner has, neighbours.py)."""
+    walls = WALL_SLOTS[dim]
     s = ArraySpec
     return [
         s("id", "-", "particle id (0 .. N-1), stable under re-sorting", dtype=np.int32),
@@ -54,9 +72,12 @@ def particle_specs(dim, contacts, bonds):
         s("beta", "N s/m", "drag coefficient β (drag = β (u_f - v))"),
         s("u_fluid", "m/s", "fluid velocity at the particle for the drag", vector=True),
         s("impulse", "N s", "impulse received from the fluid since the last advance()", vector=True),
-        s("c_partner", "-", "contact partner id (-(w+1): wall w)", dtype=np.int32, trailing=(contacts,)),
-        s("c_shear", "N", "shear spring force on the particle, per contact", trailing=(contacts, 3)),
-        s("c_n", "-", "number of contacts", dtype=np.int32),
+    ] + slot_specs(contacts) + [
+        s("c_slots", "-", "neighbour-list slots in use", dtype=np.int32),
+        s("x_list", "m", "position at the last neighbour-list build", vector=True),
+        s("c_wall", "-", "wall of each wall-contact slot, index + 1 (0 free)", dtype=np.int32, trailing=(walls,)),
+        s("c_wall_shear", "N", "shear spring force on the particle, per wall contact", trailing=(walls, 3)),
+        s("c_n", "-", "number of contacts (particles and walls) at the last evaluation", dtype=np.int32),
         s("b_partner", "-", "bonded partner id, -1 none or broken", dtype=np.int32, trailing=(bonds,)),
         s("b_fn", "N", "bond normal force, tension positive", trailing=(bonds,)),
         s("b_fs", "N", "bond shear force on the particle", trailing=(bonds, 3)),
@@ -130,7 +151,7 @@ class ReferenceDEM:
         self._dt_checked = None
         self.local_damping = local_damping
         self.resort_every = resort_every
-        self.p = ParticleSet("dem", dim, 0, particle_specs(dim, CONTACT_SLOTS[dim], BOND_SLOTS[dim]))
+        self.p = ParticleSet("dem", dim, 0, particle_specs(dim, 1, BOND_SLOTS[dim]))
         self.walls = Walls(dim)
         self.t = 0.0
         self.step_count = 0
@@ -219,22 +240,23 @@ class ReferenceDEM:
             p.bond_inertia[bonded] = 0.25 * math.pi * r**4
             p.bond_polar[bonded] = 0.5 * math.pi * r**4
         p.kind[bonded] = STRUCTURE
+        self._bonded = True
 
     def _prepare(self):
-        """Grid, cell list and scratch for the current particles; start-state checks; forces
-        at the start state."""
+        """Grid, neighbour list and scratch for the current particles; start-state checks;
+        forces at the start state."""
         self._allocate()
+        self._build_list(self.p.x)
         self._check_start_overlap()
         self.forces(0.0)
 
     def _check_start_overlap(self):
-        p, g = self.p, self.grid
+        p, g, cells = self.p, self.nlist.grid, self.nlist.cells
         if p.n < 2:
             return
-        self.cells.update(p.x)
         rel = np.zeros(p.n)
         partner = np.full(p.n, -1, dtype=np.int64)
-        loops.worst_overlap(p.x, p.radius, self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic,
+        loops.worst_overlap(p.x, p.radius, cells.cell, cells.start, cells.order, g.ncell, g.periodic,
                             g.row_offsets, g.parts, rel, partner)
         i = int(np.argmax(rel))
         if rel[i] > self.overlap_tolerance:
@@ -253,47 +275,66 @@ class ReferenceDEM:
 
     def _prepare_after_restore(self):
         """As _prepare, but keep the restored forces (they were computed with the half-step
-        velocities of the step that produced the checkpoint): resuming is bit-for-bit."""
+        velocities of the step that produced the checkpoint) and rebuild the neighbour list
+        from the restored x_list and slots, which reproduces the list of the checkpointed run
+        exactly (neighbours.py): resuming is bit-for-bit.  A checkpoint taken before the first
+        step holds no list yet: prepare as at the start."""
+        if self.step_count == 0:
+            self._prepare()
+            return
         self._allocate()
+        self._build_list(self.p.x_list)
 
     def _allocate(self):
         p = self.p
         rmax = float(p.radius.max()) if p.n else 1.0
-        self.grid = Grid(self.lo, self.hi, 2.0 * rmax * 1.0001, [False] * self.dim, 1)
-        self.cells = CellList(self.grid, p.n)
+        self.nlist = NeighbourList(self.lo, self.hi, self.dim, rmax, skin_for(rmax))
+        self._sorter = CellList(self.nlist.grid, p.n)
         self.index_of = np.zeros(p.n, dtype=np.int32)
         loops.index_by_id(p.id, self.index_of)
-        self._partner_new = np.full_like(p.c_partner, -1)
-        self._shear_new = np.zeros_like(p.c_shear)
-        self._n_new = np.zeros_like(p.c_n)
-        self._overflow = np.zeros(p.n, dtype=np.int8)
+        self._full = np.zeros(p.n, dtype=np.int8)
         self._broken = np.zeros(p.b_partner.shape, dtype=np.int8)
+        self._bonded = bool((p.b_partner >= 0).any())
         self._g = np.zeros(3)
         self._g[:self.dim] = self.gravity
         self.walls.place(self.t)
+        self._wall_n = self._wall_normals()
         self._ready = True
+
+    def _wall_normals(self):
+        """Unit normal of each wall's plane (0 for a 3D wall given by one axis: no plane)."""
+        w = self.walls
+        if self.dim == 2:
+            normal = np.stack([-w.e1[:, 1], w.e1[:, 0], np.zeros(len(w.names))], axis=1)
+        else:
+            normal = np.cross(w.e1, w.e2)
+        size = np.linalg.norm(normal, axis=1)
+        return np.where(size[:, None] > 0, normal / np.where(size > 0, size, 1.0)[:, None], 0.0)
+
+    def _build_list(self, x_ref):
+        """Rebuild the neighbour list from positions x_ref (neighbours.NeighbourList.build) and
+        keep the slot specs at the width it chose."""
+        width = self.nlist.build(self.p, x_ref)
+        for spec in slot_specs(width):
+            self.p.specs[spec.name] = spec
 
     # ------------------------------------------------------------------ physics
     def forces(self, dt):
         """Contact + bond forces and torques at the current positions; dt is the step over
-        which the shear springs and bonds integrate the relative velocity (0: evaluate only)."""
-        p, g = self.p, self.grid
-        self.cells.update(p.x)
-        loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.id, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
-                             self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic,
-                             g.row_offsets, g.parts, self.walls.o, self.walls.e1, self.walls.e2,
-                             self.walls.length, self.walls.v, self.walls.mu,
-                             p.c_partner, p.c_shear, p.c_n, self._partner_new, self._shear_new, self._n_new,
-                             dt, p.force, p.torque, self._overflow)
-        if self._overflow.any():
-            bad = p.id[np.flatnonzero(self._overflow)][:10].tolist()
-            raise RuntimeError(f"DEM particles {bad} touch more than {p.c_partner.shape[1]} neighbours "
-                               "(overlapping start or an unstable run)")
-        # the new slots become the history of the next step
-        p.c_partner, self._partner_new = self._partner_new, p.c_partner
-        p.c_shear, self._shear_new = self._shear_new, p.c_shear
-        p.c_n, self._n_new = self._n_new, p.c_n
-        if (p.b_partner >= 0).any():
+        which the shear springs and bonds integrate the relative velocity (0: evaluate only).
+        The neighbour list must be current (step() rebuilds it when needed)."""
+        p, g, nl = self.p, self.nlist.grid, self.nlist
+        w = self.walls
+        bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
+        n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
+                                      nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
+                                      p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
+                                      p.c_wall_shear,
+                                      dt, p.force, p.torque, p.c_n, self._full)
+        if n_full:
+            bad = p.id[np.flatnonzero(self._full)][:10].tolist()
+            raise RuntimeError(f"DEM particles {bad} touch more than {p.c_wall.shape[1]} walls at once")
+        if self._bonded:
             n_broken = loops.bond_forces(p.x, p.v, p.w, p.radius, p.id, self.index_of, p.b_partner, p.b_fn,
                                          p.b_fs, p.b_m, p.bond_kn, p.bond_ks, p.bond_area, p.bond_inertia,
                                          p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, self.moment_factor,
@@ -325,23 +366,32 @@ class ReferenceDEM:
             self.check_dt(dt)
             self._dt_checked = dt
         p = self.p
-        loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
-                   p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
-        loops.drift(p.x, p.v, dt)
+        moved = loops.kick_drift(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim],
+                                 p.f_fluid, p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2,
+                                 self.local_damping, p.x, dt, p.x_list, self.nlist.half_skin())
         self.t += dt
         self.step_count += 1
         self.walls.place(self.t)
         if self.step_count % self.resort_every == 0:
-            self.resort()
+            self.resort(rebuild=moved > 0)
+        elif moved:
+            self._build_list(p.x)
         self.forces(dt)
         loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
                    p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
 
-    def resort(self):
-        """Permute every particle array into cell order (memory locality)."""
-        self.cells.update(self.p.x)
-        self.p.permute(self.cells.order)
-        loops.index_by_id(self.p.id, self.index_of)
+    def resort(self, rebuild=True):
+        """Permute every particle array into cell order (memory locality) and rebuild the
+        neighbour list if the order changed or `rebuild` (some particle left its skin)."""
+        p = self.p
+        self._sorter.update(p.x)
+        order = self._sorter.order
+        if not np.array_equal(order, np.arange(p.n, dtype=order.dtype)):
+            p.permute(order)
+            loops.index_by_id(p.id, self.index_of)
+            rebuild = True
+        if rebuild:
+            self._build_list(p.x)
 
     def critical_dt(self):
         """Stable leapfrog step [s]: 2/ω_max with ω_max² bounded per particle by Gershgorin over

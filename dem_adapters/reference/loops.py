@@ -1,38 +1,24 @@
-"""Particle-loop drivers of the reference DEM (the only prange loops here).  Every loop gathers
-into the particle it owns: a contact or bond is evaluated from both sides with mirrored
-arithmetic (dem_adapters/reference/terms.py), so no particle writes another's row, the result
-does not depend on the thread count, and action equals reaction exactly.
+"""Particle-loop drivers of the reference DEM (the only prange loops here).
 
-Contact histories live in per-particle slots: partner id (>= 0 a particle, -(w+1) wall w) and
-the shear spring force on the owner.  Each step reads last step's slots and writes new ones
-(double buffer), so a contact that opens forgets its history and a new one starts from zero.
+Contacts scatter: each pair of the neighbour list (neighbours.py) is evaluated once, by its
+owner, and the force goes to both particles with opposite signs, so action equals reaction
+exactly.  The scatter is race-free and its sums are taken in one fixed order for any number of
+threads: owners are visited slab by slab in two colours (neighbours.py, "Scatter order"), as in
+the SPH pair loops (sph/pair_loops.py).  Walls and bonds gather into the particle they act on.
+
+Histories live in per-particle slots: the shear spring of each listed pair in its owner's slot
+(updated in place, zeroed while the pair is apart, so a contact that opens forgets it), the
+shear spring of each wall contact in a wall slot (wall index + 1, 0 = free), bonds in bond slots.
+Units SI; 2D forces, masses and inertias per metre of thickness.
 """
 import math
 
 import numba
 
-from dem_adapters.reference.terms import (bond_stresses, bond_update, cross, effective_mass, linear_contact,
-                                          rotate_into_plane)
-from sph.cell_list import cell_coords, neighbour_row
+from dem_adapters.reference.terms import bond_stresses, bond_update, cross, linear_contact, rotate_into_plane
+from sph.cell_list import cell_coords, neighbour_row, slab_groups
 from sph.pair_loops import position        # row i of an (N, dim) array as 3 components
 from sph.jit import cached_driver, kernel
-
-
-@kernel
-def series(a, b):
-    """Springs in series, a b / (a + b); 0 if both are 0 (e.g. no shear stiffness)."""
-    if a + b <= 0.0:
-        return 0.0
-    return a * b / (a + b)
-
-
-@kernel
-def find_slot(partner_old, n_old, i, pid):
-    """Slot of partner `pid` among particle i's previous contacts, or -1."""
-    for s in range(n_old[i]):
-        if partner_old[i, s] == pid:
-            return s
-    return -1
 
 
 @kernel
@@ -51,157 +37,242 @@ def contact_velocity(v0, v1, v2, w, i, a0, a1, a2):
     return v0 + c0, v1 + c1, v2 + c2
 
 
+@kernel
+def wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl):
+    """Vector from the centre x_i to the closest point of finite wall wl [m] and its length²."""
+    e0 = xi0 - wall_o[wl, 0]
+    e1 = xi1 - wall_o[wl, 1]
+    e2 = xi2 - wall_o[wl, 2]
+    s1 = e0 * wall_e1[wl, 0] + e1 * wall_e1[wl, 1] + e2 * wall_e1[wl, 2]
+    s1 = min(max(s1, -wall_len[wl, 0]), wall_len[wl, 0])
+    s2 = e0 * wall_e2[wl, 0] + e1 * wall_e2[wl, 1] + e2 * wall_e2[wl, 2]
+    s2 = min(max(s2, -wall_len[wl, 1]), wall_len[wl, 1])
+    d0 = wall_o[wl, 0] + s1 * wall_e1[wl, 0] + s2 * wall_e2[wl, 0] - xi0
+    d1 = wall_o[wl, 1] + s1 * wall_e1[wl, 1] + s2 * wall_e2[wl, 1] - xi1
+    d2 = wall_o[wl, 2] + s1 * wall_e1[wl, 2] + s2 * wall_e2[wl, 2] - xi2
+    return d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2
+
+
+@kernel
+def wall_slot_of(wall_slot, i, wl):
+    """Wall slot of particle i holding wall wl's contact, or -1."""
+    for s in range(wall_slot.shape[1]):
+        if wall_slot[i, s] == wl + 1:
+            return s
+    return -1
+
+
+@kernel
+def free_wall_slot(wall_slot, i):
+    """First free wall slot of particle i, or -1 (all taken)."""
+    for s in range(wall_slot.shape[1]):
+        if wall_slot[i, s] == 0:
+            return s
+    return -1
+
+
+@kernel
+def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu,
+                  wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt):
+    """Linear contacts (eqs. 9–17) of particle i with the walls (rigid, infinite mass: the
+    particle's own stiffness, mass and damping ratio; friction min(μ_i, μ_wall)), their shear
+    springs kept in i's wall slots.  Returns (force (3) [N], torque (3) [N m], contacts,
+    1 if a contact found no free slot)."""
+    f0 = 0.0
+    f1 = 0.0
+    f2 = 0.0
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    nc = 0
+    full = 0
+    for wl in range(wall_o.shape[0]):
+        # the distance to the wall's plane bounds the distance to the wall from below
+        h = ((xi0 - wall_o[wl, 0]) * wall_n[wl, 0] + (xi1 - wall_o[wl, 1]) * wall_n[wl, 1]
+             + (xi2 - wall_o[wl, 2]) * wall_n[wl, 2])
+        if h * h >= ri * ri:
+            dist2 = h * h
+            d0 = d1 = d2 = 0.0
+        else:
+            d0, d1, d2, dist2 = wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl)
+        slot = wall_slot_of(wall_slot, i, wl)
+        if dist2 >= ri * ri or dist2 == 0.0:
+            if slot >= 0:                  # the contact opened: forget its history
+                wall_slot[i, slot] = 0
+            continue
+        fs0 = 0.0
+        fs1 = 0.0
+        fs2 = 0.0
+        dist = math.sqrt(dist2)
+        n0 = d0 / dist
+        n1 = d1 / dist
+        n2 = d2 / dist
+        if slot >= 0:
+            fs0, fs1, fs2 = rotate_into_plane(wall_shear[i, slot, 0], wall_shear[i, slot, 1],
+                                              wall_shear[i, slot, 2], n0, n1, n2)
+        else:
+            slot = free_wall_slot(wall_slot, i)
+            if slot < 0:
+                full = 1
+                continue
+            wall_slot[i, slot] = wl + 1
+        ov = ri - dist
+        si = ri - 0.5 * ov
+        ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, si * n0, si * n1, si * n2)
+        r0 = ci0 - wall_v[wl, 0]
+        r1 = ci1 - wall_v[wl, 1]
+        r2 = ci2 - wall_v[wl, 2]
+        vn = r0 * n0 + r1 * n1 + r2 * n2
+        fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
+            ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn[i], ks[i],
+            2.0 * beta_n[i] * math.sqrt(mass[i] * kn[i]), 2.0 * beta_s[i] * math.sqrt(mass[i] * ks[i]),
+            min(mu[i], wall_mu[wl]), dt)
+        wall_shear[i, slot, 0] = fs0
+        wall_shear[i, slot, 1] = fs1
+        wall_shear[i, slot, 2] = fs2
+        F0 = -fn * n0 + ft0
+        F1 = -fn * n1 + ft1
+        F2 = -fn * n2 + ft2
+        f0 += F0
+        f1 += F1
+        f2 += F2
+        m0, m1, m2 = cross(n0, n1, n2, F0, F1, F2)
+        t0 += si * m0
+        t1 += si * m1
+        t2 += si * m2
+        nc += 1
+    return f0, f1, f2, t0, t1, t2, nc, full
+
+
+@kernel
+def clear_row(force, torque, n_contacts, i):
+    """Zero particle i's force, torque and contact count before the contact loop adds to them."""
+    for d in range(force.shape[1]):
+        force[i, d] = 0.0
+    for d in range(3):
+        torque[i, d] = 0.0
+    n_contacts[i] = 0
+
+
 @cached_driver
-def contact_forces(x, v, w, radius, mass, pid, kn, ks, beta_n, beta_s, mu,
-                   cell, start, order, ncell, periodic, row_offsets, parts,
-                   wall_o, wall_e1, wall_e2, wall_len, wall_v, wall_mu,
-                   partner_old, shear_old, n_old, partner_new, shear_new, n_new,
-                   dt, force, torque, overflow):
-    """Linear contacts (eqs. 9–17) of every particle with its neighbours and the walls.
-    Pair stiffness: springs in series, kn_i kn_j / (kn_i + kn_j) (a wall is rigid: kn_i);
-    friction min(μ_i, μ_j); damping ratio the mean.  Writes force, torque (overwriting) and the
-    new contact slots; overflow[i] = 1 if i had more contacts than slots."""
-    n = x.shape[0]
-    cap = partner_new.shape[1]
-    for i in numba.prange(n):
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        t0 = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        nc = 0
-        overflow[i] = 0
-        xi0, xi1, xi2 = position(x, i)
-        vi0, vi1, vi2 = position(v, i)
-        ri = radius[i]
-        q0, q1, ql = cell_coords(cell[i], ncell)
-        for s in range(row_offsets.shape[0] * parts):
-            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, 1, row_offsets, parts)
-            if c < 0:
-                continue
-            for k in range(start[c], start[c1]):
-                j = order[k]
-                if j == i:
-                    continue
-                xj0, xj1, xj2 = position(x, j)
-                d0 = xj0 - xi0
-                d1 = xj1 - xi1
-                d2 = xj2 - xi2
-                rsum = ri + radius[j]
-                dist2 = d0 * d0 + d1 * d1 + d2 * d2
-                if dist2 >= rsum * rsum:
-                    continue
-                if nc == cap:
-                    overflow[i] = 1
-                    continue
-                dist = math.sqrt(dist2)
-                ov = rsum - dist
-                n0 = d0 / dist
-                n1 = d1 / dist
-                n2 = d2 / dist
-                ai0, ai1, ai2, aj0, aj1, aj2 = pair_arms(ri, radius[j], ov, n0, n1, n2)
-                ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, ai0, ai1, ai2)
-                vj0, vj1, vj2 = position(v, j)
-                cj0, cj1, cj2 = contact_velocity(vj0, vj1, vj2, w, j, aj0, aj1, aj2)
-                r0 = ci0 - cj0
-                r1 = ci1 - cj1
-                r2 = ci2 - cj2
-                vn = r0 * n0 + r1 * n1 + r2 * n2
-                kn_p = series(kn[i], kn[j])
-                ks_p = series(ks[i], ks[j])
-                m_eff = effective_mass(mass[i], mass[j])
-                beta = 0.5 * (beta_n[i] + beta_n[j])
-                beta_t = 0.5 * (beta_s[i] + beta_s[j])
-                slot = find_slot(partner_old, n_old, i, pid[j])
-                fs0 = 0.0
-                fs1 = 0.0
-                fs2 = 0.0
-                if slot >= 0:
-                    fs0, fs1, fs2 = rotate_into_plane(shear_old[i, slot, 0], shear_old[i, slot, 1],
-                                                      shear_old[i, slot, 2], n0, n1, n2)
-                fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
-                    ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn_p, ks_p,
-                    2.0 * beta * math.sqrt(m_eff * kn_p), 2.0 * beta_t * math.sqrt(m_eff * ks_p),
-                    min(mu[i], mu[j]), dt)
-                F0 = -fn * n0 + ft0
-                F1 = -fn * n1 + ft1
-                F2 = -fn * n2 + ft2
-                f0 += F0
-                f1 += F1
-                f2 += F2
-                m0, m1, m2 = cross(ai0, ai1, ai2, F0, F1, F2)
-                t0 += m0
-                t1 += m1
-                t2 += m2
-                partner_new[i, nc] = pid[j]
-                shear_new[i, nc, 0] = fs0
-                shear_new[i, nc, 1] = fs1
-                shear_new[i, nc, 2] = fs2
-                nc += 1
-        for wl in range(wall_o.shape[0]):
-            # closest point of the (finite) wall to the centre
-            e0 = xi0 - wall_o[wl, 0]
-            e1 = xi1 - wall_o[wl, 1]
-            e2 = xi2 - wall_o[wl, 2]
-            s1 = e0 * wall_e1[wl, 0] + e1 * wall_e1[wl, 1] + e2 * wall_e1[wl, 2]
-            s1 = min(max(s1, -wall_len[wl, 0]), wall_len[wl, 0])
-            s2 = e0 * wall_e2[wl, 0] + e1 * wall_e2[wl, 1] + e2 * wall_e2[wl, 2]
-            s2 = min(max(s2, -wall_len[wl, 1]), wall_len[wl, 1])
-            d0 = wall_o[wl, 0] + s1 * wall_e1[wl, 0] + s2 * wall_e2[wl, 0] - xi0
-            d1 = wall_o[wl, 1] + s1 * wall_e1[wl, 1] + s2 * wall_e2[wl, 1] - xi1
-            d2 = wall_o[wl, 2] + s1 * wall_e1[wl, 2] + s2 * wall_e2[wl, 2] - xi2
-            dist2 = d0 * d0 + d1 * d1 + d2 * d2
-            if dist2 >= ri * ri or dist2 == 0.0:
-                continue
-            if nc == cap:
-                overflow[i] = 1
-                continue
-            dist = math.sqrt(dist2)
-            ov = ri - dist
-            n0 = d0 / dist
-            n1 = d1 / dist
-            n2 = d2 / dist
-            si = ri - 0.5 * ov
-            ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, si * n0, si * n1, si * n2)
-            r0 = ci0 - wall_v[wl, 0]
-            r1 = ci1 - wall_v[wl, 1]
-            r2 = ci2 - wall_v[wl, 2]
-            vn = r0 * n0 + r1 * n1 + r2 * n2
-            slot = find_slot(partner_old, n_old, i, -(wl + 1))
-            fs0 = 0.0
-            fs1 = 0.0
-            fs2 = 0.0
-            if slot >= 0:
-                fs0, fs1, fs2 = rotate_into_plane(shear_old[i, slot, 0], shear_old[i, slot, 1],
-                                                  shear_old[i, slot, 2], n0, n1, n2)
-            fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
-                ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn[i], ks[i],
-                2.0 * beta_n[i] * math.sqrt(mass[i] * kn[i]), 2.0 * beta_s[i] * math.sqrt(mass[i] * ks[i]),
-                min(mu[i], wall_mu[wl]), dt)
-            F0 = -fn * n0 + ft0
-            F1 = -fn * n1 + ft1
-            F2 = -fn * n2 + ft2
-            f0 += F0
-            f1 += F1
-            f2 += F2
-            m0, m1, m2 = cross(si * n0, si * n1, si * n2, F0, F1, F2)
-            t0 += m0
-            t1 += m1
-            t2 += m2
-            partner_new[i, nc] = -(wl + 1)
-            shear_new[i, nc, 0] = fs0
-            shear_new[i, nc, 1] = fs1
-            shear_new[i, nc, 2] = fs2
-            nc += 1
-        n_new[i] = nc
-        force[i, 0] = f0
-        force[i, 1] = f1
-        if x.shape[1] == 3:
-            force[i, 2] = f2
-        torque[i, 0] = t0
-        torque[i, 1] = t1
-        torque[i, 2] = t2
+def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
+                   order, start, slabs, bounds, rows, params, slots, shear,
+                   wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear,
+                   dt, force, torque, n_contacts, full):
+    """Linear contacts (eqs. 9–17) of every listed pair and every wall contact; overwrites force
+    [N], torque [N m] and n_contacts (touching pairs and walls of each particle).  Pair (i, j),
+    owner i, normal n from i to j: the force F on i and -F on j, torques a_i × F on i and
+    a_j × (-F) on j (arms: pair_arms).  (order, start, slabs): the build's cell list and slabs
+    (module docstring); bounds: scratch for the per-thread slab groups; params[i, s]: the pair
+    parameters of each slot (terms.pair_parameters, filled at the list build); wall_n: unit
+    normals of the walls (0 for a wall without one).  full[i] = 1 if i
+    touches more walls than it has wall slots; returns the number of such particles."""
+    dim = x.shape[1]
+    n_full = 0
+    for colour in range(2):
+        slab_groups(start, slabs, colour, bounds)
+        for grp in numba.prange(bounds.size - 1):
+            for t in range(bounds[grp], bounds[grp + 1]):
+                sl = colour + 2 * t
+                if colour == 0:
+                    # the first writes to slabs sl and sl + 1 happen in this pass: clear them here
+                    for k in range(start[slabs[sl]], start[slabs[min(sl + 2, slabs.size - 1)]]):
+                        clear_row(force, torque, n_contacts, order[k])
+                for k in range(start[slabs[sl]], start[slabs[sl + 1]]):
+                    i = order[k]
+                    xi0, xi1, xi2 = position(x, i)
+                    vi0, vi1, vi2 = position(v, i)
+                    wi0 = w[i, 0]
+                    wi1 = w[i, 1]
+                    wi2 = w[i, 2]
+                    ri = radius[i]
+                    f0 = 0.0
+                    f1 = 0.0
+                    f2 = 0.0
+                    t0 = 0.0
+                    t1 = 0.0
+                    t2 = 0.0
+                    nc = 0
+                    for s in range(slots[i]):
+                        j = rows[i, s]
+                        xj0, xj1, xj2 = position(x, j)
+                        d0 = xj0 - xi0
+                        d1 = xj1 - xi1
+                        d2 = xj2 - xi2
+                        rj = radius[j]
+                        rsum = ri + rj
+                        dist2 = d0 * d0 + d1 * d1 + d2 * d2
+                        if dist2 >= rsum * rsum:
+                            # apart: the contact (if any) opened and forgets its history
+                            shear[i, s, 0] = 0.0
+                            shear[i, s, 1] = 0.0
+                            shear[i, s, 2] = 0.0
+                            continue
+                        dist = math.sqrt(dist2)
+                        inv = 1.0 / dist
+                        n0 = d0 * inv
+                        n1 = d1 * inv
+                        n2 = d2 * inv
+                        ov = rsum - dist
+                        si = ri - 0.5 * ov
+                        sj = rj - 0.5 * ov
+                        # contact-point velocity of i relative to j: v_i - v_j + (s_i ω_i + s_j ω_j) × n
+                        c0, c1, c2 = cross(si * wi0 + sj * w[j, 0], si * wi1 + sj * w[j, 1], si * wi2 + sj * w[j, 2],
+                                           n0, n1, n2)
+                        vj0, vj1, vj2 = position(v, j)
+                        r0 = vi0 - vj0 + c0
+                        r1 = vi1 - vj1 + c1
+                        r2 = vi2 - vj2 + c2
+                        vn = r0 * n0 + r1 * n1 + r2 * n2
+                        fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], n0, n1, n2)
+                        fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
+                            ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, params[i, s, 0],
+                            params[i, s, 1], params[i, s, 2], params[i, s, 3], params[i, s, 4], dt)
+                        shear[i, s, 0] = fs0
+                        shear[i, s, 1] = fs1
+                        shear[i, s, 2] = fs2
+                        F0 = -fn * n0 + ft0
+                        F1 = -fn * n1 + ft1
+                        F2 = -fn * n2 + ft2
+                        m0, m1, m2 = cross(n0, n1, n2, F0, F1, F2)
+                        f0 += F0
+                        f1 += F1
+                        f2 += F2
+                        t0 += si * m0
+                        t1 += si * m1
+                        t2 += si * m2
+                        force[j, 0] -= F0
+                        force[j, 1] -= F1
+                        if dim == 3:
+                            force[j, 2] -= F2
+                        torque[j, 0] += sj * m0
+                        torque[j, 1] += sj * m1
+                        torque[j, 2] += sj * m2
+                        n_contacts[j] += 1
+                        nc += 1
+                    if wall_o.shape[0] > 0:
+                        g0, g1, g2, h0, h1, h2, nw, over = wall_contacts(
+                            i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu,
+                            wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt)
+                        f0 += g0
+                        f1 += g1
+                        f2 += g2
+                        t0 += h0
+                        t1 += h1
+                        t2 += h2
+                        nc += nw
+                        if over:
+                            full[i] = 1
+                            n_full += 1
+                    force[i, 0] += f0
+                    force[i, 1] += f1
+                    if dim == 3:
+                        force[i, 2] += f2
+                    torque[i, 0] += t0
+                    torque[i, 1] += t1
+                    torque[i, 2] += t2
+                    n_contacts[i] += nc
+    return n_full
 
 
 @cached_driver
@@ -299,6 +370,34 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
     return count
 
 
+@kernel
+def half_kick(i, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, h, impulse,
+              planar, alpha):
+    """Half kick of particle i (see `kick`)."""
+    dim = v.shape[1]
+    fx = fixed[i]
+    m = mass[i]
+    b = beta[i]
+    h_m = h / m
+    relax = 1.0 / (1.0 + b * h_m)
+    for d in range(dim):
+        if (fx >> d) & 1:
+            continue
+        fd = force[i, d] + f_fluid[i, d] + f_applied[i, d] + m * gravity[d]
+        if alpha > 0.0 and v[i, d] != 0.0:
+            fd -= alpha * abs(fd) * math.copysign(1.0, v[i, d])
+        vd = (v[i, d] + h_m * (fd + b * u_fluid[i, d])) * relax
+        v[i, d] = vd
+        impulse[i, d] += h * (f_fluid[i, d] + b * (u_fluid[i, d] - vd))
+    if (fx >> 3) & 1 == 0:
+        h_i = h / inertia[i]
+        for d in range(2 if planar else 0, 3):
+            td = torque[i, d]
+            if alpha > 0.0 and w[i, d] != 0.0:
+                td -= alpha * abs(td) * math.copysign(1.0, w[i, d])
+            w[i, d] += h_i * td
+
+
 @cached_driver
 def kick(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, h, impulse, planar,
          alpha):
@@ -310,29 +409,32 @@ def kick(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied,
     for quasi-static loading).
     fixed: bit d (1, 2, 4) holds velocity component d, bit 3 (8) the spin, at their current
     values (kinematic supports and grips; 15 = all)."""
-    n, dim = v.shape
-    for i in numba.prange(n):
-        fx = fixed[i]
-        inv_m = 1.0 / mass[i]
-        denom = 1.0 + h * beta[i] * inv_m
+    for i in numba.prange(v.shape[0]):
+        half_kick(i, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, h,
+                  impulse, planar, alpha)
+
+
+@cached_driver
+def kick_drift(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, h, impulse,
+               planar, alpha, x, dt, x_list, half_skin):
+    """The half kick (`kick`) and the drift x += dt v [m] in one pass; returns the number of
+    particles now farther than half_skin [m] from their position at the last neighbour-list
+    build (> 0: rebuild before the forces, neighbours.py)."""
+    dim = x.shape[1]
+    moved = 0
+    limit = half_skin * half_skin
+    for i in numba.prange(x.shape[0]):
+        half_kick(i, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, h,
+                  impulse, planar, alpha)
+        r2 = 0.0
         for d in range(dim):
-            if (fx >> d) & 1:
-                continue
-            fd = force[i, d] + f_fluid[i, d] + f_applied[i, d] + mass[i] * gravity[d]
-            if alpha > 0.0 and v[i, d] != 0.0:
-                fd -= alpha * abs(fd) * math.copysign(1.0, v[i, d])
-            vd = (v[i, d] + h * (fd + beta[i] * u_fluid[i, d]) * inv_m) / denom
-            v[i, d] = vd
-            impulse[i, d] += h * (f_fluid[i, d] + beta[i] * (u_fluid[i, d] - vd))
-        if (fx >> 3) & 1:
-            continue
-        for d in range(3):
-            if planar and d < 2:
-                continue
-            td = torque[i, d]
-            if alpha > 0.0 and w[i, d] != 0.0:
-                td -= alpha * abs(td) * math.copysign(1.0, w[i, d])
-            w[i, d] += h * td / inertia[i]
+            xd = x[i, d] + dt * v[i, d]
+            x[i, d] = xd
+            e = xd - x_list[i, d]
+            r2 += e * e
+        if r2 > limit:
+            moved += 1
+    return moved
 
 
 @cached_driver

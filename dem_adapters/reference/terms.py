@@ -3,8 +3,10 @@
 Vectors are passed as components (a0, a1, a2); 2D uses a2 = 0 and rotations about z only, so the
 same code serves discs and spheres.  For a pair seen from particle i: n points from i to its
 partner, v_rel is the velocity of i's contact point relative to the partner's, and every result
-is the force or moment *on i*.  Seen from the partner, n and v_rel change sign exactly, so the
-results are exact negatives (Newton's third law holds to the last bit; tests check momentum).
+is the force or moment *on i*.  A contact is evaluated once, by the pair's owner, and the
+partner receives the exact negative of the force (loops.contact_forces), so Newton's third law
+holds to the last bit (tests check momentum).  Bonds are evaluated from both sides, where n and
+v_rel change sign exactly, so their results are exact negatives too.
 Units: N and N m (per metre of thickness in 2D), m, m/s, s.
 """
 import math
@@ -27,17 +29,39 @@ def effective_mass(m_i, m_j):
 
 
 @kernel
+def series(a, b):
+    """Springs in series, a b / (a + b); 0 if both are 0 (e.g. no shear stiffness)."""
+    if a + b <= 0.0:
+        return 0.0
+    return a * b / (a + b)
+
+
+@kernel
+def pair_parameters(kn_i, kn_j, ks_i, ks_j, m_i, m_j, bn_i, bn_j, bs_i, bs_j, mu_i, mu_j):
+    """Contact parameters of a particle pair (PAPER.md §3): normal and shear stiffness in series
+    [N/m], dashpot coefficients c = 2 β √(m_eff k) (eqs. 10, 14) with the mean damping ratios and
+    the effective mass m_eff [kg] [N s/m], friction min(μ_i, μ_j).  Symmetric in i and j."""
+    kn = series(kn_i, kn_j)
+    ks = series(ks_i, ks_j)
+    m_eff = effective_mass(m_i, m_j)
+    return kn, ks, (bn_i + bn_j) * math.sqrt(m_eff * kn), (bs_i + bs_j) * math.sqrt(m_eff * ks), min(mu_i, mu_j)
+
+
+@kernel
 def rotate_into_plane(f0, f1, f2, n0, n1, n2):
-    """Shear force carried from the last step, rotated into the current contact plane (normal n):
-    the normal part is removed and the magnitude kept (PFC's incremental shear update)."""
-    old = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    """Shear force carried from the last step [N], rotated into the current contact plane
+    (unit normal n): the normal part is removed and the magnitude kept (PFC's incremental shear
+    update, before eq. 12).  One square root: |f_old| / |f_new| = √(|f_old|² / |f_new|²)."""
+    old2 = f0 * f0 + f1 * f1 + f2 * f2
+    if old2 == 0.0:
+        return 0.0, 0.0, 0.0
     fn = f0 * n0 + f1 * n1 + f2 * n2
     f0 -= fn * n0
     f1 -= fn * n1
     f2 -= fn * n2
-    new = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-    if new > 0.0:
-        s = old / new
+    new2 = f0 * f0 + f1 * f1 + f2 * f2
+    if new2 > 0.0:
+        s = math.sqrt(old2 / new2)
         return f0 * s, f1 * s, f2 * s
     return 0.0, 0.0, 0.0
 
@@ -57,11 +81,11 @@ def linear_contact(overlap, vn, t0, t1, t2, fs0, fs1, fs2, kn, ks, cn, cs, mu, d
     fs1 -= ks * t1 * dt
     fs2 -= ks * t2 * dt
     # Coulomb limit on the spring, against the elastic normal force (eq. 13)
+    # (compared squared: the square root is taken only when the contact slides)
     limit = mu * abs(kn * overlap)
-    mag = math.sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2)
-    sliding = mag > limit
-    if sliding:
-        s = limit / mag if mag > 0.0 else 0.0
+    mag2 = fs0 * fs0 + fs1 * fs1 + fs2 * fs2
+    if mag2 > limit * limit:
+        s = limit / math.sqrt(mag2)
         fs0 *= s
         fs1 *= s
         fs2 *= s
