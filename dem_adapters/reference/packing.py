@@ -1,6 +1,8 @@
-"""Bonded structures: hexagonal packings of equal discs and the stiffness that makes the lattice
-behave like an elastic solid of given E and ν (PAPER.md §4, eqs. 26–30; derivation in
-docs/theory.md, "Hexagonal lattice").
+"""Bonded structures: close packings of equal particles and the pair stiffness that makes the
+lattice behave like an elastic solid of given E and ν (PAPER.md §4, eqs. 26–30): hexagonal discs in
+2D (isotropic), face-centred cubic spheres with the cube axes along x, y, z in 3D (cubic: E and ν
+are matched along the cube axes).  Derivations in docs/theory.md, "Hexagonal lattice" and
+"Face-centred cubic lattice".
 """
 import math
 
@@ -95,6 +97,34 @@ def tension_failure_stress_2d(sigma_c, poisson):
     return sigma_c * 2.0 * math.sqrt(3.0) * (1.0 + r) / (3.0 + r)
 
 
+def block_depth_2d(rows, radius, poisson):
+    """Depth H_n [m] of the continuum equivalent to an n-row hexagonal block loaded along its
+    rows (docs/theory.md, "A finite block"): a section cuts n row bonds and n - 1 diagonals, each
+    diagonal carrying (1 - 3ν)/2 of a row bond, so the axial stiffness is E H_n with
+        H_n = √3 R [2n + (n - 1)(1 - 3ν)] / (3 (1 - ν)) = √3 R (n - c/(1 + c)),  c = (1 - 3ν)/2,
+    slightly less than the n √3 R the rows occupy (the surface rows lack half their diagonals)."""
+    c = 0.5 * (1.0 - 3.0 * poisson)
+    return math.sqrt(3.0) * radius * (rows - c / (1.0 + c))
+
+
+def beam_bending_stiffness_2d(rows, radius, youngs, poisson):
+    """Bending stiffness EI [N m² per m of thickness] of an n-row hexagonal bonded beam bent in
+    its plane (docs/theory.md, "Cantilever"), from the exact pure-bending state of the lattice:
+        EI = E a³ / (12 (1 + c)) { [n(n² - 1) + c n(n - 1)(n - 2)] / (1 + s/2)
+                                   + 2 (3n - 1) / (3 (1 + s)) },   a = √3 R, c = (1 - 3ν)/2,
+    the first term from the row bonds and diagonals (axial springs, rows at their discrete
+    heights; the contact share s = 0.01 acts on the compressed half only, hence 1 + s/2), the
+    second from the bond moments k̄n I Δθ (Δθ = κ Δx; a section cuts n row bonds, Δx = 2R, and
+    n - 1 diagonals, Δx = R).  Tends to E H_n³/12 (block_depth_2d) as n grows, with an error
+    O(1/n²) from the discrete rows and the bond moments (which stiffen few-row beams)."""
+    a = math.sqrt(3.0) * radius
+    c = 0.5 * (1.0 - 3.0 * poisson)
+    n = rows
+    axial = (n * (n * n - 1) + c * n * (n - 1) * (n - 2)) / (1.0 + 0.5 * CONTACT_SHARE)
+    moments = 2.0 * (3 * n - 1) / (3.0 * (1.0 + CONTACT_SHARE))
+    return youngs * a**3 / (12.0 * (1.0 + c)) * (axial + moments)
+
+
 def build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
                           beta_n=0.0, beta_s=0.0, key="structure"):
     """Hexagonal bonded block in the box [lo, hi] added to a ReferenceDEM; returns its ids."""
@@ -106,6 +136,157 @@ def build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c
                              f"particles of radius {radius:g} m.")
     kn_tot, ks_tot = lattice_stiffness_2d(youngs, poisson, key=key)
     area = 2.0 * radius
+    kbn, kbs, kn, ks = split_stiffness(kn_tot, ks_tot, area)
+    ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1)
+    pairs = touching_pairs(x, radius)
+    dem.add_bonds(ids[pairs], kbn, kbs, sigma_c, tau_c)
+    return ids
+
+
+def build_bonded_beam_2d(dem, origin, length, rows, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
+                         beta_n=0.0, beta_s=0.0, key="structure"):
+    """Hexagonal bonded beam of `rows` rows along x, its lower-left corner at `origin`, at most
+    `length` [m] long (discs inside the box; the even rows start at origin + R, the odd ones at
+    origin + 2R); returns its ids.  Its equivalent depth is block_depth_2d(rows, R, ν) and its
+    bending stiffness beam_bending_stiffness_2d(rows, R, E, ν)."""
+    if int(rows) != rows or rows < 1:
+        raise StructureError(f"scene key '{key}.rows': {rows!r}; it must be a whole number >= 1.")
+    lo = np.asarray(origin, float)
+    hi = lo + np.array([length, 2.0 * radius + (rows - 1) * math.sqrt(3.0) * radius * (1 + 1e-12)])
+    return build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu, beta_n,
+                                 beta_s, key)
+
+
+# ---------------------------------------------------------------------------------------- 3D
+
+def fcc_lattice_3d(lo, hi, radius):
+    """Centres of touching spheres of `radius` on a face-centred cubic lattice with its cube axes
+    along x, y, z, whose spheres lie inside the box [lo, hi]; (N, 3).  The centres are the nodes
+    lo + R + h (i, j, k) with i + j + k even, h = √2 R (half the cube edge a = 2√2 R), so each
+    sphere touches 12 neighbours at h (±1, ±1, 0) and permutations; layers normal to x are h apart."""
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    h = math.sqrt(2.0) * radius
+    counts = [int(math.floor((hi[d] - lo[d] - 2 * radius) / h + 1e-9)) + 1 for d in range(3)]
+    if min(counts) <= 0:
+        return np.zeros((0, 3))
+    i, j, k = np.meshgrid(*(np.arange(c) for c in counts), indexing="ij")
+    keep = (i + j + k) % 2 == 0
+    nodes = np.stack([i[keep], j[keep], k[keep]], axis=1)
+    return lo + radius + h * nodes
+
+
+def lattice_stiffness_3d(youngs, poisson, radius, key="structure"):
+    """Total normal and shear pair stiffness (K_n, K_s) [N/m] of the FCC lattice of spheres of
+    `radius` (fcc_lattice_3d) whose Young's modulus and Poisson's ratio along its cube axes are
+    E [Pa] and ν (strain-energy equivalence, docs/theory.md): the lattice has cubic symmetry with
+        C11 = (K_n + K_s)/(√2 R),  C12 = (K_n - K_s)/(2√2 R),  C44 = (K_n + K_s)/(2√2 R),
+    so E_100 = √2 K_n (K_n + 3K_s) / (R (3K_n + K_s)) and ν_100 = (K_n - K_s)/(3K_n + K_s) (as in
+    2D): K_s = K_n r, r = (1 - 3ν)/(1 + ν), K_n = E R (3 + r)/(√2 (1 + 3r)).  Isotropic only at
+    ν = 0; otherwise the shear modulus C44 is A = 2(1 + r)/(1 + 3r) times (C11 - C12)/2 (Zener
+    ratio; 4/3 at ν = 0.2).  The lattice can only represent -1 < ν ≤ 1/3."""
+    if not (-1.0 < poisson <= 1.0 / 3.0):
+        raise StructureError(
+            f"scene key '{key}.poisson': ν = {poisson:g} cannot be represented by a 3D face-centred cubic lattice "
+            "of normal and shear springs; allowed: -1 < ν ≤ 1/3 (K_s = K_n (1 - 3ν)/(1 + ν) must be ≥ 0).")
+    if youngs <= 0:
+        raise StructureError(f"scene key '{key}.youngs_modulus': E = {youngs:g} Pa; it must be > 0.")
+    if radius <= 0:
+        raise StructureError(f"scene key '{key}.radius': {radius:g} m; it must be > 0.")
+    ratio = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    kn = youngs * radius * (3.0 + ratio) / (math.sqrt(2.0) * (1.0 + 3.0 * ratio))
+    return kn, kn * ratio
+
+
+def _uniaxial_3d(youngs, poisson, k_along, k_shear, k_lateral):
+    """Modulus [Pa] and Poisson's ratio of the FCC lattice under uniaxial stress along a cube axis
+    when its bonds have these pair stiffnesses (units of the K_n of lattice_stiffness_3d): normal
+    k_along for the eight bonds with a component along the load, shear k_shear for them, normal
+    k_lateral for the four lateral bonds (0, 1, ±1) (whose shear is not strained).  Energy per
+    sphere W = d² [k_along (ε + e)²/2 + k_shear (ε - e)²/2 + k_lateral e²] (d = 2R, e the lateral
+    strain) made stationary in e: ν = (k_along - k_shear)/(k_along + k_shear + 2 k_lateral),
+    E ∝ k_along (1 - ν) + k_shear (1 + ν) (docs/theory.md)."""
+    r = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    nu = (k_along - k_shear) / (k_along + k_shear + 2.0 * k_lateral)
+    e = youngs * (k_along * (1.0 - nu) + k_shear * (1.0 + nu)) / ((1.0 - poisson) + r * (1.0 + poisson))
+    return e, nu
+
+
+def tension_constants_3d(youngs, poisson):
+    """Young's modulus [Pa] and Poisson's ratio an FCC block shows when pulled along a cube axis
+    (docs/theory.md): the eight bonds with a component along the pull stretch, so their contact
+    share carries nothing (stiffness K/(1 + s), s = 0.01), while for ν > 0 the four lateral bonds
+    (0, 1, ±1) shorten by ν ε and keep theirs (K_n).  ν = 0.2: E_t = E/1.0093, ν_t = 0.1988."""
+    r = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    k1 = 1.0 / (1.0 + CONTACT_SHARE)
+    return _uniaxial_3d(youngs, poisson, k1, k1 * r, 1.0 if poisson > 0 else k1)
+
+
+def compression_constants_3d(youngs, poisson):
+    """As tension_constants_3d for a compression along a cube axis: the eight bonds along the load
+    shorten and keep their contact's normal share (its shear share, ≤ 1% of K_s and limited by
+    friction, is left out: ±0.1% on E), the lateral bonds stretch and lose theirs (ν > 0).
+    ν = 0.2: E_c = E/1.0047."""
+    r = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    k1 = 1.0 / (1.0 + CONTACT_SHARE)
+    return _uniaxial_3d(youngs, poisson, 1.0, k1 * r, k1 if poisson > 0 else 1.0)
+
+
+def tension_failure_stress_3d(sigma_c, poisson):
+    """Macroscopic tensile stress [Pa] at which an FCC block pulled along a cube axis first breaks
+    a bond in tension (uniform strain, docs/theory.md).  No bond lies along the pull: the eight
+    bonds h(±1, ±1, 0), h(±1, 0, ±1) stretch by R ε (1 - ν_t) and carry f = (K_n/(1 + s)) R ε (1 - ν_t);
+    they break at f/(π R²) = σ_c, where the block carries
+        σ* = E_t ε* = σ_c (π/√2) [1 + r (1 + ν_t)/(1 - ν_t)],   r = (1 - 3ν)/(1 + ν)
+    (ν_t from tension_constants_3d; ν = 0.2: σ* = 3.329 σ_c).  Their shear stress is then
+    r (1 + ν_t)/(1 - ν_t) σ_c (0.50 σ_c at ν = 0.2)."""
+    r = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    _, nu_t = tension_constants_3d(1.0, poisson)
+    return sigma_c * math.pi / math.sqrt(2.0) * (1.0 + r * (1.0 + nu_t) / (1.0 - nu_t))
+
+
+def block_section_3d(ny, nz, radius):
+    """Cross-section [m²] of the continuum equivalent to an FCC block with ny × nz node lines
+    across (fcc_lattice_3d) loaded along x: a section normal to x cuts one bond per edge of the
+    ny × nz square grid of nodes (spacing h = √2 R), each carrying σ h²/2 under a uniaxial stress
+    σ, so A = h² [ny nz - (ny + nz)/2] (≈ (ny - 1/2)(nz - 1/2) h²: the surface lines lack bonds)."""
+    h2 = 2.0 * radius * radius
+    return h2 * (ny * nz - 0.5 * (ny + nz))
+
+
+def beam_bending_stiffness_3d(ny, nz, radius, youngs, poisson):
+    """Bending stiffness EI [N m²] of an FCC beam along x with ny × nz node lines across, bent in
+    the x-y plane (about z), from the pure-bending state of the lattice (docs/theory.md):
+        EI = E_b (h⁴/24) [nz (ny - 1) ny (ny - 2) + (nz - 1) ny (ny² - 1)]
+             + κ-moments h [k_θ nz (ny - 1) + (k_θ + k_t)/2 ny (nz - 1)],
+    the first term from the bonds crossing a section (one per grid edge, σ h²/2 each, at the
+    heights of the edges' midpoints), with E_b the mean of the tension and compression moduli of
+    the lattice (the contact share acts on the compressed bonds only), the second from the bond
+    moments: bending k_θ = k̄n I = K_n R²/(4(1 + s)) and twist k_t = k̄s J = K_s R²/(2(1 + s)), the
+    relative rotation across a bond being κ h."""
+    h = math.sqrt(2.0) * radius
+    kn, ks = lattice_stiffness_3d(youngs, poisson, radius)
+    e_b = 0.5 * (tension_constants_3d(youngs, poisson)[0] + compression_constants_3d(youngs, poisson)[0])
+    axial = e_b * h**4 / 24.0 * (nz * (ny - 1) * ny * (ny - 2) + (nz - 1) * ny * (ny * ny - 1))
+    k_bend = kn * radius**2 / (4.0 * (1.0 + CONTACT_SHARE))
+    k_twist = ks * radius**2 / (2.0 * (1.0 + CONTACT_SHARE))
+    moments = h * (k_bend * nz * (ny - 1) + 0.5 * (k_bend + k_twist) * ny * (nz - 1))
+    return axial + moments
+
+
+def build_bonded_block_3d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
+                          beta_n=0.0, beta_s=0.0, key="structure"):
+    """Face-centred cubic bonded block (cube axes along x, y, z) in the box [lo, hi] added to a 3D
+    ReferenceDEM, with E and ν matched along the cube axes (lattice_stiffness_3d); bonds of
+    radius R (A = π R², I = π R⁴/4, J = π R⁴/2); returns its ids."""
+    if radius <= 0:
+        raise StructureError(f"scene key '{key}.radius': {radius:g} m; it must be > 0.")
+    x = fcc_lattice_3d(lo, hi, radius)
+    if x.shape[0] < 2:
+        raise StructureError(f"scene key '{key}': the box {list(lo)} .. {list(hi)} holds fewer than two "
+                             f"particles of radius {radius:g} m.")
+    kn_tot, ks_tot = lattice_stiffness_3d(youngs, poisson, radius, key=key)
+    area = math.pi * radius**2
     kbn, kbs, kn, ks = split_stiffness(kn_tot, ks_tot, area)
     ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1)
     pairs = touching_pairs(x, radius)
