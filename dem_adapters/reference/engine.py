@@ -33,7 +33,7 @@ from sph.particles import ArraySpec, ParticleSet
 
 FIX_X, FIX_Y, FIX_Z, FIX_SPIN = 1, 2, 4, 8
 FIX_ALL = 15
-WALL_SLOTS = {2: 4, 3: 6}          # wall contacts per particle (a box corner touches 2 / 3)
+WALL_SLOTS = {2: 3, 3: 4}          # wall contacts per particle (a box corner touches 2 / 3)
 BOND_SLOTS = {2: 6, 3: 12}         # hexagonal / close packing coordination
 
 

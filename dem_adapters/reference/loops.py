@@ -14,6 +14,7 @@ Units SI; 2D forces, masses and inertias per metre of thickness.
 import math
 
 import numba
+import numpy as np
 
 from dem_adapters.reference.terms import bond_stresses, bond_update, cross, linear_contact, rotate_into_plane
 from sph.cell_list import cell_coords, neighbour_row, slab_groups
@@ -54,17 +55,57 @@ def wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl):
 
 
 @kernel
-def wall_slot_of(wall_slot, i, wl):
-    """Wall slot of particle i holding wall wl's contact, or -1."""
-    for s in range(wall_slot.shape[1]):
-        if wall_slot[i, s] == wl + 1:
-            return s
-    return -1
+def near_wall(xi0, xi1, xi2, ri, wall_o, wall_n, wl):
+    """False if the centre is at least r_i from the plane of wall wl (unit normal wall_n[wl]; 0:
+    no plane, always True): the plane distance bounds the distance to the wall from below."""
+    h = ((xi0 - wall_o[wl, 0]) * wall_n[wl, 0] + (xi1 - wall_o[wl, 1]) * wall_n[wl, 1]
+         + (xi2 - wall_o[wl, 2]) * wall_n[wl, 2])
+    return h * h < ri * ri
 
 
 @kernel
-def free_wall_slot(wall_slot, i):
-    """First free wall slot of particle i, or -1 (all taken)."""
+def wall_contact(i, wl, d0, d1, d2, dist2, fs0, fs1, fs2, vi0, vi1, vi2, ri, w, mass, kn, ks,
+                 beta_n, beta_s, mu, wall_v, wall_mu, dt):
+    """Linear contact (eqs. 9–17) of particle i with wall wl (rigid, infinite mass: the particle's
+    own stiffness, mass and damping ratio; friction min(μ_i, μ_wall)) at the closest point
+    x_i + d, |d|² = dist2 < r_i²; fs: the shear spring carried from the last step [N].
+    Returns (force (3) [N], torque (3) [N m], new shear spring (3))."""
+    dist = math.sqrt(dist2)
+    n0 = d0 / dist
+    n1 = d1 / dist
+    n2 = d2 / dist
+    fs0, fs1, fs2 = rotate_into_plane(fs0, fs1, fs2, n0, n1, n2)
+    ov = ri - dist
+    si = ri - 0.5 * ov
+    # contact-point velocity relative to the wall: v_i + ω_i × (s_i n) - v_wall
+    c0, c1, c2 = cross(w[i, 0], w[i, 1], w[i, 2], n0, n1, n2)
+    r0 = vi0 + si * c0 - wall_v[wl, 0]
+    r1 = vi1 + si * c1 - wall_v[wl, 1]
+    r2 = vi2 + si * c2 - wall_v[wl, 2]
+    vn = r0 * n0 + r1 * n1 + r2 * n2
+    fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
+        ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn[i], ks[i],
+        2.0 * beta_n[i] * math.sqrt(mass[i] * kn[i]), 2.0 * beta_s[i] * math.sqrt(mass[i] * ks[i]),
+        min(mu[i], wall_mu[wl]), dt)
+    F0 = -fn * n0 + ft0
+    F1 = -fn * n1 + ft1
+    F2 = -fn * n2 + ft2
+    m0, m1, m2 = cross(n0, n1, n2, F0, F1, F2)
+    return F0, F1, F2, si * m0, si * m1, si * m2, fs0, fs1, fs2
+
+
+@kernel
+def holds_wall(wall_slot, i, wl):
+    """True if one of particle i's wall slots holds wall wl's contact."""
+    for s in range(wall_slot.shape[1]):
+        if wall_slot[i, s] == wl + 1:
+            return True
+    return False
+
+
+@kernel
+def first_free(wall_slot, i):
+    """Particle i's first free wall slot, or -1."""
     for s in range(wall_slot.shape[1]):
         if wall_slot[i, s] == 0:
             return s
@@ -74,10 +115,10 @@ def free_wall_slot(wall_slot, i):
 @kernel
 def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu,
                   wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt):
-    """Linear contacts (eqs. 9–17) of particle i with the walls (rigid, infinite mass: the
-    particle's own stiffness, mass and damping ratio; friction min(μ_i, μ_wall)), their shear
-    springs kept in i's wall slots.  Returns (force (3) [N], torque (3) [N m], contacts,
-    1 if a contact found no free slot)."""
+    """Wall contacts of particle i, their shear springs kept in i's wall slots (wall index + 1,
+    0 = free): first the contacts it holds (updated, or released when they opened, which forgets
+    the history), then new ones (a free slot, zero history).  Returns (force (3) [N], torque (3)
+    [N m], contacts, 1 if a new contact found no free slot)."""
     f0 = 0.0
     f1 = 0.0
     f2 = 0.0
@@ -86,62 +127,132 @@ def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, 
     t2 = 0.0
     nc = 0
     full = 0
-    for wl in range(wall_o.shape[0]):
-        # the distance to the wall's plane bounds the distance to the wall from below
-        h = ((xi0 - wall_o[wl, 0]) * wall_n[wl, 0] + (xi1 - wall_o[wl, 1]) * wall_n[wl, 1]
-             + (xi2 - wall_o[wl, 2]) * wall_n[wl, 2])
-        if h * h >= ri * ri:
-            dist2 = h * h
-            d0 = d1 = d2 = 0.0
-        else:
-            d0, d1, d2, dist2 = wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl)
-        slot = wall_slot_of(wall_slot, i, wl)
-        if dist2 >= ri * ri or dist2 == 0.0:
-            if slot >= 0:                  # the contact opened: forget its history
-                wall_slot[i, slot] = 0
+    for s in range(wall_slot.shape[1]):
+        wl = wall_slot[i, s] - 1
+        if wl < 0:
             continue
-        fs0 = 0.0
-        fs1 = 0.0
-        fs2 = 0.0
-        dist = math.sqrt(dist2)
-        n0 = d0 / dist
-        n1 = d1 / dist
-        n2 = d2 / dist
-        if slot >= 0:
-            fs0, fs1, fs2 = rotate_into_plane(wall_shear[i, slot, 0], wall_shear[i, slot, 1],
-                                              wall_shear[i, slot, 2], n0, n1, n2)
-        else:
-            slot = free_wall_slot(wall_slot, i)
-            if slot < 0:
-                full = 1
-                continue
-            wall_slot[i, slot] = wl + 1
-        ov = ri - dist
-        si = ri - 0.5 * ov
-        ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, si * n0, si * n1, si * n2)
-        r0 = ci0 - wall_v[wl, 0]
-        r1 = ci1 - wall_v[wl, 1]
-        r2 = ci2 - wall_v[wl, 2]
-        vn = r0 * n0 + r1 * n1 + r2 * n2
-        fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
-            ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn[i], ks[i],
-            2.0 * beta_n[i] * math.sqrt(mass[i] * kn[i]), 2.0 * beta_s[i] * math.sqrt(mass[i] * ks[i]),
-            min(mu[i], wall_mu[wl]), dt)
-        wall_shear[i, slot, 0] = fs0
-        wall_shear[i, slot, 1] = fs1
-        wall_shear[i, slot, 2] = fs2
-        F0 = -fn * n0 + ft0
-        F1 = -fn * n1 + ft1
-        F2 = -fn * n2 + ft2
+        d0, d1, d2, dist2 = wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl)
+        if dist2 >= ri * ri or dist2 == 0.0:
+            wall_slot[i, s] = 0
+            continue
+        F0, F1, F2, m0, m1, m2, fs0, fs1, fs2 = wall_contact(
+            i, wl, d0, d1, d2, dist2, wall_shear[i, s, 0], wall_shear[i, s, 1], wall_shear[i, s, 2],
+            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt)
+        wall_shear[i, s, 0] = fs0
+        wall_shear[i, s, 1] = fs1
+        wall_shear[i, s, 2] = fs2
         f0 += F0
         f1 += F1
         f2 += F2
+        t0 += m0
+        t1 += m1
+        t2 += m2
+        nc += 1
+    for wl in range(wall_o.shape[0]):
+        if not near_wall(xi0, xi1, xi2, ri, wall_o, wall_n, wl):
+            continue
+        d0, d1, d2, dist2 = wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl)
+        if dist2 >= ri * ri or dist2 == 0.0 or holds_wall(wall_slot, i, wl):
+            continue
+        s = first_free(wall_slot, i)
+        if s < 0:
+            full = 1
+            continue
+        F0, F1, F2, m0, m1, m2, fs0, fs1, fs2 = wall_contact(
+            i, wl, d0, d1, d2, dist2, 0.0, 0.0, 0.0,
+            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt)
+        wall_slot[i, s] = wl + 1
+        wall_shear[i, s, 0] = fs0
+        wall_shear[i, s, 1] = fs1
+        wall_shear[i, s, 2] = fs2
+        f0 += F0
+        f1 += F1
+        f2 += F2
+        t0 += m0
+        t1 += m1
+        t2 += m2
+        nc += 1
+    return f0, f1, f2, t0, t1, t2, nc, full
+
+
+@kernel
+def pair_contacts(i, x, v, w, radius, rows, params, slots, shear, force, torque, n_contacts, dt):
+    """Linear contacts (eqs. 9–17) of owner i with the partners in its neighbour-list slots:
+    adds -F and a_j × (-F) to each partner's force and torque (and counts the contact) and
+    returns the sums on i (force (3) [N], torque (3) [N m], contacts).  Pair (i, j), normal n
+    from i to j, arms a_i = s_i n, a_j = -s_j n with s = r - ov/2 (pair_arms): the contact point
+    of i moves relative to j's at v_i - v_j + (s_i ω_i + s_j ω_j) × n.  A pair that is apart has
+    its shear spring zeroed (the contact opened: it forgets its history).  params: the pair's
+    terms.pair_parameters, per slot."""
+    dim = x.shape[1]
+    xi0, xi1, xi2 = position(x, i)
+    vi0, vi1, vi2 = position(v, i)
+    wi0 = w[i, 0]
+    wi1 = w[i, 1]
+    wi2 = w[i, 2]
+    ri = radius[i]
+    f0 = 0.0
+    f1 = 0.0
+    f2 = 0.0
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    nc = 0
+    for s in range(slots[i]):
+        j = np.uint64(rows[i, s])           # unsigned: no negative-index wraparound code
+        xj0, xj1, xj2 = position(x, j)
+        d0 = xj0 - xi0
+        d1 = xj1 - xi1
+        d2 = xj2 - xi2
+        rj = radius[j]
+        rsum = ri + rj
+        dist2 = d0 * d0 + d1 * d1 + d2 * d2
+        if dist2 >= rsum * rsum:
+            shear[i, s, 0] = 0.0
+            shear[i, s, 1] = 0.0
+            shear[i, s, 2] = 0.0
+            continue
+        dist = math.sqrt(dist2)
+        inv = 1.0 / dist
+        n0 = d0 * inv
+        n1 = d1 * inv
+        n2 = d2 * inv
+        ov = rsum - dist
+        si = ri - 0.5 * ov
+        sj = rj - 0.5 * ov
+        c0, c1, c2 = cross(si * wi0 + sj * w[j, 0], si * wi1 + sj * w[j, 1], si * wi2 + sj * w[j, 2], n0, n1, n2)
+        vj0, vj1, vj2 = position(v, j)
+        r0 = vi0 - vj0 + c0
+        r1 = vi1 - vj1 + c1
+        r2 = vi2 - vj2 + c2
+        vn = r0 * n0 + r1 * n1 + r2 * n2
+        fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], n0, n1, n2)
+        fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
+            ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, params[i, s, 0], params[i, s, 1],
+            params[i, s, 2], params[i, s, 3], params[i, s, 4], dt)
+        shear[i, s, 0] = fs0
+        shear[i, s, 1] = fs1
+        shear[i, s, 2] = fs2
+        F0 = -fn * n0 + ft0
+        F1 = -fn * n1 + ft1
+        F2 = -fn * n2 + ft2
         m0, m1, m2 = cross(n0, n1, n2, F0, F1, F2)
+        f0 += F0
+        f1 += F1
+        f2 += F2
         t0 += si * m0
         t1 += si * m1
         t2 += si * m2
+        force[j, 0] -= F0
+        force[j, 1] -= F1
+        if dim == 3:
+            force[j, 2] -= F2
+        torque[j, 0] += sj * m0
+        torque[j, 1] += sj * m1
+        torque[j, 2] += sj * m2
+        n_contacts[j] += 1
         nc += 1
-    return f0, f1, f2, t0, t1, t2, nc, full
+    return f0, f1, f2, t0, t1, t2, nc
 
 
 @kernel
@@ -159,14 +270,13 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                    order, start, slabs, bounds, rows, params, slots, shear,
                    wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear,
                    dt, force, torque, n_contacts, full):
-    """Linear contacts (eqs. 9–17) of every listed pair and every wall contact; overwrites force
-    [N], torque [N m] and n_contacts (touching pairs and walls of each particle).  Pair (i, j),
-    owner i, normal n from i to j: the force F on i and -F on j, torques a_i × F on i and
-    a_j × (-F) on j (arms: pair_arms).  (order, start, slabs): the build's cell list and slabs
-    (module docstring); bounds: scratch for the per-thread slab groups; params[i, s]: the pair
-    parameters of each slot (terms.pair_parameters, filled at the list build); wall_n: unit
-    normals of the walls (0 for a wall without one).  full[i] = 1 if i
-    touches more walls than it has wall slots; returns the number of such particles."""
+    """Linear contacts (eqs. 9–17) of every listed pair (pair_contacts: F on the owner, -F on
+    the partner) and every wall contact (wall_contacts); overwrites force [N], torque [N m] and
+    n_contacts (touching pairs and walls of each particle).  (order, start, slabs): the build's
+    cell list and slabs (module docstring); bounds: scratch for the per-thread slab groups;
+    params[i, s]: the pair parameters of each slot (filled at the list build); wall_n: unit
+    normals of the walls (0 for a wall without one).  full[i] = 1 if i touches more walls than
+    it has wall slots; returns the number of such particles."""
     dim = x.shape[1]
     n_full = 0
     for colour in range(2):
@@ -179,80 +289,14 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                     for k in range(start[slabs[sl]], start[slabs[min(sl + 2, slabs.size - 1)]]):
                         clear_row(force, torque, n_contacts, order[k])
                 for k in range(start[slabs[sl]], start[slabs[sl + 1]]):
-                    i = order[k]
-                    xi0, xi1, xi2 = position(x, i)
-                    vi0, vi1, vi2 = position(v, i)
-                    wi0 = w[i, 0]
-                    wi1 = w[i, 1]
-                    wi2 = w[i, 2]
-                    ri = radius[i]
-                    f0 = 0.0
-                    f1 = 0.0
-                    f2 = 0.0
-                    t0 = 0.0
-                    t1 = 0.0
-                    t2 = 0.0
-                    nc = 0
-                    for s in range(slots[i]):
-                        j = rows[i, s]
-                        xj0, xj1, xj2 = position(x, j)
-                        d0 = xj0 - xi0
-                        d1 = xj1 - xi1
-                        d2 = xj2 - xi2
-                        rj = radius[j]
-                        rsum = ri + rj
-                        dist2 = d0 * d0 + d1 * d1 + d2 * d2
-                        if dist2 >= rsum * rsum:
-                            # apart: the contact (if any) opened and forgets its history
-                            shear[i, s, 0] = 0.0
-                            shear[i, s, 1] = 0.0
-                            shear[i, s, 2] = 0.0
-                            continue
-                        dist = math.sqrt(dist2)
-                        inv = 1.0 / dist
-                        n0 = d0 * inv
-                        n1 = d1 * inv
-                        n2 = d2 * inv
-                        ov = rsum - dist
-                        si = ri - 0.5 * ov
-                        sj = rj - 0.5 * ov
-                        # contact-point velocity of i relative to j: v_i - v_j + (s_i ω_i + s_j ω_j) × n
-                        c0, c1, c2 = cross(si * wi0 + sj * w[j, 0], si * wi1 + sj * w[j, 1], si * wi2 + sj * w[j, 2],
-                                           n0, n1, n2)
-                        vj0, vj1, vj2 = position(v, j)
-                        r0 = vi0 - vj0 + c0
-                        r1 = vi1 - vj1 + c1
-                        r2 = vi2 - vj2 + c2
-                        vn = r0 * n0 + r1 * n1 + r2 * n2
-                        fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], n0, n1, n2)
-                        fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
-                            ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, params[i, s, 0],
-                            params[i, s, 1], params[i, s, 2], params[i, s, 3], params[i, s, 4], dt)
-                        shear[i, s, 0] = fs0
-                        shear[i, s, 1] = fs1
-                        shear[i, s, 2] = fs2
-                        F0 = -fn * n0 + ft0
-                        F1 = -fn * n1 + ft1
-                        F2 = -fn * n2 + ft2
-                        m0, m1, m2 = cross(n0, n1, n2, F0, F1, F2)
-                        f0 += F0
-                        f1 += F1
-                        f2 += F2
-                        t0 += si * m0
-                        t1 += si * m1
-                        t2 += si * m2
-                        force[j, 0] -= F0
-                        force[j, 1] -= F1
-                        if dim == 3:
-                            force[j, 2] -= F2
-                        torque[j, 0] += sj * m0
-                        torque[j, 1] += sj * m1
-                        torque[j, 2] += sj * m2
-                        n_contacts[j] += 1
-                        nc += 1
+                    i = np.uint64(order[k])
+                    f0, f1, f2, t0, t1, t2, nc = pair_contacts(i, x, v, w, radius, rows, params, slots, shear,
+                                                               force, torque, n_contacts, dt)
                     if wall_o.shape[0] > 0:
+                        xi0, xi1, xi2 = position(x, i)
+                        vi0, vi1, vi2 = position(v, i)
                         g0, g1, g2, h0, h1, h2, nw, over = wall_contacts(
-                            i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu,
+                            i, xi0, xi1, xi2, vi0, vi1, vi2, radius[i], w, mass, kn, ks, beta_n, beta_s, mu,
                             wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt)
                         f0 += g0
                         f1 += g1
