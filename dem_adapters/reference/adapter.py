@@ -107,13 +107,15 @@ class ReferenceAdapter(DEMAdapter):
     def worst_overlap(self):
         """(largest overlap / smaller radius, id_a, id_b) over the particle pairs now."""
         d = self.dem
-        p, g = d.p, d.grid
+        if not d._ready:
+            d._prepare()
+        p, g, cells = d.p, d.nlist.grid, d._sorter     # the re-sort's cell list (refilled before each use)
         if p.n < 2:
             return 0.0, -1, -1
-        d.cells.update(p.x)
+        cells.update(p.x)
         rel = np.zeros(p.n)
         partner = np.full(p.n, -1, dtype=np.int64)
-        loops.worst_overlap(p.x, p.radius, d.cells.cell, d.cells.start, d.cells.order, g.ncell, g.periodic,
+        loops.worst_overlap(p.x, p.radius, cells.cell, cells.start, cells.order, g.ncell, g.periodic,
                             g.row_offsets, g.parts, rel, partner)
         i = int(np.argmax(rel))
         return float(rel[i]), int(p.id[i]), int(p.id[partner[i]]) if partner[i] >= 0 else -1
