@@ -74,7 +74,7 @@ def wall_contact(i, wl, d0, d1, d2, dist2, fs0, fs1, fs2, vi0, vi1, vi2, ri, w, 
     n0 = d0 / dist
     n1 = d1 / dist
     n2 = d2 / dist
-    fs0, fs1, fs2 = rotate_into_plane(fs0, fs1, fs2, n0, n1, n2)
+    fs0, fs1, fs2 = rotate_into_plane(fs0, fs1, fs2, d0, d1, d2, dist2)
     ov = ri - dist
     si = ri - 0.5 * ov
     # contact-point velocity relative to the wall: v_i + ω_i × (s_i n) - v_wall
@@ -226,7 +226,7 @@ def pair_contacts(i, x, v, w, radius, rows, params, slots, shear, force, torque,
         r1 = vi1 - vj1 + c1
         r2 = vi2 - vj2 + c2
         vn = r0 * n0 + r1 * n1 + r2 * n2
-        fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], n0, n1, n2)
+        fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], d0, d1, d2, dist2)
         fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
             ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, params[i, s, 0], params[i, s, 1],
             params[i, s, 2], params[i, s, 3], params[i, s, 4], dt)
@@ -363,7 +363,7 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             r1 = ci1 - cj1
             r2 = ci2 - cj2
             vn = r0 * n0 + r1 * n1 + r2 * n2
-            fs0, fs1, fs2 = rotate_into_plane(bond_fs[i, b, 0], bond_fs[i, b, 1], bond_fs[i, b, 2], n0, n1, n2)
+            fs0, fs1, fs2 = rotate_into_plane(bond_fs[i, b, 0], bond_fs[i, b, 1], bond_fs[i, b, 2], n0, n1, n2, 1.0)
             fnb, fs0, fs1, fs2, m0, m1, m2 = bond_update(
                 bond_fn[i, b], fs0, fs1, fs2, bond_m[i, b, 0], bond_m[i, b, 1], bond_m[i, b, 2],
                 vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2,

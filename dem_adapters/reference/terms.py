@@ -48,21 +48,21 @@ def pair_parameters(kn_i, kn_j, ks_i, ks_j, m_i, m_j, bn_i, bn_j, bs_i, bs_j, mu
 
 
 @kernel
-def rotate_into_plane(f0, f1, f2, n0, n1, n2):
-    """Shear force carried from the last step [N], rotated into the current contact plane
-    (unit normal n): the normal part is removed and the magnitude kept (PFC's incremental shear
-    update, before eq. 12).  One square root: |f_old| / |f_new| = √(|f_old|² / |f_new|²)."""
+def rotate_into_plane(f0, f1, f2, d0, d1, d2, dd):
+    """Shear force carried from the last step [N], rotated into the current contact plane, whose
+    normal is along d (any length, dd = |d|²): the normal part is removed and the magnitude kept
+    (PFC's incremental shear update, before eq. 12).  Works with the unnormalised d, so that
+    the rotation does not wait for the contact normal's square root and division:
+    g = f |d|² - (f·d) d is the in-plane part scaled by |d|², and f_new = g |f| / |g|."""
     old2 = f0 * f0 + f1 * f1 + f2 * f2
-    if old2 == 0.0:
-        return 0.0, 0.0, 0.0
-    fn = f0 * n0 + f1 * n1 + f2 * n2
-    f0 -= fn * n0
-    f1 -= fn * n1
-    f2 -= fn * n2
-    new2 = f0 * f0 + f1 * f1 + f2 * f2
+    fd = f0 * d0 + f1 * d1 + f2 * d2
+    g0 = f0 * dd - fd * d0
+    g1 = f1 * dd - fd * d1
+    g2 = f2 * dd - fd * d2
+    new2 = g0 * g0 + g1 * g1 + g2 * g2
     if new2 > 0.0:
         s = math.sqrt(old2 / new2)
-        return f0 * s, f1 * s, f2 * s
+        return g0 * s, g1 * s, g2 * s
     return 0.0, 0.0, 0.0
 
 
