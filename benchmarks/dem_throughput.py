@@ -155,7 +155,7 @@ def main():
                     r = run_child("pile", dim, n, th, args.steps)
                     rows.append(r)
                     print(f"pile {dim}D {r['particles']:>7d} particles, {th} thread(s): {r['ns_per_particle_step']:7.1f} "
-                          f"ns/particle-step, {r['contacts_per_s'] / 1e6:6.1f} M contact evaluations/s "
+                          f"ns/particle-step, {r['contacts_per_s'] / 1e6:6.1f} M contacts/s "
                           f"({r['contacts_per_particle']:.1f} per particle)", flush=True)
     if "bonded_beam" in args.cases:
         for n in args.beam_sizes:
@@ -172,7 +172,7 @@ def main():
     beams = [r for r in rows if r["case"] == "bonded_beam"]
     lines = []
     if piles:
-        lines += ["| dim | particles | threads | ns/particle-step | M contact evaluations/s (each pair twice) | contacts/particle |",
+        lines += ["| dim | particles | threads | ns/particle-step | M contacts/s (a pair counts for both particles) | contacts/particle |",
                   "|---|---|---|---|---|---|"]
         lines += [f"| {r['dim']}D | {r['particles']} | {r['threads']} | {r['ns_per_particle_step']:.0f} | "
                   f"{r['contacts_per_s'] / 1e6:.1f} | {r['contacts_per_particle']:.1f} |" for r in piles]
