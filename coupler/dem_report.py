@@ -36,6 +36,7 @@ def read_series(out_dir):
 
 
 def snapshot_png(path, st, t, wall_segments, scene):
+    # wall_segments: list of outlines, each a list of points (DEMRun.wall_segments)
     """One picture of the particles at time t [s] (module docstring)."""
     plt = _plt()
     from matplotlib.collections import EllipseCollection, LineCollection
@@ -58,8 +59,9 @@ def snapshot_png(path, st, t, wall_segments, scene):
         row[st.id] = np.arange(st.id.size)
         segs = np.stack([xy[row[st.bond_pairs[:, 0]]], xy[row[st.bond_pairs[:, 1]]]], axis=1)
         ax.add_collection(LineCollection(segs, colors="0.9", linewidths=0.4))
-    for a, b in wall_segments:
-        ax.plot([a[0], b[0]], [a[ax_v], b[ax_v]], "k-", lw=2)
+    for outline in wall_segments:
+        pts = np.asarray(outline)
+        ax.plot(pts[:, 0], pts[:, ax_v], "k-", lw=2)
     fig.colorbar(coll, ax=ax, label="speed [m/s]")
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[ax_v], hi[ax_v])

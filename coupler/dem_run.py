@@ -202,15 +202,25 @@ class DEMRun:
                                 self.wall_segments(self.t), self.scene)
 
     def wall_segments(self, t):
-        """End points (2D) / outline corners (3D) of the finite walls at time t, for pictures."""
-        segs = []
+        """Outlines of the walls at time t for pictures, as point lists: a 2D wall is its
+        segment; a 3D rectangle its four corners, a 3D plane its trace on the picture plane
+        (axis 0 and the vertical; planes parallel to that plane are left out)."""
+        span = 10.0 * float(np.max(np.subtract(self.scene["domain"]["max"], self.scene["domain"]["min"])))
+        out = []
         for i, (w, mot) in enumerate(zip(self.scene["dem_walls"], self.wall_motions)):
             c, e1, h1, e2, h2 = wall_geometry(self.dim, f"dem_walls[{i}]", w)
             c = c + mot.displacement(t)
-            h1 = h1 if math.isfinite(h1) else 10.0 * float(np.max(np.subtract(self.scene["domain"]["max"],
-                                                                              self.scene["domain"]["min"])))
-            segs.append((c - h1 * e1, c + h1 * e1))
-        return segs
+            if self.dim == 2:
+                h1 = min(h1, span)
+                out.append([c - h1 * e1, c + h1 * e1])
+            elif math.isfinite(h1):
+                out.append([c + a * h1 * e1 + b * h2 * e2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))])
+            else:
+                trace = np.cross(np.cross(e1, e2), [0.0, 1.0, 0.0])
+                if np.linalg.norm(trace) > 1e-9:
+                    trace /= np.linalg.norm(trace)
+                    out.append([c - span * trace, c + span * trace])
+        return out
 
     def write_checkpoint(self):
         path = self._path("checkpoints", f"checkpoint_{self.step:08d}.h5")
