@@ -10,7 +10,7 @@
   pulled by a moving grip: the Young's modulus and the peak stress, with the hexagonal-lattice
   predictions of docs/theory.md.
 - cantilever: tip deflection (mean displacement of the loaded particles) against the
-  Euler–Bernoulli value F L³ / (3 E I).
+  Euler–Bernoulli value F L³ / (3 E I) and the lattice beam theory (2D).
 """
 import json
 import math
@@ -158,41 +158,63 @@ def tension_test(scene, out_dir):
 
 
 def cantilever(scene, out_dir):
-    """Tip deflection (mean displacement of the loaded particles along the load) at the end of
-    the run vs F L³ / (3 E I): L from the clamp's free edge to the load's centre, I = H³/12 per
-    unit thickness with H the height of the structure's box."""
+    """Tip deflection δ (mean displacement of the loaded particles along the load: the
+    work-conjugate one) at the end of the run against Euler–Bernoulli δ_EB = F L³ / (3 E I) with
+    the 2D hexagonal beam's equivalent depth H_n (I = H_n³/12 per m) and L from the last held
+    particle of each row (mean x) to the loaded particles (mean x), and against the lattice beam
+    theory δ_lattice = F L³/(3 EI_lattice) + F L/(κ G H_n) (docs/theory.md, 'Cantilever')."""
+    from dem_adapters.lattice import in_box
+    from dem_adapters.reference.packing import beam_bending_stiffness_2d, block_depth_2d
+    if scene["dim"] != 2:
+        return None
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     load = scene["dem_loads"][rep_cfg["load"]]
     clamp = scene["dem_constraints"][0]
+    R, E, nu = st["radius"], st["youngs_modulus"], st["poisson"]
+    with h5py_file(os.path.join(out_dir, "frames", "frame_00000.h5")) as f:
+        x0 = f["dem/x"][()][:, :2]
+        kind = f["dem/kind"][()]
+    x0 = x0[kind == 3]
+    rows = np.rint((x0[:, 1] - x0[:, 1].min()) / (math.sqrt(3.0) * R)).astype(int)
+    held = in_box(x0, clamp["min"], clamp["max"])
+    x_root = np.mean([x0[held & (rows == r), 0].max() for r in np.unique(rows[held])])
+    tip = in_box(x0, load["min"], load["max"])
+    length = float(x0[tip, 0].mean() - x_root)
+    n_rows = int(rows.max()) + 1
+    depth = block_depth_2d(n_rows, R, nu)
     s = read_series(out_dir)
-    axis = int(np.argmax(np.abs(load["force"])))
-    F = float(load["force"][axis])
-    name = "xyz"[axis]
-    delta = s[f"displacement_{load['name']}_{name}_m"]
-    L = 0.5 * (load["min"][0] + load["max"][0]) - clamp["max"][0]
-    H = st["max"][axis] - st["min"][axis]
-    width = 1.0 if scene["dim"] == 2 else st["max"][1] - st["min"][1]
-    inertia = width * H**3 / 12.0
-    eb = F * L**3 / (3.0 * st["youngs_modulus"] * inertia)
+    F = float(load["force"][1])
+    delta = s[f"displacement_{load['name']}_y_m"]
+    eb = F * length**3 / (3.0 * E * depth**3 / 12.0)
+    shear = E / (2.0 * (1.0 + nu))
+    lattice = F * length**3 / (3.0 * beam_bending_stiffness_2d(n_rows, R, E, nu)) + F * length / (5.0 / 6.0 * shear * depth)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(s["time_s"], delta / eb, "k-", label="tip deflection / (F L³ / 3EI)")
-    ax.axhline(1.0, color="b", ls="--")
+    ax.plot(s["time_s"], delta / eb, "k-", label="tip deflection / (F L³ / 3 E I)")
+    ax.axhline(1.0, color="b", ls="--", label="Euler–Bernoulli")
+    ax.axhline(lattice / eb, color="r", ls=":", label="lattice beam theory")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("δ / δ_EB")
     ax.legend()
+    ax.set_title(f"{scene['name']}: {n_rows} rows, L/H_n = {length / depth:.1f}")
     fig.tight_layout()
     png = os.path.join(out_dir, "cantilever.png")
     fig.savefig(png, dpi=120)
     plt.close(fig)
     tail = delta[int(0.9 * delta.size):]
-    rep = {"type": "cantilever", "plot": png, "tip_deflection_m": float(delta[-1]), "euler_bernoulli_m": eb,
-           "ratio": float(delta[-1] / eb), "last_10pct_spread": float((tail.max() - tail.min()) / abs(eb)),
-           "length_m": L, "height_m": H}
+    rep = {"type": "cantilever", "plot": png, "rows": n_rows, "tip_deflection_m": float(delta[-1]),
+           "euler_bernoulli_m": eb, "ratio": float(delta[-1] / eb), "lattice_theory_m": lattice,
+           "ratio_to_lattice": float(delta[-1] / lattice),
+           "last_10pct_spread": float((tail.max() - tail.min()) / abs(eb)), "length_m": length, "depth_m": depth}
     with open(os.path.join(out_dir, "cantilever.json"), "w") as fh:
         json.dump(rep, fh, indent=2)
     return rep
+
+
+def h5py_file(path):
+    import h5py
+    return h5py.File(path, "r")
 
 
 REPORTS = {"granular_collapse": granular_collapse, "tension_test": tension_test, "cantilever": cantilever}
@@ -212,5 +234,7 @@ def describe(rep):
                 f"{rep['peak_ratio']:.3f}; breaks {rep['breaks_tension']} tension, {rep['breaks_shear']} shear; "
                 f"plot {rep['plot']}")
     if rep["type"] == "cantilever":
-        return f"cantilever: tip deflection / (F L³/3EI) = {rep['ratio']:.3f}; plot {rep['plot']}"
+        return (f"cantilever ({rep['rows']} rows): tip deflection / (F L³/3EI) = {rep['ratio']:.4f}, / lattice theory "
+                f"= {rep['ratio_to_lattice']:.4f} (last 10% of the run spans {rep['last_10pct_spread']:.1e} of δ_EB); "
+                f"plot {rep['plot']}")
     return ""

@@ -196,3 +196,17 @@ def test_dry_collapse_3d_runs_and_the_front_advances(tmp_path):
     assert np.diff(energy[late]).max() <= 1e-6 * energy[0]
     for t in ("0.000", "0.100", "0.300", "0.500"):
         assert os.path.getsize(tmp_path / "snapshots" / f"snapshot_{t}s.png") > 10_000
+
+
+@pytest.mark.validate
+def test_cantilever_case_matches_the_beam_tests(tmp_path):
+    """cantilever_2d.yaml through `sphdem run` (6 rows, L/H_n = 20, local damping 0.3): static at
+    1.5 s and the tip deflection within 5% of Euler–Bernoulli — measured 0.9752, as the
+    dynamic-relaxation test of tests/test_dem_cantilever.py — and within 1% of the lattice beam
+    theory (0.9974)."""
+    run, summary = run_case("cantilever_2d.yaml", tmp_path)
+    rep = summary["report"]
+    assert rep["rows"] == 6 and rep["length_m"] / rep["depth_m"] == pytest.approx(20.0, rel=1e-3)
+    assert rep["last_10pct_spread"] < 1e-4
+    assert rep["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert rep["ratio_to_lattice"] == pytest.approx(1.0, abs=0.01)
