@@ -325,12 +325,13 @@ class ReferenceDEM:
         The neighbour list must be current (step() rebuilds it when needed)."""
         p, g, nl = self.p, self.nlist.grid, self.nlist
         w = self.walls
+        if self._wall_n.shape[0] != w.o.shape[0]:      # walls added since the last preparation
+            self._wall_n = self._wall_normals()
         bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
         n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
                                       nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
                                       p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
-                                      p.c_wall_shear,
-                                      dt, p.force, p.torque, p.c_n, self._full)
+                                      p.c_wall_shear, dt, p.force, p.torque, p.c_n, self._full)
         if n_full:
             bad = p.id[np.flatnonzero(self._full)][:10].tolist()
             raise RuntimeError(f"DEM particles {bad} touch more than {p.c_wall.shape[1]} walls at once")

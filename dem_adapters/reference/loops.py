@@ -482,15 +482,6 @@ def kick_drift(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_ap
 
 
 @cached_driver
-def drift(x, v, dt):
-    """x += dt v."""
-    n, dim = x.shape
-    for i in numba.prange(n):
-        for d in range(dim):
-            x[i, d] += dt * v[i, d]
-
-
-@cached_driver
 def index_by_id(pid, index_of):
     """index_of[pid[i]] = i (ids are 0 .. N-1)."""
     for i in numba.prange(pid.size):
