@@ -351,9 +351,10 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             d1 = xj1 - xi1
             d2 = xj2 - xi2
             dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            n0 = d0 / dist
-            n1 = d1 / dist
-            n2 = d2 / dist
+            inv = 1.0 / dist
+            n0 = d0 * inv
+            n1 = d1 * inv
+            n2 = d2 * inv
             ov = ri + radius[j] - dist
             ai0, ai1, ai2, aj0, aj1, aj2 = pair_arms(ri, radius[j], ov, n0, n1, n2)
             ci0, ci1, ci2 = contact_velocity(vi0, vi1, vi2, w, i, ai0, ai1, ai2)

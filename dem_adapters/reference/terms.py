@@ -121,13 +121,16 @@ def bond_update(fnb, fs0, fs1, fs2, m0, m1, m2, vn, t0, t1, t2, w0, w1, w2, n0, 
 @kernel
 def bond_stresses(fnb, fs0, fs1, fs2, m0, m1, m2, n0, n1, n2, area, inertia, polar, radius, moment_factor):
     """Bond stresses [Pa] (PAPER.md §4): σ = f^n/A + β̄ |M_bend| R / I (tension positive),
-    τ = |f^s|/A + β̄ |M_twist| R / J; the paper uses β̄ = 0."""
-    mt = m0 * n0 + m1 * n1 + m2 * n2
-    mb0 = m0 - mt * n0
-    mb1 = m1 - mt * n1
-    mb2 = m2 - mt * n2
-    sigma = fnb / area + moment_factor * math.sqrt(mb0 * mb0 + mb1 * mb1 + mb2 * mb2) * radius / inertia
-    tau = math.sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2) / area
-    if polar > 0.0:
-        tau += moment_factor * abs(mt) * radius / polar
+    τ = |f^s|/A + β̄ |M_twist| R / J; the paper uses β̄ = 0 (then the moment terms are skipped)."""
+    inv_area = 1.0 / area
+    sigma = fnb * inv_area
+    tau = math.sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2) * inv_area
+    if moment_factor > 0.0:
+        mt = m0 * n0 + m1 * n1 + m2 * n2
+        mb0 = m0 - mt * n0
+        mb1 = m1 - mt * n1
+        mb2 = m2 - mt * n2
+        sigma += moment_factor * math.sqrt(mb0 * mb0 + mb1 * mb1 + mb2 * mb2) * radius / inertia
+        if polar > 0.0:
+            tau += moment_factor * abs(mt) * radius / polar
     return sigma, tau
