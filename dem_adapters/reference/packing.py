@@ -258,12 +258,13 @@ def beam_bending_stiffness_3d(ny, nz, radius, youngs, poisson):
     """Bending stiffness EI [N m²] of an FCC beam along x with ny × nz node lines across, bent in
     the x-y plane (about z), from the pure-bending state of the lattice (docs/theory.md):
         EI = E_b (h⁴/24) [nz (ny - 1) ny (ny - 2) + (nz - 1) ny (ny² - 1)]
-             + κ-moments h [k_θ nz (ny - 1) + (k_θ + k_t)/2 ny (nz - 1)],
+             + h [k_θ nz (ny - 1) + (k_θ + k_t)/2 ny (nz - 1)],
     the first term from the bonds crossing a section (one per grid edge, σ h²/2 each, at the
     heights of the edges' midpoints), with E_b the mean of the tension and compression moduli of
     the lattice (the contact share acts on the compressed bonds only), the second from the bond
     moments: bending k_θ = k̄n I = K_n R²/(4(1 + s)) and twist k_t = k̄s J = K_s R²/(2(1 + s)), the
-    relative rotation across a bond being κ h."""
+    relative rotation across a bond being κ h.  It leaves out the edges' O(ν/N) softening
+    (docs/theory.md) and is measured 3.0% / 1.8% / 1.2% too stiff for 4 / 6 / 8 lines."""
     h = math.sqrt(2.0) * radius
     kn, ks = lattice_stiffness_3d(youngs, poisson, radius)
     e_b = 0.5 * (tension_constants_3d(youngs, poisson)[0] + compression_constants_3d(youngs, poisson)[0])
