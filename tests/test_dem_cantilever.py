@@ -6,10 +6,10 @@ clamped at one end and loaded at the other, deflects by the Euler–Bernoulli F 
 Measured (slenderness L/H = 20, ν = 0.2, static solution; δ/δ_EB with H = H_n, and δ over the
 lattice beam theory of docs/theory.md):
 
-    rows  particles  δ/δ_EB   δ/δ_lattice   wall (1 thread)
-      3      156     0.9037     1.0031          3.5 s
-      6      624     0.9752     0.9974           24 s
-     12     2490     0.9980     0.9986          190 s   (make validate)
+    rows  particles  δ/δ_EB   δ/δ_lattice
+      3      156     0.9037     1.0031
+      6      624     0.9752     0.9974      (3 and 6 rows: ~18 s with 1 thread)
+     12     2490     0.9980     0.9986      (make validate, ~3-5 min)
 
 The few-row beams are *stiffer* than E H_n³/12: the bond moments k̄n I add a bending stiffness
 that falls off as 1/n² relative to the beam's.
@@ -93,7 +93,7 @@ def test_cantilever_within_5_percent_of_euler_bernoulli_and_converging():
 
 @pytest.mark.validate
 def test_cantilever_converges_at_12_rows():
-    """12 rows (2490 particles, ~190 s with 1 thread): δ/δ_EB = 0.998, still converging."""
+    """12 rows (2490 particles, 3-5 min with 1 thread): δ/δ_EB = 0.998, still converging."""
     fine, finer = cantilever(6), cantilever(12)
     check_static(finer)
     err = abs(finer["delta"] / finer["delta_eb"] - 1.0)
