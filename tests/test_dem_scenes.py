@@ -210,3 +210,25 @@ def test_cantilever_case_matches_the_beam_tests(tmp_path):
     assert rep["last_10pct_spread"] < 1e-4
     assert rep["ratio"] == pytest.approx(1.0, abs=0.05)
     assert rep["ratio_to_lattice"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_two_structures_keep_their_own_bond_parameters(tmp_path):
+    """Two bonded blocks of different stiffness and strength in one scene: each particle keeps
+    its own block's bond stiffness and strengths (adding the second block must not overwrite the
+    first)."""
+    from coupler.dem_scene import build_dem_section
+    from dem_adapters.reference.adapter import ReferenceAdapter
+    scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), [
+        "dem_structures[0].max=[0.01, 0.01]",
+        "dem_structures=[{name: a, min: [0.0, 0.0], max: [0.01, 0.01], radius: 0.001, density: 1000, "
+        "youngs_modulus: 1.0e7, poisson: 0.2, tensile_strength: 1.0e5, shear_strength: 2.0e5}, "
+        "{name: b, min: [0.02, 0.0], max: [0.03, 0.01], radius: 0.001, density: 1000, youngs_modulus: 2.0e7, "
+        "poisson: 0.2, tensile_strength: 3.0e3, shear_strength: 4.0e3}]"])
+    a = ReferenceAdapter()
+    a.initialize(build_dem_section(scene))
+    p = a.dem.p
+    first = (p.kind == 1) & (p.x[:, 0] < 0.015)
+    second = (p.kind == 1) & (p.x[:, 0] > 0.015)
+    assert np.all(p.sigma_c[first] == 1.0e5) and np.all(p.tau_c[first] == 2.0e5)
+    assert np.all(p.sigma_c[second] == 3.0e3) and np.all(p.tau_c[second] == 4.0e3)
+    assert np.allclose(p.bond_kn[second], 2.0 * p.bond_kn[first], rtol=1e-12)

@@ -226,7 +226,7 @@ class ReferenceDEM:
                 if free.size == 0:
                     raise ValueError(f"particle {u} has more than {nb} bonds")
                 p.b_partner[i, free[0]] = w
-        bonded = np.flatnonzero((p.b_partner >= 0).any(axis=1))
+        bonded = np.unique(np.concatenate([ia, ib]))       # only this call's particles (other blocks keep theirs)
         r = p.radius[bonded]
         p.bond_kn[bonded], p.bond_ks[bonded] = kbn, kbs
         p.sigma_c[bonded], p.tau_c[bonded] = sigma_c, tau_c

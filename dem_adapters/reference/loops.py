@@ -375,9 +375,10 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             bond_sigma[i, b] = sigma
             bond_tau[i, b] = tau
             mode = 0
-            if sigma > sigma_c[i]:
+            # the weaker side's strength, so both sides break together even if they differ
+            if sigma > min(sigma_c[i], sigma_c[j]):
                 mode = 1
-            elif tau > tau_c[i]:
+            elif tau > min(tau_c[i], tau_c[j]):
                 mode = 2
             if mode > 0:
                 # the caller logs the break and clears bond_partner (both sides break now)
