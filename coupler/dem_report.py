@@ -164,9 +164,9 @@ def cantilever(scene, out_dir):
     particle of each row (mean x) to the loaded particles (mean x), and against the lattice beam
     theory δ_lattice = F L³/(3 EI_lattice) + F L/(κ G H_n) (docs/theory.md, 'Cantilever')."""
     from dem_adapters.lattice import in_box
+    if scene["dim"] == 3:
+        return cantilever_3d(scene, out_dir)
     from dem_adapters.reference.packing import beam_bending_stiffness_2d, block_depth_2d
-    if scene["dim"] != 2:
-        return None
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     load = scene["dem_loads"][rep_cfg["load"]]
@@ -207,6 +207,44 @@ def cantilever(scene, out_dir):
            "euler_bernoulli_m": eb, "ratio": float(delta[-1] / eb), "lattice_theory_m": lattice,
            "ratio_to_lattice": float(delta[-1] / lattice),
            "last_10pct_spread": float((tail.max() - tail.min()) / abs(eb)), "length_m": length, "depth_m": depth}
+    with open(os.path.join(out_dir, "cantilever.json"), "w") as fh:
+        json.dump(rep, fh, indent=2)
+    return rep
+
+
+def cantilever_3d(scene, out_dir):
+    """As cantilever for an FCC beam along x (dem_adapters/reference/packing.py): equivalent
+    section B x H = (n_z - 1/2) h x (n_y - 1/2) h with n node lines across (h = √2 R, the outer
+    lines count half), loaded along y; L from the last held layer to the loaded one; the lattice
+    theory is beam_bending_stiffness_3d plus the shear F L/(κ C44 A)."""
+    from dem_adapters.lattice import in_box
+    from dem_adapters.reference.packing import beam_bending_stiffness_3d, block_section_3d, lattice_stiffness_3d
+    rep_cfg = scene["report"]
+    st = scene["dem_structures"][rep_cfg["structure"]]
+    load = scene["dem_loads"][rep_cfg["load"]]
+    clamp = scene["dem_constraints"][0]
+    R, E, nu = st["radius"], st["youngs_modulus"], st["poisson"]
+    h = math.sqrt(2.0) * R
+    with h5py_file(os.path.join(out_dir, "frames", "frame_00000.h5")) as f:
+        x0 = f["dem/x"][()][f["dem/kind"][()] == 3]
+    ny = np.unique(np.rint(x0[:, 1] / h)).size
+    nz = np.unique(np.rint(x0[:, 2] / h)).size
+    depth, width = (ny - 0.5) * h, (nz - 0.5) * h
+    length = float(x0[in_box(x0, load["min"], load["max"]), 0].mean() - x0[in_box(x0, clamp["min"], clamp["max"]), 0].max())
+    F = float(load["force"][1])
+    s = read_series(out_dir)
+    delta = s[f"displacement_{load['name']}_y_m"]
+    eb = F * length**3 / (3.0 * E * width * depth**3 / 12.0)
+    kn, ks = lattice_stiffness_3d(E, nu, R)
+    c44 = (kn + ks) / (2.0 * math.sqrt(2.0) * R)
+    lattice = F * length**3 / (3.0 * beam_bending_stiffness_3d(ny, nz, R, E, nu)) + \
+        F * length / (5.0 / 6.0 * c44 * block_section_3d(ny, nz, R))
+    tail = delta[int(0.9 * delta.size):]
+    rep = {"type": "cantilever", "rows": ny, "node_lines": [ny, nz], "tip_deflection_m": float(delta[-1]),
+           "euler_bernoulli_m": eb, "ratio": float(delta[-1] / eb), "lattice_theory_m": lattice,
+           "ratio_to_lattice": float(delta[-1] / lattice),
+           "last_10pct_spread": float((tail.max() - tail.min()) / abs(eb)), "length_m": length, "depth_m": depth,
+           "plot": None}
     with open(os.path.join(out_dir, "cantilever.json"), "w") as fh:
         json.dump(rep, fh, indent=2)
     return rep
