@@ -232,3 +232,15 @@ def test_two_structures_keep_their_own_bond_parameters(tmp_path):
     assert np.all(p.sigma_c[first] == 1.0e5) and np.all(p.tau_c[first] == 2.0e5)
     assert np.all(p.sigma_c[second] == 3.0e3) and np.all(p.tau_c[second] == 4.0e3)
     assert np.allclose(p.bond_kn[second], 2.0 * p.bond_kn[first], rtol=1e-12)
+
+
+@pytest.mark.validate
+def test_cantilever_3d_case(tmp_path):
+    """cantilever_3d.yaml (6 x 6 node lines, L/H = 10): static at 0.8 s and within 5% of
+    Euler–Bernoulli (measured 0.9896, as tests/test_dem_bonds_3d.py's 0.990); the 3D lattice
+    theory, which leaves out the edges, is 1.8% stiffer than the beam."""
+    run, summary = run_case("cantilever_3d.yaml", tmp_path)
+    rep = summary["report"]
+    assert rep["node_lines"] == [6, 6] and rep["last_10pct_spread"] < 1e-4
+    assert rep["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert rep["ratio_to_lattice"] == pytest.approx(1.0, abs=0.04)
