@@ -27,7 +27,7 @@ import numpy as np
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
-from sph.boundaries import make_motion
+from sph.boundaries import Fixed, make_motion
 from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet, permute_rows
 
@@ -132,7 +132,10 @@ class Walls:
         self.mu = np.append(self.mu, mu)
 
     def place(self, t):
+        """Centres and velocities of the moving walls at time t (fixed walls never change)."""
         for k, m in enumerate(self.motions):
+            if type(m) is Fixed:
+                continue
             self.o[k, :self.dim] = self.o0[k, :self.dim] + m.displacement(t)
             self.v[k, :self.dim] = m.velocity(t)
 
