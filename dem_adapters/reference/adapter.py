@@ -30,6 +30,7 @@ class ReferenceAdapter(DEMAdapter):
     capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_bonds=True,
                                 supports_moving_walls=True, supports_implicit_drag=True,
                                 supports_checkpoint=True)
+    loads, _loads_spec = (), ()          # prescribed loads (initialize fills them from the section)
 
     def initialize(self, section, comm=None):
         dim = int(section["dim"])
