@@ -29,7 +29,7 @@ from dem_adapters.reference import loops
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
 from sph.boundaries import make_motion
 from sph.cell_list import CellList
-from sph.particles import ArraySpec, ParticleSet, permute_rows
+from sph.particles import ArraySpec, ParticleSet
 
 FIX_X, FIX_Y, FIX_Z, FIX_SPIN = 1, 2, 4, 8
 FIX_ALL = 15
@@ -388,23 +388,11 @@ class ReferenceDEM:
         self._sorter.update(p.x)
         order = self._sorter.order
         if not np.array_equal(order, np.arange(p.n, dtype=order.dtype)):
-            self._permute(order)
+            p.permute(order)
             loops.index_by_id(p.id, self.index_of)
             rebuild = True
         if rebuild:
             self._build_list(p.x)
-
-    def _permute(self, order):
-        """ParticleSet.permute, skipping the arrays that hold one value for every particle (the
-        bond arrays of a granular scene, uniform materials, unset fluid arrays): permuting them
-        changes nothing, and they are most of the bytes."""
-        p = self.p
-        done = np.empty(p.n, dtype=np.bool_)
-        for name in p.specs:
-            a = getattr(p, name)
-            if p.n and np.array_equal(a, np.broadcast_to(a[:1], a.shape)):
-                continue
-            permute_rows(a.reshape(a.shape[0], int(np.prod(a.shape[1:]))), order, done)
 
     def critical_dt(self):
         """Stable leapfrog step [s]: 2/ω_max with ω_max² bounded per particle by Gershgorin over
