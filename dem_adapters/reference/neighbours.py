@@ -100,32 +100,57 @@ class NeighbourList:
         self.skin = skin
         self.grid = Grid(lo, hi, (2.0 * r_max + skin) * 1.0001, [False] * dim, 1)
         self.cells = CellList(self.grid, 0)
+        self.rows = np.zeros((0, 0), dtype=np.int32)
+        self.params = np.zeros((0, 0, 5))
+        self._spare = None
         self.builds = 0
 
     def build(self, p, x_ref):
         """Rebuild from positions x_ref [m] (p.x, or p.x_list to restore a checkpoint's list),
         carrying the shear histories of p's current slots; x_list <- x_ref.  The slot arrays
-        are made as wide as the most pairs an owner has (a counting pass first), so the contact
-        loop streams through them.  Returns the new width."""
+        are made exactly as wide as the most pairs an owner has, so the contact loop streams
+        through them (filled at the current width, again wider if some owner needs more, cut
+        down if all need fewer).  Returns the new width."""
         g = self.grid
         self.cells.update(x_ref)
-        width = 0
-        for _ in range(2):           # count (width 0), then fill
-            # unused slots hold -1 / 0 (checkpoints compare whole arrays)
-            partner = np.full((p.n, width), -1, dtype=np.int32)
-            shear = np.zeros((p.n, width, 3))
-            slots = np.zeros_like(p.c_slots)
-            self.rows = np.full((p.n, width), -1, dtype=np.int32)
-            self.params = np.zeros((p.n, width, 5))
+        width = max(p.c_partner.shape[1], 1)
+        while True:
+            partner, shear, slots = self._scratch(p, width)
             build_slots(x_ref, p.radius, p.id, p.kn, p.ks, p.mass, p.beta_n, p.beta_s, p.mu, self.skin,
                         self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic, g.half_row_offsets,
                         g.parts, p.c_partner, p.c_shear, p.c_slots, partner, shear, slots, self.rows, self.params)
-            width = max(int(slots.max()) if slots.size else 0, 1)
+            need = max(int(slots.max()) if slots.size else 0, 1)
+            if need <= width:
+                break
+            width = need
+        if need < width:
+            partner, shear = partner[:, :need].copy(), shear[:, :need].copy()
+            self.rows, self.params = self.rows[:, :need].copy(), self.params[:, :need].copy()
+        self._spare = (p.c_partner, p.c_shear, p.c_slots)     # scratch for the next build
         p.c_partner, p.c_shear, p.c_slots = partner, shear, slots
         if x_ref is not p.x_list:
             p.x_list[:] = x_ref
         self.builds += 1
-        return width
+        return need
+
+    def _scratch(self, p, width):
+        """Slot arrays `width` wide for a build: the previous build's old slots when they fit
+        (reset: unused slots hold -1 / 0, checkpoints compare whole arrays), else new ones;
+        likewise the partner rows and pair parameters (their unused slots are never read)."""
+        spare = self._spare
+        if spare is not None and spare[0].shape == (p.n, width):
+            partner, shear, slots = spare
+            partner.fill(-1)
+            shear.fill(0.0)
+        else:
+            partner = np.full((p.n, width), -1, dtype=np.int32)
+            shear = np.zeros((p.n, width, 3))
+            slots = np.zeros(p.n, dtype=np.int32)
+        self._spare = None
+        if self.rows.shape != (p.n, width):
+            self.rows = np.zeros((p.n, width), dtype=np.int32)
+            self.params = np.zeros((p.n, width, 5))
+        return partner, shear, slots
 
     def half_skin(self):
         return 0.5 * self.skin
