@@ -25,9 +25,9 @@ import numba
 import numpy as np
 
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
-from dem_adapters.reference import loops
+from dem_adapters.reference import loops, neighbours
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
-from sph.boundaries import make_motion
+from sph.boundaries import Fixed, make_motion
 from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet
 
@@ -293,6 +293,7 @@ class ReferenceDEM:
         self.index_of = np.zeros(p.n, dtype=np.int32)
         loops.index_by_id(p.id, self.index_of)
         self._full = np.zeros(p.n, dtype=np.int8)
+        self._near_wall = np.ones(p.n, dtype=np.int8)   # may touch a wall before the next build
         self._broken = np.zeros(p.b_partner.shape, dtype=np.int8)
         self._bonded = bool((p.b_partner >= 0).any())
         self._g = np.zeros(3)
@@ -314,9 +315,13 @@ class ReferenceDEM:
     def _build_list(self, x_ref):
         """Rebuild the neighbour list from positions x_ref (neighbours.NeighbourList.build) and
         keep the slot specs at the width it chose."""
-        width = self.nlist.build(self.p, x_ref)
+        p, w = self.p, self.walls
+        width = self.nlist.build(p, x_ref)
         for spec in slot_specs(width):
-            self.p.specs[spec.name] = spec
+            p.specs[spec.name] = spec
+        fixed = np.array([type(m) is Fixed for m in w.motions], dtype=np.int8)
+        neighbours.wall_candidates(x_ref, p.radius, self.nlist.half_skin(), w.o, w.e1, w.e2, w.length, fixed, p.c_wall,
+                                   self._near_wall)
 
     # ------------------------------------------------------------------ physics
     def forces(self, dt):
@@ -327,11 +332,12 @@ class ReferenceDEM:
         w = self.walls
         if self._wall_n.shape[0] != w.o.shape[0]:      # walls added since the last preparation
             self._wall_n = self._wall_normals()
+            self._near_wall[:] = 1                      # every particle checks them until the next build
         bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
         n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
                                       nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
                                       p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
-                                      p.c_wall_shear, dt, p.force, p.torque, p.c_n, self._full)
+                                      p.c_wall_shear, self._near_wall, dt, p.force, p.torque, p.c_n, self._full)
         if n_full:
             bad = p.id[np.flatnonzero(self._full)][:10].tolist()
             raise RuntimeError(f"DEM particles {bad} touch more than {p.c_wall.shape[1]} walls at once")

@@ -268,15 +268,16 @@ def clear_row(force, torque, n_contacts, i):
 @cached_driver
 def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                    order, start, slabs, bounds, rows, params, slots, shear,
-                   wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear,
+                   wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, near_wall,
                    dt, force, torque, n_contacts, full):
     """Linear contacts (eqs. 9–17) of every listed pair (pair_contacts: F on the owner, -F on
     the partner) and every wall contact (wall_contacts); overwrites force [N], torque [N m] and
     n_contacts (touching pairs and walls of each particle).  (order, start, slabs): the build's
     cell list and slabs (module docstring); bounds: scratch for the per-thread slab groups;
     params[i, s]: the pair parameters of each slot (filled at the list build); wall_n: unit
-    normals of the walls (0 for a wall without one).  full[i] = 1 if i touches more walls than
-    it has wall slots; returns the number of such particles."""
+    normals of the walls (0 for a wall without one); near_wall[i] = 0: i can touch no wall
+    before the next list build (neighbours.wall_candidates), its walls are skipped.  full[i] = 1
+    if i touches more walls than it has wall slots; returns the number of such particles."""
     dim = x.shape[1]
     n_full = 0
     for colour in range(2):
@@ -292,19 +293,20 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                     i = np.uint64(order[k])
                     f0, f1, f2, t0, t1, t2, nc = pair_contacts(i, x, v, w, radius, rows, params, slots, shear,
                                                                force, torque, n_contacts, dt)
-                    if wall_o.shape[0] > 0:
+                    if near_wall[i]:
                         xi0, xi1, xi2 = position(x, i)
                         vi0, vi1, vi2 = position(v, i)
                         g0, g1, g2, h0, h1, h2, nw, over = wall_contacts(
                             i, xi0, xi1, xi2, vi0, vi1, vi2, radius[i], w, mass, kn, ks, beta_n, beta_s, mu,
                             wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt)
-                        f0 += g0
-                        f1 += g1
-                        f2 += g2
-                        t0 += h0
-                        t1 += h1
-                        t2 += h2
-                        nc += nw
+                        if nw > 0:
+                            f0 += g0
+                            f1 += g1
+                            f2 += g2
+                            t0 += h0
+                            t1 += h1
+                            t2 += h2
+                            nc += nw
                         if over:
                             full[i] = 1
                             n_full += 1

@@ -31,6 +31,7 @@ import math
 import numba
 import numpy as np
 
+from dem_adapters.reference.loops import wall_point
 from dem_adapters.reference.terms import pair_parameters
 from sph.cell_list import CellList, Grid, cell_coords, half_segment
 from sph.jit import cached_driver, kernel
@@ -90,6 +91,29 @@ def build_slots(x, radius, pid, kn, ks, mass, beta_n, beta_s, mu, skin, cell, st
                                                         beta_n[j], beta_s[i], beta_s[j], mu[i], mu[j])
                 m += 1
         slots[i] = m
+
+
+@cached_driver
+def wall_candidates(x, radius, reach, wall_o, wall_e1, wall_e2, wall_len, fixed, wall_slot, near):
+    """near[i] = 1 if particle i may touch a wall before the next list build: it holds a wall
+    contact, a moving wall exists (fixed[w] = 0), or a fixed wall is closer than r_i + reach [m]
+    (reach = skin/2: the farthest a particle moves between builds)."""
+    moving = 0
+    for wl in range(fixed.size):
+        if fixed[wl] == 0:
+            moving = 1
+    for i in numba.prange(x.shape[0]):
+        flag = moving
+        for s in range(wall_slot.shape[1]):
+            if wall_slot[i, s] != 0:
+                flag = 1
+        xi0, xi1, xi2 = position(x, i)
+        limit = radius[i] + reach
+        for wl in range(fixed.size):
+            d0, d1, d2, dist2 = wall_point(xi0, xi1, xi2, wall_o, wall_e1, wall_e2, wall_len, wl)
+            if dist2 < limit * limit:
+                flag = 1
+        near[i] = flag
 
 
 class NeighbourList:
