@@ -243,3 +243,29 @@ def test_resume_between_rebuilds_is_bit_for_bit(dim):
     a.advance(120 * dt, 120)
     for name, arr in dem.p.arrays().items():
         np.testing.assert_array_equal(arr, ref[name], err_msg=name)
+
+
+@pytest.mark.parametrize("late_wall", [False, True])
+def test_wall_contacts_are_not_missed_between_builds(late_wall):
+    """A particle falling onto a fixed floor from 3 skins above it: wall contacts are checked only
+    for particles a build flagged as near a wall, yet the contact starts exactly when the particle
+    reaches the floor, also for a floor added after the first step (checked by every particle
+    until the next build)."""
+    dem = engine(2, np.array([[0.0, R + 0.3 * R], [4 * R, R + 0.3 * R]]), np.full(2, R),
+                 v=np.array([[0.0, -0.5], [0.0, -0.5]]), beta=0.0)
+    add_floor = lambda: dem.walls.add("floor", [0.0, 0.0], [1.0, 0.0], math.inf)
+    if not late_wall:
+        add_floor()
+    dt = 0.2 * dem.critical_dt()
+    dem.step(dt)
+    if late_wall:
+        add_floor()
+    touched = False
+    for _ in range(4000):
+        dem.step(dt)
+        gap = dem.p.x[:, 1] - R
+        np.testing.assert_array_equal(dem.p.c_n > 0, gap < 0)
+        touched = touched or bool((gap < 0).any())
+        if touched and (gap > 0).all():
+            break
+    assert touched and dem.by_id("v")[0, 1] > 0          # bounced off the floor
