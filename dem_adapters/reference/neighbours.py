@@ -14,11 +14,16 @@ re-sorting carry them with the particles:
 
 plus, rebuilt with the list (scratch): `rows[i, s]`, the partner's current array row, and
 `params[i, s]`, the pair's contact parameters (so material properties changed between builds
-take effect at the next build).  A build
-carries each pair's shear over from the previous slots, found by partner id at either end (the
-owner may change: the force on the other end is the exact negative), so histories survive
-rebuilds and re-sorting.  A build from x_list with the slots it produced finds the same pairs in
-the same order with the same histories: a restored checkpoint rebuilds its list exactly.
+take effect at the next build).  A build carries each pair's shear over from the previous
+slots, found by partner id at either end (the owner may change: the force on the other end is
+the exact negative), so histories survive rebuilds and re-sorting.  A build from x_list with the
+slots it produced finds the same pairs in the same order with the same histories: a restored
+checkpoint rebuilds its list exactly.
+
+Walls.  A build also flags the particles that may touch a wall before the next build
+(wall_candidates: a held wall contact, a fixed wall closer than r + skin/2, or any moving wall);
+the contact loop checks the walls of those particles only.  The flags are conservative, so a
+restored run, whose flags may differ, computes the same forces.
 
 Scatter order.  The contact loop (loops.contact_forces) visits owners slab by slab (Grid.slabs,
 two colours along axis 0) in the order of the build's cell list; a pair reaches at most the next
@@ -26,8 +31,6 @@ slab, so the writes of one colour never collide, and the sum on every particle i
 fixed order whatever the number of threads.  Slabs are those of the build: particles that moved
 since still write only rows of their build slabs.
 """
-import math
-
 import numba
 import numpy as np
 
@@ -181,6 +184,6 @@ class NeighbourList:
 
 
 def skin_for(r_max):
-    """Skin [m]: 0.1 of the largest radius (LIGGGHTS' usual 0.1 d_min order; a resting pile never
-    rebuilds, a particle at speed u rebuilds every skin / (2 u dt) steps)."""
+    """Skin [m]: 0.1 of the largest radius (the LIGGGHTS peer input's 0.5 mm for R = 5 mm); a
+    resting pile never rebuilds, a particle at speed u rebuilds every skin / (2 u dt) steps."""
     return 0.1 * r_max if r_max > 0 else 0.0
