@@ -74,8 +74,10 @@ def child(args):
     sys.path.insert(0, ROOT)
     import numba
     import numpy as np
-    numba.set_num_threads(args.threads)
+    # the engine first: sph.jit sets numba's threading-layer priority (OpenMP, not Debian's TBB)
+    # before anything starts the thread pool
     from dem_adapters.reference.engine import ReferenceDEM
+    numba.set_num_threads(args.threads)
     if args.case == "bonded_beam":
         return measure(args, build_beam(args.n))
     x = pile(args.dim, args.n)

@@ -9,6 +9,8 @@ from coupler.schema import SceneError
 def _threads(n):
     if n:
         import numba
+
+        import sph.jit  # noqa: F401  (sets the threading-layer priority before the pool starts)
         numba.set_num_threads(n)
 
 
