@@ -27,8 +27,12 @@ fi
 if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
   echo "setup: installing Python dependencies into $VENV"
   "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q -e '.[test]'
+  # --ignore-installed: every dependency goes into the venv, so the Debian python3-* modules that
+  # liggghts/yade pull into the system site (numpy 1.24, scipy 1.10, matplotlib 3.6, contourpy,
+  # built for numpy 1.x) are shadowed and never mixed with the venv's numpy; the system site
+  # stays visible for YADE itself
+  "$VENV/bin/python" -m pip install -q --ignore-installed -e '.[test]'
   touch "$STAMP"
 fi
-"$VENV/bin/python" -c "import numba, h5py, yaml, numpy, matplotlib" \
+"$VENV/bin/python" -c "import numba, h5py, yaml, numpy, scipy, matplotlib.pyplot" \
   || { rm -f "$STAMP"; echo "setup: dependency import failed; re-run make" >&2; exit 1; }
