@@ -116,7 +116,7 @@ def tension_test(scene, out_dir):
     the opposite end held by the other constraint.  Stress = grip reaction / H_n with H_n the
     effective depth of an n-row hexagonal block (docs/theory.md, 'Finite block'); strain = grip
     separation change / initial separation."""
-    from dem_adapters.reference.packing import tension_failure_stress_2d
+    from dem_adapters.reference.packing import block_depth_2d, tension_failure_stress_2d
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     grip = scene["dem_constraints"][rep_cfg["grip"]]
@@ -124,7 +124,7 @@ def tension_test(scene, out_dir):
     s = read_series(out_dir)
     R, nu, E = st["radius"], st["poisson"], st["youngs_modulus"]
     rows = int(math.floor((st["max"][1] - st["min"][1] - 2 * R) / (math.sqrt(3) * R) + 1e-9)) + 1
-    height = math.sqrt(3) * R * (2 * rows + (rows - 1) * (1 - 3 * nu)) / (3 * (1 - nu))
+    height = block_depth_2d(rows, R, nu)
     gauge = 0.5 * (grip["min"][0] + grip["max"][0]) - 0.5 * (other["min"][0] + other["max"][0])
     gauge = abs(gauge)
     strain = (s[f"displacement_{grip['name']}_x_m"] - s[f"displacement_{other['name']}_x_m"]) / gauge

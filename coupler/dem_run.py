@@ -27,6 +27,7 @@ import yaml
 
 from coupler import dem_report
 from coupler.dem_scene import build_dem_section, group_members, wall_geometry
+from coupler.scene import gravity
 from coupler.schema import SceneError, motion_params
 from dem_adapters.base import MODE_NAMES, CapabilityError, DEMInputError, require
 from sph import output
@@ -74,6 +75,8 @@ class DEMRun:
         self.constraint_ids = group_members(st.id, st.x, scene["dem_constraints"], "dem_constraints")
         self.load_ids = group_members(st.id, st.x, scene["dem_loads"], "dem_loads")
         self.x_start = self._by_id(st, st.x)
+        self.gravity = gravity(scene)
+        self.held_axes = [np.array([a in c["fix"] for a in "xyz"[:self.dim]]) for c in scene["dem_constraints"]]
         self.setup_seconds = time.perf_counter() - tic
         self.scene_yaml = yaml.safe_dump(scene, sort_keys=False)
         self.meta = {"sphdem_version": VERSION, "git_revision": output.git_revision(), "scene": self.scene_yaml,
@@ -176,7 +179,8 @@ class DEMRun:
             cols += [f"displacement_{ld['name']}_{a}_m" for a in axes]
         return ("# DEM series: centre of mass, front (max of x + r) and momentum of all particles; kinetic energy "
                 "(translation + rotation; 2D per m of thickness); reaction = force the support exerts on its "
-                "particles (minus their contact + bond force); displacement = mean of the group's particles\n"
+                "particles along the held axes (minus their contact + bond force and weight; 0 on free axes); "
+                "displacement = mean of the group's particles\n"
                 + ",".join(cols) + "\n")
 
     def record_series(self, st):
@@ -190,8 +194,11 @@ class DEMRun:
         vals = [self.t, *com, *front, *momentum, ke, bonds, self.breaks["tension"], self.breaks["shear"]]
         force = self._by_id(st, st.force) if st.force is not None else np.zeros((st.id.size, self.dim))
         x = self._by_id(st, st.x)
-        for ids in self.constraint_ids:
-            vals += list(-force[ids].sum(axis=0))
+        mass = self._by_id(st, st.mass)
+        for ids, held in zip(self.constraint_ids, self.held_axes):
+            # what the support supplies to keep the held components: -(contact + bond force + weight)
+            reaction = -(force[ids] + mass[ids, None] * self.gravity).sum(axis=0)
+            vals += list(np.where(held, reaction, 0.0))
             vals += list((x[ids] - self.x_start[ids]).mean(axis=0))
         for ids in self.load_ids:
             vals += list((x[ids] - self.x_start[ids]).mean(axis=0))
@@ -226,7 +233,8 @@ class DEMRun:
         path = self._path("checkpoints", f"checkpoint_{self.step:08d}.h5")
         scalars = {"t": self.t, "step": self.step, "dt": self.dt, "frames": self.frames,
                    "bond_counts": self.bond_counts, "next_frame": self.next_frame, "next_ckpt": self.next_ckpt,
-                   "next_series": self.next_series, "snap_done": self.snap_done, "breaks": self.breaks}
+                   "next_series": self.next_series, "snap_done": self.snap_done, "breaks": self.breaks,
+                   "csv_bytes": output.file_sizes(self._csv_paths())}
         output.write_checkpoint(path, self.adapter.checkpoint(), scalars, self.scene_yaml,
                                 {"sphdem_version": VERSION})
         output.write_text_atomic(self._path("checkpoints", "latest"), os.path.basename(path) + "\n")
@@ -240,11 +248,10 @@ class DEMRun:
         self.bond_counts = list(sc["bond_counts"])
         self.next_frame, self.next_ckpt, self.next_series = sc["next_frame"], sc["next_ckpt"], sc["next_series"]
         self.snap_done, self.breaks = sc["snap_done"], dict(sc["breaks"])
-        for name in ("dem_series.csv", "breaks.csv"):   # rows after the checkpoint are redone
-            path = self._path(name)
-            if os.path.exists(path):
-                keep = [ln for ln in open(path) if not ln[0].isdigit() or float(ln.split(",")[0]) <= self.t + 1e-15]
-                output.write_text_atomic(path, "".join(keep))
+        output.truncate_to(sc["csv_bytes"], self._csv_paths())   # rows after the checkpoint are redone
+
+    def _csv_paths(self):
+        return [self._path("dem_series.csv"), self._path("breaks.csv")]
 
     # ------------------------------------------------------------------ checks
     def check(self, st):
@@ -315,13 +322,23 @@ class DEMRun:
                 for _ in range(min(horizon)):
                     try:
                         self.adapter.advance(self.dt, 1)
+                    except DEMInputError:            # the critical step fell below dt as contacts formed
+                        st = self.adapter.state()
+                        self.record_breaks(st)
+                        now = self.adapter.critical_dt()
+                        self._fail(f"the DEM critical step fell to {now:.4g} s as contacts formed, below dt = "
+                                   f"{self.dt:.4g} s", st, np.arange(min(st.id.size, 10)),
+                                   f"dt <= critical step; use dem.dt_factor <= {0.9 * now / self.dt_critical:.2g} "
+                                   "(of the start's critical step) or a smaller dem.dt")
                     except RuntimeError as exc:      # e.g. a contact-slot overflow
                         st = self.adapter.state()
+                        self.record_breaks(st)
                         self._fail(str(exc), st, np.arange(min(st.id.size, 10)), "engine limit")
                     self.step += 1
                     self.t = self.step * self.dt
                 self.particle_steps += min(horizon) * n_particles
                 st = self.adapter.state()
+                self.record_breaks(st)           # before the check: a failing run keeps its break log
                 self.check(st)
                 self._events(st)
                 now = time.perf_counter()
@@ -354,11 +371,12 @@ class DEMRun:
     def _events(self, st, first=False):
         """Breaks, series rows, frames, snapshots and checkpoints that are due at self.t."""
         tol = 1e-9 * self.dt
-        self.record_breaks(st)
+        if first:
+            self.record_breaks(st)
         if first or (self.series_every > 0 and self.t >= self.next_series - tol) or \
                 (self.series_every == 0 and self.step % SERIES_EVERY_STEPS == 0):
             self.record_series(st)
-            if self.series_every > 0:
+            while self.series_every > 0 and self.next_series <= self.t + tol:
                 self.next_series += self.series_every
         while self.snap_done < len(self.snapshots) and self.t >= self.snapshots[self.snap_done] - tol:
             self.write_snapshot(st, self.snapshots[self.snap_done])

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from coupler.schema import SceneError, motion_params
+from coupler.schema import SceneError, check_motion, motion_params
 from dem_adapters.lattice import hex_rows, in_box, square_grid
 
 
@@ -75,10 +75,28 @@ def check_dem_scene(scene):
                 raise SceneError(f"scene key '{key}.{k}': got {s[k]}; allowed 0 <= beta < 1.")
     for i, w in enumerate(scene["dem_walls"]):
         wall_geometry(scene["dim"], f"dem_walls[{i}]", w)
+        check_motion(f"dem_walls[{i}]", w["name"], w["motion"])
     for group in ("dem_constraints", "dem_loads"):
         for i, b in enumerate(scene[group]):
             _box(f"{group}[{i}]", b)
+    axes = ["x", "y", "z"][:scene["dim"]]
+    for i, c in enumerate(scene["dem_constraints"]):
+        if c["velocity"] is not None:
+            free = [a for a, v in zip(axes, c["velocity"]) if v != 0.0 and a not in c["fix"]]
+            if free:
+                raise SceneError(f"scene key 'dem_constraints[{i}].velocity' ({c['name']}): {c['velocity']} prescribes "
+                                 f"axis {free[0]}, which is not held; add it to 'fix' ({c['fix']}) or set it to 0.")
+    for i, ld in enumerate(scene["dem_loads"]):
+        if ld["start"] >= scene["time"]["end"]:
+            raise SceneError(f"scene key 'dem_loads[{i}].start' ({ld['name']}): {ld['start']} s is not before "
+                             f"time.end = {scene['time']['end']} s, so the load would never act.")
     rep = scene["report"]
+    need_constraints = {"tension_test": 2, "cantilever": 1}.get(rep["type"], 0)
+    if len(scene["dem_constraints"]) < need_constraints:
+        raise SceneError(f"scene key 'report.type': {rep['type']} needs at least {need_constraints} dem_constraints "
+                         f"(the scene has {len(scene['dem_constraints'])}).")
+    if rep["type"] == "tension_test" and scene["dim"] != 2:
+        raise SceneError("scene key 'report.type': tension_test is for 2D hexagonal blocks (dim: 2).")
     for name, group in (("structure", "dem_structures"), ("grip", "dem_constraints"), ("load", "dem_loads")):
         wanted = {"tension_test": ("structure", "grip"), "cantilever": ("structure", "load")}.get(rep["type"], ())
         if name in wanted and rep[name] >= len(scene[group]):

@@ -82,7 +82,8 @@ class Run:
         s = self.solver
         path = self._path("checkpoints", f"checkpoint_{s.step_count:08d}.h5")
         scalars = {"t": s.t, "step": s.step_count, "dt": s.dt, "frames": self.frames, "next_frame": self.next_frame,
-                   "next_ckpt": self.next_ckpt, "next_front": self.next_front}
+                   "next_ckpt": self.next_ckpt, "next_front": self.next_front,
+                   "csv_bytes": output.file_sizes([self._path("front.csv")])}
         output.write_checkpoint(path, s.state_arrays(), scalars, self.scene_yaml, {"sphdem_version": VERSION})
         output.write_text_atomic(self._path("checkpoints", "latest"), os.path.basename(path) + "\n")
         return path
@@ -92,10 +93,7 @@ class Run:
         self.solver.restore_arrays(arrays, sc["t"], sc["step"], sc["dt"])
         self.frames = [tuple(f) for f in sc["frames"]]
         self.next_frame, self.next_ckpt, self.next_front = sc["next_frame"], sc["next_ckpt"], sc["next_front"]
-        front = self._path("front.csv")
-        if os.path.exists(front):   # drop samples written after the checkpoint (they will be redone)
-            keep = [ln for ln in open(front) if not ln[0].isdigit() or float(ln.split(",")[0]) <= sc["t"] + 1e-15]
-            output.write_text_atomic(front, "".join(keep))
+        output.truncate_to(sc["csv_bytes"], [self._path("front.csv")])   # samples after it are redone
 
     def record_front(self):
         s = self.solver

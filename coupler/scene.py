@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from coupler.dem_scene import check_dem_scene, has_dem
-from coupler.schema import SceneError, motion_params, resolve
+from coupler.schema import SceneError, check_motion, motion_params, resolve
 from sph import geometry
 from sph.solver import SPHConfig, WallBlock
 from sph.terms import dt_limits
@@ -202,15 +202,7 @@ def check_scene(scene):
             if w["max"][k] <= w["min"][k]:
                 raise SceneError(f"scene key '{key}.max[{k}]' ({w['name']}): got {w['max'][k]}; it must exceed "
                                  f"min[{k}] = {w['min'][k]}.")
-        m = w["motion"]
-        needed = {"fixed": (), "linear": ("velocity",), "sinusoidal": ("amplitude", "frequency")}[m["type"]]
-        for name in needed:
-            if m[name] is None:
-                raise SceneError(f"scene key '{key}.motion.{name}' ({w['name']}): required for a {m['type']} "
-                                 f"motion [{ {'velocity': 'm/s', 'amplitude': 'm', 'frequency': 'Hz'}[name] }].")
-        if m["type"] == "linear" and m["stop"] <= m["start"]:
-            raise SceneError(f"scene key '{key}.motion.stop' ({w['name']}): got {m['stop']}; it must exceed "
-                             f"motion.start = {m['start']} s.")
+        check_motion(key, w["name"], w["motion"])
 
 
 def build_fluid_problem(scene):

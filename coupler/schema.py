@@ -51,6 +51,18 @@ def motion_params(m):
     return {"type": "sinusoidal", "amplitude": m["amplitude"], "frequency": m["frequency"], "start": m["start"]}
 
 
+def check_motion(key, name, m):
+    """The keys a resolved `motion` section needs for its type (errors name key.motion.x)."""
+    needed = {"fixed": (), "linear": ("velocity",), "sinusoidal": ("amplitude", "frequency")}[m["type"]]
+    for k in needed:
+        if m[k] is None:
+            raise SceneError(f"scene key '{key}.motion.{k}' ({name}): required for a {m['type']} "
+                             f"motion [{ {'velocity': 'm/s', 'amplitude': 'm', 'frequency': 'Hz'}[k] }].")
+    if m["type"] == "linear" and m["stop"] <= m["start"]:
+        raise SceneError(f"scene key '{key}.motion.stop' ({name}): got {m['stop']}; it must exceed "
+                         f"motion.start = {m['start']} s.")
+
+
 SCHEMA = {
     "name": F("scene", "str", doc="name of the scene (used for output file names)"),
     "extends": F(None, "str", doc="path of a scene this one overrides (relative to this file)"),

@@ -56,6 +56,25 @@ def write_text_atomic(path, text):
     _atomic(path, w)
 
 
+def file_sizes(paths):
+    """{file name: bytes} of the files that exist (a checkpoint records what the run had written)."""
+    return {os.path.basename(p): os.path.getsize(p) for p in paths if os.path.exists(p)}
+
+
+def truncate_to(sizes, paths):
+    """Cut each appended file back to the size a checkpoint recorded (rows written after it are
+    redone on resume); a file the checkpoint did not know is removed."""
+    for p in paths:
+        if not os.path.exists(p):
+            continue
+        n = sizes.get(os.path.basename(p))
+        if n is None:
+            os.remove(p)
+        else:
+            with open(p, "r+b") as fh:
+                fh.truncate(n)
+
+
 def _pad3(a):
     if a.ndim == 2 and a.shape[1] < 3:
         return np.hstack([a, np.zeros((a.shape[0], 3 - a.shape[1]))])

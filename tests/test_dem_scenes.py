@@ -107,18 +107,24 @@ def test_impact_case_output_and_momentum(tmp_path):
 
 
 def test_resume_is_bit_for_bit(tmp_path):
-    """Stop the impact half way (checkpoint with contact shear springs, bonds and breaks),
-    resume with `sphdem resume`, and the final frame equals the uninterrupted run's exactly."""
-    full, half = tmp_path / "full", tmp_path / "half"
+    """Resume a copy of the finished impact run from its mid-run checkpoint (t = 0.005 s: contact
+    shear springs, bonds and breaks in flight) with `sphdem resume`: the CSV rows written after
+    the checkpoint are cut and redone, and the final frame, dem_series.csv and breaks.csv equal
+    the uninterrupted run's exactly."""
+    import shutil
+    full, copy = tmp_path / "full", tmp_path / "copy"
     run_case("impact_2d.yaml", full)
-    run_case("impact_2d.yaml", half, ["time.end=0.005"])
-    ckpt = half / "checkpoints" / open(half / "checkpoints" / "latest").read().strip()
-    assert main(["resume", str(ckpt), "--end", "0.01", "--quiet"]) == 0
+    shutil.copytree(full, copy)
+    mid = sorted((copy / "checkpoints").glob("checkpoint_*.h5"))[1]
+    with h5py.File(mid, "r") as f:
+        assert 0.0 < json.loads(f.attrs["scalars"])["t"] < 0.01
+    assert main(["resume", str(mid), "--quiet"]) == 0
     last = sorted(os.listdir(full / "frames"))[-1]
-    with h5py.File(full / "frames" / last, "r") as a, h5py.File(half / "frames" / last, "r") as b:
+    with h5py.File(full / "frames" / last, "r") as a, h5py.File(copy / "frames" / last, "r") as b:
         for key in ("dem/x", "dem/velocity", "dem/angular_velocity", "dem/force", "bonds/pairs", "bonds/sigma"):
             assert np.array_equal(a[key][()], b[key][()]), key
-    assert open(full / "breaks.csv").read() == open(half / "breaks.csv").read()
+    for name in ("breaks.csv", "dem_series.csv"):
+        assert (full / name).read_text() == (copy / name).read_text(), name
 
 
 @pytest.mark.parametrize("overrides, must_contain", [
@@ -129,6 +135,10 @@ def test_resume_is_bit_for_bit(tmp_path):
      ["overlap", "particles 0 and 1"]),
     (["dem_particles[0].kn=auto"], ["dem_particles[0].kn", "youngs_modulus"]),
     (["dem_particles[0].damping_normal=1.5"], ["dem_particles[0].damping_normal", "beta < 1"]),
+    (["dem_walls[0].motion={type: linear}"], ["dem_walls[0].motion.velocity", "required"]),
+    (["dem_constraints=[{min: [0, 0], max: [0.1, 0.006], fix: [y], velocity: [0.1, 0.0]}]"],
+     ["dem_constraints[0].velocity", "axis x", "not held"]),
+    (["dem_loads=[{min: [0, 0], max: [0.1, 0.1], force: [0, -1], start: 0.5}]"], ["dem_loads[0].start", "never"]),
 ])
 def test_bad_dem_scene_is_a_clear_error(tmp_path, overrides, must_contain):
     base = tmp_path / "s.yaml"
@@ -244,3 +254,21 @@ def test_cantilever_3d_case(tmp_path):
     assert rep["node_lines"] == [6, 6] and rep["last_10pct_spread"] < 1e-4
     assert rep["ratio"] == pytest.approx(1.0, abs=0.05)
     assert rep["ratio_to_lattice"] == pytest.approx(1.0, abs=0.04)
+
+
+def test_support_reaction_equals_the_weight_it_carries(tmp_path):
+    """Statics through the series: a held row of 6 discs carrying a row of 5 resting in its
+    hollows, under gravity; once settled (local damping) the support's vertical reaction is the weight of the
+    whole pile, Σ m g, to 1e-6, and its horizontal reaction vanishes (symmetry)."""
+    p = tmp_path / "s.yaml"
+    p.write_text("name: pile\ndim: 2\ndomain: {min: [-0.01, -0.01], max: [0.07, 0.05]}\ntime: {end: 0.3}\n"
+                 "dem: {local_damping: 0.7}\n"
+                 "dem_particles: [{name: p, arrangement: hex, min: [0, 0], max: [0.06, 0.027], radius: 0.005, "
+                 "density: 2700, kn: 1.0e6, friction: 0.5}]\n"
+                 "dem_constraints: [{name: base, min: [-0.001, 0.0], max: [0.061, 0.006], fix: [x, y, spin]}]\n"
+                 "output: {every: 0.05, series_every: 0.01}\n")
+    run, summary = run_case(str(p), tmp_path / "out")
+    s = read_series(tmp_path / "out")
+    weight = summary["particles"]["dem"] * 2700 * math.pi * 0.005**2 * 9.81
+    assert s["reaction_base_y_N"][-1] == pytest.approx(weight, rel=1e-6)
+    assert abs(s["reaction_base_x_N"][-1]) < 1e-6 * weight
