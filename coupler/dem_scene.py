@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from coupler.schema import SceneError, check_motion, motion_params
-from dem_adapters.lattice import hex_rows, in_box, square_grid
+from dem_adapters.lattice import hex_packing, in_box, square_grid
 
 
 def has_dem(scene):
@@ -166,7 +166,7 @@ def particle_positions(b):
     if b["arrangement"] == "list":
         return np.asarray(b["positions"], float)
     if b["arrangement"] == "hex":
-        return hex_rows(b["min"], b["max"], b["radius"])
+        return hex_packing(b["min"], b["max"], b["radius"])
     return square_grid(b["min"], b["max"], b["radius"])
 
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 
-def hex_rows(lo, hi, radius):
+def hex_packing(lo, hi, radius):
     """Centres of touching equal discs/spheres of `radius` filling the box [lo, hi] (every
     particle inside it): rows along axis 0 with spacing 2R, stacked √3 R apart along the last
     axis (the vertical: axis 1 in 2D, axis 2 in 3D), odd rows shifted by R; in 3D such vertical

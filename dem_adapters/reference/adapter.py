@@ -19,7 +19,7 @@ import numpy as np
 
 from dem_adapters import lattice
 from dem_adapters.base import Capabilities, DEMAdapter, DEMInputError, DEMState
-from dem_adapters.reference import loops, packing
+from dem_adapters.reference import packing
 from dem_adapters.reference.engine import FIX_SPIN, FIX_X, FIX_Y, FIX_Z, ReferenceDEM
 
 FIX_BITS = {"x": FIX_X, "y": FIX_Y, "z": FIX_Z, "spin": FIX_SPIN}
@@ -107,19 +107,11 @@ class ReferenceAdapter(DEMAdapter):
 
     def worst_overlap(self):
         """(largest overlap / smaller radius, id_a, id_b) over the particle pairs now."""
-        d = self.dem
-        if not d._ready:
-            d._prepare()
-        p, g, cells = d.p, d.nlist.grid, d._sorter     # the re-sort's cell list (refilled before each use)
-        if p.n < 2:
-            return 0.0, -1, -1
-        cells.update(p.x)
-        rel = np.zeros(p.n)
-        partner = np.full(p.n, -1, dtype=np.int64)
-        loops.worst_overlap(p.x, p.radius, cells.cell, cells.start, cells.order, g.ncell, g.periodic,
-                            g.row_offsets, g.parts, rel, partner)
-        i = int(np.argmax(rel))
-        return float(rel[i]), int(p.id[i]), int(p.id[partner[i]]) if partner[i] >= 0 else -1
+        if not self.dem._ready:
+            self.dem._prepare()
+        ratio, i, j = self.dem.worst_overlap()
+        p = self.dem.p
+        return ratio, int(p.id[i]) if i >= 0 else -1, int(p.id[j]) if j >= 0 else -1
 
     def apply_fluid_coupling(self, c):
         p = self.dem.p

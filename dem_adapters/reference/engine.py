@@ -253,19 +253,26 @@ class ReferenceDEM:
         self._check_start_overlap()
         self.forces(0.0)
 
-    def _check_start_overlap(self):
-        p, g, cells = self.p, self.nlist.grid, self.nlist.cells
+    def worst_overlap(self):
+        """(largest overlap / smaller radius, row i, row j) over all particle pairs at the current
+        positions (the re-sort's cell list is refilled for it); (0, -1, -1) below two particles."""
+        p, g, cells = self.p, self.nlist.grid, self._sorter
         if p.n < 2:
-            return
+            return 0.0, -1, -1
+        cells.update(p.x)
         rel = np.zeros(p.n)
         partner = np.full(p.n, -1, dtype=np.int64)
         loops.worst_overlap(p.x, p.radius, cells.cell, cells.start, cells.order, g.ncell, g.periodic,
                             g.row_offsets, g.parts, rel, partner)
         i = int(np.argmax(rel))
-        if rel[i] > self.overlap_tolerance:
-            j = int(partner[i])
+        return float(rel[i]), i, int(partner[i])
+
+    def _check_start_overlap(self):
+        ratio, i, j = self.worst_overlap()
+        if ratio > self.overlap_tolerance:
+            p = self.p
             raise DEMInputError(
-                f"DEM particles {int(p.id[i])} and {int(p.id[j])} overlap by {rel[i]:.3g} of the smaller radius at the "
+                f"DEM particles {int(p.id[i])} and {int(p.id[j])} overlap by {ratio:.3g} of the smaller radius at the "
                 f"start (x = {np.round(p.x[i], 6).tolist()} and {np.round(p.x[j], 6).tolist()}); allowed: "
                 f"{self.overlap_tolerance:g}. Space the particles out or reduce their radius.")
 

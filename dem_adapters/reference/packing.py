@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from dem_adapters.lattice import hex_packing
+
 # linear-contact share of the total pair stiffness: K = A k̄ + k with k = 0.01 A k̄ (PAPER.md §4)
 CONTACT_SHARE = 0.01
 
@@ -18,17 +20,8 @@ class StructureError(ValueError):
 
 def hex_lattice_2d(lo, hi, radius):
     """Centres of touching discs of `radius` in rows along x (spacing 2R, rows √3 R apart, odd
-    rows shifted by R) whose discs lie inside the box [lo, hi]; (N, 2)."""
-    lo = np.asarray(lo, float)
-    hi = np.asarray(hi, float)
-    rows = int(math.floor((hi[1] - lo[1] - 2 * radius) / (math.sqrt(3.0) * radius) + 1e-9)) + 1
-    pts = []
-    for r in range(max(rows, 0)):
-        y = lo[1] + radius + r * math.sqrt(3.0) * radius
-        x0 = lo[0] + radius + (radius if r % 2 else 0.0)
-        nx = int(math.floor((hi[0] - radius - x0) / (2 * radius) + 1e-9)) + 1
-        pts.extend((x0 + 2 * radius * k, y) for k in range(max(nx, 0)))
-    return np.array(pts, float).reshape(-1, 2)
+    rows shifted by R) whose discs lie inside the box [lo, hi]; (N, 2) (dem_adapters.lattice)."""
+    return hex_packing(np.asarray(lo, float)[:2], np.asarray(hi, float)[:2], radius)
 
 
 def touching_pairs(x, radius, tol=1e-6):
