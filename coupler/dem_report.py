@@ -26,6 +26,13 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path, dpi=120):
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def read_series(out_dir):
     """Columns of dem_series.csv as {name: array}."""
     path = os.path.join(out_dir, "dem_series.csv")
@@ -69,9 +76,7 @@ def snapshot_png(path, st, t, wall_segments, scene):
     ax.set_xlabel("x [m]")
     ax.set_ylabel(f"{'xyz'[ax_v]} [m]")
     ax.set_title(f"{scene['name']}: t = {t:.4g} s")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _save(plt, fig, path, dpi=130)
 
 
 def granular_collapse(scene, out_dir):
@@ -97,10 +102,7 @@ def granular_collapse(scene, out_dir):
     ax.set_ylabel("position [m]")
     ax.legend()
     ax.set_title(f"{scene['name']}: granular collapse")
-    fig.tight_layout()
-    png = os.path.join(out_dir, "collapse.png")
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
+    png = _save(plt, fig, os.path.join(out_dir, "collapse.png"))
     rep = {"type": "granular_collapse", "plot": png, "front_start_m": float(front[0]), "front_end_m": float(front[-1]),
            "runout_m": float(front[-1] - front[0]),
            "com_drop_m": float(s[f"com_{axes[-1]}_m"][0] - s[f"com_{axes[-1]}_m"][-1]),
@@ -144,10 +146,7 @@ def tension_test(scene, out_dir):
     ax.set_ylabel("stress [kPa]")
     ax.legend(fontsize=8)
     ax.set_title(f"{scene['name']}: uniaxial tension")
-    fig.tight_layout()
-    png = os.path.join(out_dir, "stress_strain.png")
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
+    png = _save(plt, fig, os.path.join(out_dir, "stress_strain.png"))
     rep = {"type": "tension_test", "plot": png, "youngs_modulus_input_Pa": E, "youngs_modulus_measured_Pa": E_fit,
            "E_ratio": E_fit / E, "peak_stress_Pa": peak, "predicted_failure_stress_Pa": predicted,
            "peak_ratio": peak / predicted, "section_height_m": height, "gauge_m": gauge,
@@ -198,10 +197,7 @@ def cantilever(scene, out_dir):
     ax.set_ylabel("δ / δ_EB")
     ax.legend()
     ax.set_title(f"{scene['name']}: {n_rows} rows, L/H_n = {length / depth:.1f}")
-    fig.tight_layout()
-    png = os.path.join(out_dir, "cantilever.png")
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
+    png = _save(plt, fig, os.path.join(out_dir, "cantilever.png"))
     tail = delta[int(0.9 * delta.size):]
     rep = {"type": "cantilever", "plot": png, "rows": n_rows, "tip_deflection_m": float(delta[-1]),
            "euler_bernoulli_m": eb, "ratio": float(delta[-1] / eb), "lattice_theory_m": lattice,

@@ -25,6 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 import yaml
 
+from coupler import VERSION, run_meta
 from coupler import dem_report
 from coupler.dem_scene import build_dem_section, group_members, wall_geometry
 from coupler.scene import gravity
@@ -34,7 +35,6 @@ from sph import output
 from sph.boundaries import make_motion
 from sph.stability import InstabilityError
 
-VERSION = "0.1.0"
 CHECK_EVERY = 1000          # DEM steps between stability checks
 SERIES_EVERY_STEPS = 100    # rows of dem_series.csv when output.series_every = 0
 PARTICLES_PER_THREAD = 2000  # fewer particles per thread than this: fewer threads
@@ -79,8 +79,7 @@ class DEMRun:
         self.held_axes = [np.array([a in c["fix"] for a in "xyz"[:self.dim]]) for c in scene["dem_constraints"]]
         self.setup_seconds = time.perf_counter() - tic
         self.scene_yaml = yaml.safe_dump(scene, sort_keys=False)
-        self.meta = {"sphdem_version": VERSION, "git_revision": output.git_revision(), "scene": self.scene_yaml,
-                     "scene_name": scene["name"]}
+        self.meta = run_meta(scene, self.scene_yaml)
         out = scene["output"]
         self.frame_every, self.ckpt_every = out["every"], out["checkpoint_every"]
         self.series_every = out["series_every"]

@@ -13,6 +13,7 @@ import time
 
 import yaml
 
+from coupler import VERSION, run_meta
 from coupler import report as reports
 from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
 from coupler.schema import SceneError
@@ -20,7 +21,6 @@ from sph import output
 from sph.solver import FluidSolver
 from sph.stability import InstabilityError
 
-VERSION = "0.1.0"
 
 
 class Run:
@@ -34,8 +34,7 @@ class Run:
         self.solver = FluidSolver(cfg, x, rho, v, walls)
         self.setup_seconds = time.perf_counter() - tic
         self.scene_yaml = yaml.safe_dump(scene, sort_keys=False)
-        self.meta = {"sphdem_version": VERSION, "git_revision": output.git_revision(), "scene": self.scene_yaml,
-                     "scene_name": scene["name"]}
+        self.meta = run_meta(scene, self.scene_yaml)
         out = scene["output"]
         self.frame_every, self.ckpt_every = out["every"], out["checkpoint_every"]
         self.front_every = out["front_every"]
