@@ -60,7 +60,8 @@ def specialise(fn, **terms):
     ~/.cache/sphdem/drivers) where each term argument is replaced by a module-level import of
     the chosen term, compiles it with cache=True, and returns a callable with the original
     signature (the term arguments are ignored).  The file name hashes the driver's source, the
-    term names and the sources of the sph modules the drivers inline, so an edit to any of them
+    term names, the sources of the sph modules the drivers inline and of the driver's and terms'
+    own modules, so an edit to any of them
     compiles afresh instead of reusing a stale cache.  With SPHDEM_NO_CACHE=1 the plain driver
     is returned."""
     if not CACHE:
@@ -101,6 +102,11 @@ def specialise(fn, **terms):
     digest = hashlib.sha1(body.encode())
     for mod in ("pair_loops", "terms", "kernels", "cell_list", "jit"):
         with open(os.path.join(here, f"{mod}.py"), "rb") as fh:
+            digest.update(fh.read())
+    # the driver's own module and the modules of its terms (helpers they inline may live there)
+    sources = {inspect.getsourcefile(py)} | {inspect.getsourcefile(t.py_func) for t in terms.values()}
+    for src in sorted(sources):
+        with open(src, "rb") as fh:
             digest.update(fh.read())
     for line in imports:
         digest.update(line.encode())
