@@ -69,6 +69,42 @@ def fluid_voidage(xf, cell_f, xs, vol_s, start_s, order_s,
         eps_f[i] = voidage_from_solid_sum(acc, eps_min)
 
 
+@kernel
+def least_squares_slope(s0, m0, m1, m2, c00, c01, c02, c11, c12, c22, p0, b0, b1, b2, dim):
+    """Slope G of the weighted linear fit p ≈ a + G·r from the moments S0 = Σ w, m = Σ w r,
+    c = Σ w r rᵀ, P0 = Σ w p, b = Σ w r p: (c − m mᵀ/S0) G = b − m P0/S0 (the covariance
+    system).  Returns (ok, G0, G1, G2); ok is False when the covariance is near singular
+    (determinant below 1e-6 of (trace/dim)^dim: too few or collinear neighbours)."""
+    inv = 1.0 / s0
+    a00 = c00 - m0 * m0 * inv
+    a01 = c01 - m0 * m1 * inv
+    a11 = c11 - m1 * m1 * inv
+    r0 = b0 - m0 * p0 * inv
+    r1 = b1 - m1 * p0 * inv
+    if dim == 2:
+        det = a00 * a11 - a01 * a01
+        tr = 0.5 * (a00 + a11)
+        if tr <= 0.0 or det <= 1e-6 * tr * tr:
+            return False, 0.0, 0.0, 0.0
+        return True, (a11 * r0 - a01 * r1) / det, (a00 * r1 - a01 * r0) / det, 0.0
+    a02 = c02 - m0 * m2 * inv
+    a12 = c12 - m1 * m2 * inv
+    a22 = c22 - m2 * m2 * inv
+    r2 = b2 - m2 * p0 * inv
+    k00 = a11 * a22 - a12 * a12
+    k01 = a02 * a12 - a01 * a22
+    k02 = a01 * a12 - a02 * a11
+    det = a00 * k00 + a01 * k01 + a02 * k02
+    tr = (a00 + a11 + a22) / 3.0
+    if tr <= 0.0 or det <= 1e-6 * tr * tr * tr:
+        return False, 0.0, 0.0, 0.0
+    k11 = a00 * a22 - a02 * a02
+    k12 = a01 * a02 - a00 * a12
+    k22 = a00 * a11 - a01 * a01
+    return (True, (k00 * r0 + k01 * r1 + k02 * r2) / det, (k01 * r0 + k11 * r1 + k12 * r2) / det,
+            (k02 * r0 + k12 * r1 + k22 * r2) / det)
+
+
 @driver
 def solid_sampling(xs, cell_s, xf, vf, vol_f, eps_f, p_f, start_f, order_f,
                    ncell, periodic, split, row_offsets, parts, period, h, w_scale, f_scale, kf, kdfq,
@@ -78,14 +114,17 @@ def solid_sampling(xs, cell_s, xf, vf, vol_f, eps_f, p_f, start_f, order_f,
       wet_s[p]   = S_p = Σ_f V_f W_pf  (Shepard denominator: ≈ 1 inside the fluid, 0 out of reach)
       eps_s[p]   = ε_p = Σ_f V_f ε_f W_pf / S_p             (eq. 21, dimensionless)
       u_s[p]     = ū_f = Σ_f V_f u_f W_pf / S_p             (eq. 21, m/s)
-      gradp_s[p] = ∇p  = Σ_f V_f (p_f − p̄_p) ∇_p W_pf / s_p  [Pa/m]
-    with p̄_p = Σ_f V_f p_f W_pf / S_p the Shepard mean pressure and s_p = max(−(1/d) Σ_f V_f
-    (x_p − x_f)·∇_p W_pf, 0.25) the kernel-gradient normalisation.  Sign: for p_f = p0 + G·x_f,
-    p_f − p̄ ≈ −G·(x_p − x_f) and Σ_f V_f (x_p − x_f) ⊗ ∇_p W_pf ≈ −I in the bulk, so the sum
-    is +G; it is exact where that moment matrix is isotropic and Σ_f V_f ∇_p W_pf = 0 (a solid
-    at a symmetric point of a fluid lattice), and independent of a constant pressure offset.
+      gradp_s[p] = ∇p [Pa/m]: the slope G of the kernel-weighted least-squares fit
+                   p_f ≈ a + G·(x_f − x_p) (weights V_f W_pf): C G = Σ_f V_f W_pf (x_f − x̄)(p_f − p̄),
+                   C = Σ_f V_f W_pf (x_f − x̄)(x_f − x̄)ᵀ, x̄, p̄ the Shepard means.  Exact for a
+                   linear pressure field wherever C is regular (in the bulk, at a free surface and
+                   next to a wall alike; a kernel-gradient sum is off by a few % at points of a
+                   lattice that are not symmetry points, which for buoyancy is a spurious force of a
+                   few % of the weight).  With fewer neighbours than that (C near singular) the
+                   kernel-gradient estimate Σ_f V_f (p_f − p̄_p) ∇_p W_pf / s_p is used, s_p =
+                   max(−(1/d) Σ_f V_f (x_p − x_f)·∇_p W_pf, 0.25).
     The pressures are summed relative to p_ref = the pressure of the first fluid neighbour met,
-    which makes the offset cancel exactly rather than to round-off of p·Σ|∇W|.
+    which makes a constant offset cancel exactly rather than to round-off.
     Where S_p = 0 (no fluid in reach): wet 0, ε_p 1, ū_f 0, ∇p 0."""
     n = xs.shape[0]
     dim = xs.shape[1]
@@ -106,6 +145,18 @@ def solid_sampling(xs, cell_s, xf, vf, vol_f, eps_f, p_f, start_f, order_f,
         g1 = 0.0
         g2 = 0.0
         sr = 0.0          # Σ V (x_p − x_f)·∇W
+        m0 = 0.0          # Σ V W r, r = x_f − x_p (first moments)
+        m1 = 0.0
+        m2 = 0.0
+        c00 = 0.0         # Σ V W r rᵀ (second moments)
+        c01 = 0.0
+        c02 = 0.0
+        c11 = 0.0
+        c12 = 0.0
+        c22 = 0.0
+        b0 = 0.0          # Σ V W r (p_f − p_ref)
+        b1 = 0.0
+        b2 = 0.0
         p_ref = 0.0
         found = False
         xp0, xp1, xp2 = position(xs, p)
@@ -140,6 +191,19 @@ def solid_sampling(xs, cell_s, xf, vf, vol_f, eps_f, p_f, start_f, order_f,
                 g1 += vg * d1
                 g2 += vg * d2
                 sr += vg * r2
+                # r = x_f − x_p = −(d0, d1, d2)
+                m0 -= vw * d0
+                m1 -= vw * d1
+                m2 -= vw * d2
+                c00 += vw * d0 * d0
+                c01 += vw * d0 * d1
+                c02 += vw * d0 * d2
+                c11 += vw * d1 * d1
+                c12 += vw * d1 * d2
+                c22 += vw * d2 * d2
+                b0 -= vw * d0 * dp
+                b1 -= vw * d1 * dp
+                b2 -= vw * d2 * dp
         wet_s[p] = ws
         if ws > 0.0:
             inv_ws = 1.0 / ws
@@ -149,11 +213,17 @@ def solid_sampling(xs, cell_s, xf, vf, vol_f, eps_f, p_f, start_f, order_f,
             if dim == 3:
                 u_s[p, 2] = u2 * inv_ws
             pbar = pw * inv_ws                         # p̄_p − p_ref
-            inv_s = 1.0 / gradient_normalisation(-sr / dim)
-            gradp_s[p, 0] = (gp0 - pbar * g0) * inv_s
-            gradp_s[p, 1] = (gp1 - pbar * g1) * inv_s
+            ok, e0, e1, e2 = least_squares_slope(ws, m0, m1, m2, c00, c01, c02, c11, c12, c22, pw, b0, b1, b2,
+                                                 dim)
+            if not ok:
+                inv_s = 1.0 / gradient_normalisation(-sr / dim)
+                e0 = (gp0 - pbar * g0) * inv_s
+                e1 = (gp1 - pbar * g1) * inv_s
+                e2 = (gp2 - pbar * g2) * inv_s
+            gradp_s[p, 0] = e0
+            gradp_s[p, 1] = e1
             if dim == 3:
-                gradp_s[p, 2] = (gp2 - pbar * g2) * inv_s
+                gradp_s[p, 2] = e2
         else:
             eps_s[p] = 1.0
             for d in range(dim):

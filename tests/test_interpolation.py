@@ -66,10 +66,15 @@ def reference(kern, period, xf, vf, vol_f, m_f, eps_min, xs, vol_s, p_f, J_s):
     eps_s = np.where(ok, vw @ eps_f / sw, 1.0)
     u_s = np.where(ok[:, None], vw @ vf / sw[:, None], 0.0)
     pbar = vw @ p_f / sw
-    vg = gw * vol_f[None, :, None]
-    s = -np.einsum("pfk,pfk->p", d, vg) / dim
-    gp = np.einsum("pf,pfk->pk", p_f[None, :] - pbar[:, None], vg) / np.maximum(s, 0.25)[:, None]
-    gp = np.where(ok[:, None], gp, 0.0)
+    # weighted least-squares slope: C G = Σ V W (r − r̄)(p − p̄), r = x_f − x_p
+    r = -d
+    rbar = np.einsum("pf,pfk->pk", vw, r) / sw[:, None]
+    rc = r - rbar[:, None, :]
+    cov = np.einsum("pf,pfk,pfl->pkl", vw, rc, rc)
+    rhs = np.einsum("pf,pfk,pf->pk", vw, rc, p_f[None, :] - pbar[:, None])
+    gp = np.zeros((xs.shape[0], dim))
+    for k in np.flatnonzero(ok):
+        gp[k] = np.linalg.solve(cov[k], rhs[k])
     share = np.where(ok[None, :], w_fs * vol_f[:, None] / sw[None, :], 0.0)   # (f, p)
     dv = -(share @ J_s) / m_f[:, None]
     return eps_f, wet, eps_s, u_s, gp, dv
@@ -220,21 +225,22 @@ def test_shepard_and_gradient_on_a_fluid_lattice(dim, name):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_gradient_at_generic_bulk_points(dim):
-    """Away from the lattice's symmetry points the normalised gradient is not exact (the moment
-    matrix is only nearly isotropic, and Σ_f V_f ∇W ≠ 0): on a lattice with h_c/dx = 1.3 the worst
-    relative error over 200 random bulk points was measured as 2.9% (Wendland 2D), 3.2% (3D), and
-    1.8% / 1.2% with the cubic spline.  This test checks the Wendland bound."""
+def test_gradient_exact_for_linear_pressure_anywhere(dim):
+    """The least-squares slope reproduces a linear pressure field at any point: generic bulk
+    points (where a normalised kernel-gradient sum was measured 2.9% (2D) / 3.2% (3D) off on this
+    lattice, which as buoyancy would be a spurious force of 3% of the weight) and points within
+    h of the free surface, where half the kernel is empty."""
     dx = 0.01
     lo, hi, periodic, xf, vol_f = fluid_block(dim, dx, 0.1)
     grid, kern, avg = make(dim, lo, hi, periodic)
     rng = np.random.default_rng(3)
     xs = rng.uniform(0.03, 0.13, (200, dim))       # away from the periodic seams (p is not periodic)
-    xs[:, -1] = rng.uniform(0.035, 0.065, 200)
+    xs[:100, -1] = rng.uniform(0.035, 0.065, 100)   # bulk
+    xs[100:, -1] = rng.uniform(0.09, 0.1, 100)     # at the free surface
     G = rng.normal(size=dim) * 1e4
-    _, _, _, gp = sample(avg, xs, xf, np.zeros_like(xf), vol_f, 1e5 + xf @ G)
-    err = np.abs(gp - G).max() / np.abs(G).max()
-    assert err < 0.035, err
+    wet, _, _, gp = sample(avg, xs, xf, np.zeros_like(xf), vol_f, 1e5 + xf @ G)
+    assert wet[100:].min() < 0.6 and wet[100:].mean() < 0.85   # the kernels there really are cut by the surface
+    np.testing.assert_allclose(gp, np.tile(G, (xs.shape[0], 1)), rtol=0, atol=1e-9 * np.abs(G).max())
 
 
 @pytest.mark.parametrize("dim", [2, 3])
