@@ -11,7 +11,9 @@ colour never write the same particle.  Each slab is summed serially in a fixed o
 result does not depend on the number of threads.  Fluid–wall pairs and the wall extrapolation
 are gathers (the particle being updated owns the sum).
 
-Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles.
+Sets: f = fluid particles (updated), w = fixed/moving boundary ("wall") particles; the walls of
+external blocks (structure particles placed by the DEM) also take the reaction, gathered per
+wall particle by wall_reaction.
 Cell lists: `cell_f` (cell of each fluid particle), `(start_f, order_f)` and `(start_w, order_w)`
 on one Grid (`ncell`, `periodic`, `split`, `row_offsets`, `half_offsets`, `parts`, `slabs`: see
 cell_list.py) and `period` (three entries, 0 = not periodic).
@@ -305,6 +307,76 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                     if dim == 3:
                         acc[i, 2] += a2
                     n_pairs[i] += npair
+
+
+@driver
+def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
+                  xf, vf, rho_f, m_f, pr_f, mu, start_f, order_f,
+                  ncell, periodic, split, row_offsets, parts, period, h, f_scale, kf, kdfq,
+                  viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos, alpha_c_h, eta2,
+                  force, n_inside):
+    """Newton's third law for external ("structure") wall particles (PAPER.md §4): for each
+    wall particle w = ext_wall[e], the force of the fluid on it [N, per unit thickness in 2D]
+    force[e] = -Σ_i m_i a_(i<-w), where a_(i<-w) is exactly the fluid–wall pair term that
+    momentum_rate adds to fluid particle i for neighbour w (pressure with the anti-clump term,
+    eqs. 43/45, and the chosen viscosity with vslip_w): the same expressions on the same inputs
+    in the same order, so Σ_e force[e] = -Σ_i m_i Σ_w a_(i<-w) up to the order of summation.
+    Call it right after momentum_rate (same ρ, p/ρ̂², wall state and velocities).
+    n_inside[e] counts the fluid particles closer than ext_radius[e] [m] (must be <= 2h: only
+    the kernel stencil is searched).  A gather: each e is written by one thread only."""
+    dim = xw.shape[1]
+    support2 = 4.0 * h * h
+    inv_h = 1.0 / h
+    p0, p1, p2 = period[0], period[1], period[2]
+    for e in numba.prange(ext_wall.size):
+        w = ext_wall[e]
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        count = 0
+        rad2 = ext_radius[e] * ext_radius[e]
+        m_ww = m_w[w]
+        rho_ww = rho_w[w]
+        pr_ww = pr_w[w]
+        clump_w = anticlump_coefficient(pr_ww, clump_neg, clump_pos)
+        xw0, xw1, xw2 = position(xw, w)
+        q0, q1, ql = cell_coords(cell_w[w], ncell)
+        for s in range(row_offsets.shape[0] * parts):
+            c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
+            if c < 0:
+                continue
+            for kk in range(start_f[c], start_f[c1]):
+                i = order_f[kk]
+                xi0, xi1, xi2 = position(xf, i)
+                # x_i - x_w exactly as momentum_rate forms it (same operands, same rounding)
+                d0, d1, d2, r2 = separation_from(xi0, xi1, xi2, xw, w, p0, p1, p2)
+                if r2 < rad2:
+                    count += 1
+                if r2 >= support2:
+                    continue
+                r = math.sqrt(r2)
+                q = r * inv_h
+                fij = f_scale * kdfq(q)
+                pr_i = pr_f[i]
+                rc = anticlump_coefficient(pr_i, clump_neg, clump_pos) + clump_w
+                rij = 0.0
+                if rc > 0.0:
+                    rij = rc * clump(kf(q), inv_f_dp, clump_n)
+                cw = pressure_pair(m_ww, pr_i, pr_ww, rij)
+                vi0, vi1, vi2 = position(vf, i)
+                u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, w)
+                cv, cw2 = viscosity(m_ww, mu, mu, rho_f[i], rho_ww, fij * r2, r2,
+                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
+                cw = (cw + cw2) * fij
+                m_i = m_f[i]
+                f0 -= m_i * (cw * d0 + cv * u0)
+                f1 -= m_i * (cw * d1 + cv * u1)
+                f2 -= m_i * (cw * d2 + cv * u2)
+        force[e, 0] = f0
+        force[e, 1] = f1
+        if dim == 3:
+            force[e, 2] = f2
+        n_inside[e] = count
 
 
 # ---------------------------------------------------------------- per-particle drivers

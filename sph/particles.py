@@ -1,4 +1,4 @@
-"""Struct-of-arrays particle sets, one per kind (fluid, boundary, later structure).
+"""Struct-of-arrays particle sets, one per kind (fluid, boundary, structure).
 
 Every per-particle array is registered by name with its units and a short description; the set
 permutes all of them together (re-sort by cell) and hands them to output and checkpoints by name.
@@ -104,13 +104,26 @@ BOUNDARY_ARRAYS = [
     _s("a", "m/s^2", "prescribed wall acceleration", vector=True),
     _s("x0", "m", "position at t = 0 (moving walls follow x0 + displacement(t))", vector=True),
     _s("block", "-", "index of the wall block the particle belongs to", dtype=np.int32),
-    _s("m", "kg (per unit thickness in 2D)", "mass ρ0 Δx^d"),
+    _s("m", "kg (per unit thickness in 2D)", "mass ρ0 V (V = Δx^d unless the block gives volumes)"),
     _s("p", "Pa", "extrapolated wall pressure (Adami et al. 2012)"),
     _s("rho", "kg/m^d", "density from p by the inverse EOS"),
     _s("pr", "Pa m^(2d)/kg^2", "p/ρ², per step"),
     _s("vfluid", "m/s", "Shepard-smoothed fluid velocity at the wall particle", vector=True),
     _s("vslip", "m/s", "no-slip velocity 2 v - vfluid used by the viscous term", vector=True),
     _s("wsum", "1/m^d", "Σ_f W_wf, zero for a wall particle out of reach of fluid"),
+]
+
+
+# the particles of external ("structure") wall blocks, whose x, v, a the DEM sets each step
+# (PAPER.md §4 structure–fluid); one row per external wall particle, in block order.  They are
+# never re-sorted (wall particles are not), so `wall` stays valid for the whole run.
+STRUCTURE_ARRAYS = [
+    _s("id", "-", "particle id of the wall particle", dtype=np.int32),
+    _s("wall", "-", "index of the particle in the boundary set", dtype=np.int64),
+    _s("radius", "m", "radius of the 'fluid inside the structure' test (0: no test)"),
+    _s("force", "N (per unit thickness in 2D)", "force of the fluid on the particle, -Σ_i m_i a_(i<-w)",
+       vector=True),
+    _s("n_inside", "-", "fluid particles closer than `radius`", dtype=np.int32),
 ]
 
 
@@ -122,3 +135,7 @@ def fluid_set(dim, n):
 
 def boundary_set(dim, n):
     return ParticleSet("boundary", dim, n, BOUNDARY_ARRAYS)
+
+
+def structure_set(dim, n):
+    return ParticleSet("structure", dim, n, STRUCTURE_ARRAYS)

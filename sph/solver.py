@@ -15,7 +15,7 @@ from sph.boundaries import make_motion
 from sph.cell_list import CellList, Grid
 from sph.jit import specialise
 from sph.kernels import Kernel
-from sph.particles import boundary_set, fluid_set
+from sph.particles import boundary_set, fluid_set, structure_set
 
 DIFFUSION = {"none": terms.diffusion_none, "molteni": terms.diffusion_molteni,
              "fourtakas": terms.diffusion_fourtakas}
@@ -64,10 +64,21 @@ class SPHConfig:
 
 @dataclass
 class WallBlock:
+    """A block of boundary ("wall") particles.  `boxes`: the wall material, for the crossed-wall
+    check; `motion`: prescribed rigid motion (sph/boundaries.py).  `volumes` [m^d]: per-particle
+    (or one) volume, wall mass ρ0·volume (default Δx^d).
+    An `external` block is a structure of DEM particles (PAPER.md §4): its x, v, a are set from
+    outside each step (FluidSolver.set_external_block), the fluid's force on each of its particles
+    is gathered back (FluidSolver.external_force); it deforms, so it has no boxes and no motion.
+    `inside_radius` [m] (external blocks): per-particle (or one) radius of the "fluid inside the
+    structure" count (FluidSolver.fluid_inside), at most the kernel support 2h."""
     name: str
     points: np.ndarray
-    boxes: list
+    boxes: list = field(default_factory=list)
     motion: dict = field(default_factory=lambda: {"type": "fixed"})
+    external: bool = False
+    volumes: np.ndarray = None
+    inside_radius: np.ndarray = None
 
 
 class Timers:
@@ -105,6 +116,9 @@ class FluidSolver:
         self._momentum_rate = specialise(pair_loops.momentum_rate, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
                                          clump=self.clump)
         self._wall_extrapolation = specialise(pair_loops.wall_extrapolation, kf=k.f)
+        # compiled only for scenes with structure particles (a fluid-only scene never loads it)
+        self._wall_reaction = (specialise(pair_loops.wall_reaction, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
+                                          clump=self.clump) if self.external else None)
         self.inv_f_dp = 1.0 / self.kernel.f.py_func(cfg.dx / cfg.h)
         self.eta2 = 0.01 * cfg.h**2
         self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h
@@ -144,14 +158,77 @@ class FluidSolver:
         w.x0[:] = w.x
         w.m[:] = cfg.rho0 * self.vol0
         w.rho[:] = cfg.rho0
+        offsets = np.concatenate([[0], np.cumsum([p.shape[0] for p in pts])]).astype(np.int64)
+        self.block_slices = [slice(int(offsets[k]), int(offsets[k + 1])) for k in range(len(blocks))]
+        for b, sl in zip(blocks, self.block_slices):
+            if b.volumes is not None:
+                w.m[sl] = cfg.rho0 * np.asarray(b.volumes, dtype=np.float64)
         self.walls = w
         self.wall_blocks = blocks
+        self._build_structure(blocks)
         self.motions = [make_motion(cfg.dim, b.motion) for b in blocks]
         self.moving = [(k, np.flatnonzero(w.block == k)) for k, b in enumerate(blocks)
                        if (b.motion or {}).get("type", "fixed") != "fixed"]
         self.block_boxes = [(np.asarray(lo), np.asarray(hi)) for b in blocks for (lo, hi) in b.boxes]
         self.box_owner = [k for k, b in enumerate(blocks) for _ in b.boxes]
         self._wall_boxes_at(0.0)
+
+    def _build_structure(self, blocks):
+        """The external blocks: `external` maps block index -> its rows (a slice) in the structure
+        set, which holds one row per external wall particle (forces, inside counts)."""
+        cfg = self.cfg
+        ext = [k for k, b in enumerate(blocks) if b.external]
+        for k in ext:
+            b = blocks[k]
+            if b.boxes:
+                raise ValueError(f"wall block {b.name!r} is external (a deforming structure): it takes no boxes")
+            if (b.motion or {}).get("type", "fixed") != "fixed":
+                raise ValueError(f"wall block {b.name!r} is external: its motion comes from outside, not "
+                                 f"motion {b.motion!r}")
+        walls_of = [np.arange(self.block_slices[k].start, self.block_slices[k].stop) for k in ext]
+        n = sum(a.size for a in walls_of)
+        st = structure_set(cfg.dim, n)
+        self.external = {}
+        row = 0
+        for k, idx in zip(ext, walls_of):
+            sl = slice(row, row + idx.size)
+            st.wall[sl] = idx
+            r = blocks[k].inside_radius
+            st.radius[sl] = 0.0 if r is None else np.asarray(r, dtype=np.float64)
+            self.external[k] = sl
+            row += idx.size
+        if n:
+            st.id[:] = self.walls.id[st.wall]
+            if st.radius.max() > self.kernel.support:
+                raise ValueError(f"inside_radius {st.radius.max():.4g} m exceeds the kernel support "
+                                 f"{self.kernel.support:.4g} m (the count searches the kernel stencil only)")
+        self.structure = st
+
+    def set_external_block(self, k, x, v, a):
+        """Place external block k: positions x [m], velocities v [m/s], accelerations a [m/s²],
+        (n_k, dim) arrays in the block's particle order (as given at construction).  Takes effect
+        in the next step() / evaluate() (the wall cell list is rebuilt each step)."""
+        if k not in self.external:
+            raise ValueError(f"wall block {k} is not external; external blocks: {sorted(self.external)}")
+        w, sl = self.walls, self.block_slices[k]
+        shape = (sl.stop - sl.start, self.cfg.dim)
+        for name, val in (("x", x), ("v", v), ("a", a)):
+            val = np.asarray(val, dtype=np.float64)
+            if val.shape != shape:
+                raise ValueError(f"set_external_block({k}): {name} has shape {val.shape}, expected {shape}")
+            getattr(w, name)[sl] = val
+
+    def external_force(self, k):
+        """(n_k, dim) force [N; N per unit thickness in 2D] of the fluid on each particle of external
+        block k at the current time level (the last step or evaluate), in the block's order; a view
+        that the next step overwrites (copy it to keep it)."""
+        return self.structure.force[self.external[k]]
+
+    def fluid_inside(self, k):
+        """Number of (fluid particle, particle of external block k) pairs closer than the block's
+        inside_radius at the current time level: 0 unless fluid has entered the structure (a fluid
+        particle inside two radii counts twice)."""
+        return int(self.structure.n_inside[self.external[k]].sum())
 
     def _wall_boxes_at(self, t):
         dim = self.cfg.dim
@@ -180,9 +257,13 @@ class FluidSolver:
     def evaluate(self):
         """Neighbour lists and a^{n} at the current positions/density (used at t = 0 and restore)."""
         self.cell_f.update(self.fluid.x)
+        if self.external:
+            self.cell_w.update(self.walls.x)
         self._continuity()      # not needed for a^n, but compiles the driver before step 1
         self._pressure_and_walls()
         self._momentum()
+        if self.external:
+            self._structure_forces()
 
     def _pressure_and_walls(self, dt=0.0):
         """ρ̂ += dt dρ̂/dt (dt = 0 at evaluate), EOS, then the wall boundary state."""
@@ -212,6 +293,18 @@ class FluidSolver:
                             cfg.clump_eps_pos, self.alpha_c_h,
                             self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
         self.timers.add("momentum", time.perf_counter() - tic)
+
+    def _structure_forces(self):
+        """Fluid force on every external wall particle (Newton's third law of the fluid–wall pair
+        terms just added by _momentum) and the fluid-inside counts."""
+        cfg, f, w, k, st, g = self.cfg, self.fluid, self.walls, self.kernel, self.structure, self.grid
+        tic = time.perf_counter()
+        self._wall_reaction(st.wall, st.radius, w.x, w.vslip, w.rho, w.m, w.pr, self.cell_w.cell,
+                            f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.start, self.cell_f.order,
+                            g.ncell, g.periodic, g.split, g.row_offsets, g.parts, g.period, cfg.h, k.f_scale,
+                            k.f, k.dfq, self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
+                            cfg.clump_eps_pos, self.alpha_c_h, self.eta2, st.force, st.n_inside)
+        self.timers.add("structure_forces", time.perf_counter() - tic)
 
     def _grid_args(self):
         g = self.grid
@@ -268,12 +361,14 @@ class FluidSolver:
         if self.step_count % cfg.resort_every == 0:
             f.permute(self.cell_f.order)
             self.cell_f.sorted()
-        if moved:
+        if moved or self.external:
             self.cell_w.update(w.x)
         self.timers.add("neighbours", time.perf_counter() - tic)
         self._continuity()
         self._pressure_and_walls(dt)
         self._momentum()
+        if self.external:
+            self._structure_forces()
         self.pair_count += int(f.n_pairs.sum())
         tic = time.perf_counter()
         integrator.kick(f.v, f.acc, 0.5 * dt)
@@ -316,12 +411,17 @@ class FluidSolver:
         """Every array that defines the state (for checkpoints), prefixed by set name."""
         out = {f"fluid/{k}": v for k, v in self.fluid.arrays().items()}
         out.update({f"boundary/{k}": v for k, v in self.walls.arrays().items()})
+        if self.external:
+            # the forces of the last step were evaluated with v^{n+1/2}, which the final kick
+            # overwrote: they cannot be recomputed from the rest, so they are saved
+            out.update({f"structure/{k}": v for k, v in self.structure.arrays().items()})
         return out
 
     def restore_arrays(self, arrays, t, step_count, dt):
+        sets = {"fluid": self.fluid, "boundary": self.walls, "structure": self.structure}
         for key, val in arrays.items():
             kind, name = key.split("/", 1)
-            setattr(self.fluid if kind == "fluid" else self.walls, name, np.array(val))
+            setattr(sets[kind], name, np.array(val))
         self.t, self.step_count, self.dt = float(t), int(step_count), float(dt)
         self._wall_boxes_at(self.t)
         self.cell_f = CellList(self.grid, self.fluid.n)
@@ -329,7 +429,8 @@ class FluidSolver:
         self.cell_w.update(self.walls.x)
 
     def memory_bytes(self):
-        return self.fluid.nbytes() + self.walls.nbytes() + self.cell_f.nbytes() + self.cell_w.nbytes()
+        return (self.fluid.nbytes() + self.walls.nbytes() + self.structure.nbytes() + self.cell_f.nbytes()
+                + self.cell_w.nbytes())
 
     def front(self, axis=0):
         """Largest coordinate of the fluid along `axis` [m] (surge-front position)."""
