@@ -17,6 +17,9 @@ def _threads(n):
 def make_run(scene, out, quiet=False):
     """The run a scene needs: DEM-only scenes never touch the SPH solver."""
     from coupler.dem_scene import has_dem
+    if has_dem(scene) and scene["fluid_blocks"]:
+        from coupler.coupled_run import CoupledRun
+        return CoupledRun(scene, out, quiet=quiet)
     if has_dem(scene):
         from coupler.dem_run import DEMRun
         return DEMRun(scene, out, quiet=quiet)
@@ -38,6 +41,11 @@ def cmd_check(args):
     from coupler.scene import build_fluid_problem, load_scene
     from sph.solver import FluidSolver
     scene = load_scene(args.scene, args.set)
+    if has_dem(scene) and scene["fluid_blocks"]:
+        from coupler.coupled_run import CoupledRun
+        print(CoupledRun(scene, os.devnull, quiet=True).describe())
+        print("scene OK")
+        return 0
     if has_dem(scene):
         from coupler.dem_run import DEMRun
         print(DEMRun(scene, os.devnull, quiet=True).describe())

@@ -74,6 +74,7 @@ class DEMRun:
         self.start = st
         self.constraint_ids = group_members(st.id, st.x, scene["dem_constraints"], "dem_constraints")
         self.load_ids = group_members(st.id, st.x, scene["dem_loads"], "dem_loads")
+        self.probe_ids = group_members(st.id, st.x, scene["dem_probes"], "dem_probes")
         self.x_start = self._by_id(st, st.x)
         self.gravity = gravity(scene)
         self.held_axes = [np.array([a in c["fix"] for a in "xyz"[:self.dim]]) for c in scene["dem_constraints"]]
@@ -174,7 +175,7 @@ class DEMRun:
         for c in self.scene["dem_constraints"]:
             cols += [f"reaction_{c['name']}_{a}_N" for a in axes]
             cols += [f"displacement_{c['name']}_{a}_m" for a in axes]
-        for ld in self.scene["dem_loads"]:
+        for ld in self.scene["dem_loads"] + self.scene["dem_probes"]:
             cols += [f"displacement_{ld['name']}_{a}_m" for a in axes]
         return ("# DEM series: centre of mass, front (max of x + r) and momentum of all particles; kinetic energy "
                 "(translation + rotation; 2D per m of thickness); reaction = force the support exerts on its "
@@ -199,7 +200,7 @@ class DEMRun:
             reaction = -(force[ids] + mass[ids, None] * self.gravity).sum(axis=0)
             vals += list(np.where(held, reaction, 0.0))
             vals += list((x[ids] - self.x_start[ids]).mean(axis=0))
-        for ids in self.load_ids:
+        for ids in self.load_ids + self.probe_ids:
             vals += list((x[ids] - self.x_start[ids]).mean(axis=0))
         self._append("dem_series.csv", self.series_header(), ",".join(f"{v:.10g}" for v in vals) + "\n")
 

@@ -59,6 +59,9 @@ def check_dem_scene(scene):
             if np.any(hi - lo < 2 * b["radius"] * (1 - 1e-9)):
                 raise SceneError(f"scene key '{key}': box {list(lo)} .. {list(hi)} is narrower than one particle "
                                  f"diameter {2 * b['radius']:g} m on some axis.")
+        if b["spacing"] != "auto" and b["spacing"] < 2 * b["radius"] * (1 - 1e-9):
+            raise SceneError(f"scene key '{key}.spacing': got {b['spacing']:g} m; it must be at least the diameter "
+                             f"{2 * b['radius']:g} m (particles may not start overlapping).")
         if b["kn"] == "auto" and b["youngs_modulus"] is None:
             raise SceneError(f"scene key '{key}.kn': 'auto' needs '{key}.youngs_modulus' [Pa]; give one of them.")
         if not -1.0 < b["poisson"] < 0.5:
@@ -76,7 +79,7 @@ def check_dem_scene(scene):
     for i, w in enumerate(scene["dem_walls"]):
         wall_geometry(scene["dim"], f"dem_walls[{i}]", w)
         check_motion(f"dem_walls[{i}]", w["name"], w["motion"])
-    for group in ("dem_constraints", "dem_loads"):
+    for group in ("dem_constraints", "dem_loads", "dem_probes"):
         for i, b in enumerate(scene[group]):
             _box(f"{group}[{i}]", b)
     axes = ["x", "y", "z"][:scene["dim"]]
@@ -165,9 +168,10 @@ def contact_stiffness(dim, b):
 def particle_positions(b):
     if b["arrangement"] == "list":
         return np.asarray(b["positions"], float)
+    spacing = None if b["spacing"] == "auto" else b["spacing"]
     if b["arrangement"] == "hex":
-        return hex_packing(b["min"], b["max"], b["radius"])
-    return square_grid(b["min"], b["max"], b["radius"])
+        return hex_packing(b["min"], b["max"], b["radius"], spacing)
+    return square_grid(b["min"], b["max"], b["radius"], spacing)
 
 
 def build_dem_section(scene):
@@ -215,4 +219,36 @@ def group_members(ids, x, blocks, kind):
             raise SceneError(f"scene key '{kind}[{i}]' ({b['name']}): the box {b['min']} .. {b['max']} holds no DEM "
                              "particle centre.")
         out.append(np.sort(m))
+    return out
+
+
+def walls_from_sph(scene):
+    """DEM walls on the wetted faces of the scene's SPH walls (dem.walls_from_sph): each tank's
+    inner faces that are not open, every face of each slab; they move with their SPH wall.
+    Returned as resolved `dem_walls` entries (segments in 2D, rectangles in 3D)."""
+    dim = scene["dim"]
+    out = []
+    for w in scene["walls"]:
+        lo, hi = np.asarray(w["min"], float), np.asarray(w["max"], float)
+        faces = [f"{a}{s}" for a in "xyz"[:dim] for s in "-+"]
+        if w["type"] == "tank":
+            faces = [f for f in faces if f not in w["open"]]
+        for face in faces:
+            k, side = "xyz".index(face[0]), face[1]
+            at = lo[k] if side == "-" else hi[k]
+            entry = {"name": f"{w['name']}:{face}", "start": None, "end": None, "point": None, "normal": None,
+                     "centre": None, "axis1": None, "axis2": None, "half_lengths": None, "friction": 0.5,
+                     "motion": dict(w["motion"])}
+            if dim == 2:
+                a, b = lo.copy(), hi.copy()
+                a[k] = b[k] = at
+                entry.update(type="segment", start=a.tolist(), end=b.tolist())
+            else:
+                c = 0.5 * (lo + hi)
+                c[k] = at
+                e1, e2 = [j for j in range(3) if j != k]
+                entry.update(type="rectangle", centre=c.tolist(), axis1=np.eye(3)[e1].tolist(),
+                             axis2=np.eye(3)[e2].tolist(),
+                             half_lengths=[0.5 * (hi[e1] - lo[e1]), 0.5 * (hi[e2] - lo[e2])])
+            out.append(entry)
     return out

@@ -234,14 +234,15 @@ def make_particle_forces(drag_name, buoyancy_name):
 
     Returns a callable with particle_forces' signature; its first two arguments (drag,
     buoyancy) are ignored and replaced by the chosen laws, so callers may pass None.  Compiled
-    once per process and law pair (not cached on disk: sph.jit.specialise hashes only the sph
-    modules into its cache key, so an edit to a law in this file would reuse a stale cache).
-    Raises ValueError naming the valid options for an unknown name."""
+    once per machine and law pair (sph.jit.specialise; its cache key includes this module's
+    source).  Raises ValueError naming the valid options for an unknown name."""
+    from sph.jit import specialise
     drag = _choose(DRAG, drag_name, "drag")
     buoyancy = _choose(BUOYANCY, buoyancy_name, "buoyancy")
+    compiled = specialise(particle_forces, drag=drag, buoyancy=buoyancy)
 
     def call(_drag, _buoyancy, *args):
-        return particle_forces(drag, buoyancy, *args)
+        return compiled(drag, buoyancy, *args)
 
     call.__name__ = f"particle_forces[{drag_name},{buoyancy_name}]"
     call.__doc__ = particle_forces.__doc__

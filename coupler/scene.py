@@ -165,9 +165,7 @@ def check_scene(scene):
         check_dem_scene(scene)
         if not scene["fluid_blocks"] and not scene["walls"]:
             return                      # a pure DEM scene: nothing of the SPH sections is used
-        raise SceneError("scene keys 'fluid_blocks'/'walls' together with DEM particles or structures: fluid–DEM "
-                         "coupling is not available yet (the coupler issue); a scene is either fluid-only or "
-                         "DEM-only for now.")
+        _check_coupling(scene)          # fluid + DEM: the coupling keys, then the fluid checks below
     if not scene["fluid_blocks"] and not scene["walls"]:
         raise SceneError("the scene is empty: it has no fluid_blocks, walls, dem_particles or dem_structures; "
                          "add at least one fluid block or DEM block.")
@@ -205,6 +203,23 @@ def check_scene(scene):
         check_motion(key, w["name"], w["motion"])
 
 
+def _check_coupling(scene):
+    cp = scene["coupling"]
+    if not cp["voidage_min"] < 1.0:
+        raise SceneError(f"scene key 'coupling.voidage_min': got {cp['voidage_min']}; allowed 0 < voidage_min < 1.")
+    if cp["lubrication_min_gap"] >= cp["lubrication_cutoff"]:
+        raise SceneError(f"scene key 'coupling.lubrication_min_gap': got {cp['lubrication_min_gap']}; it must be below "
+                         f"coupling.lubrication_cutoff = {cp['lubrication_cutoff']}.")
+    if not scene["fluid_blocks"]:
+        raise SceneError("scene key 'fluid_blocks': empty; a scene with SPH walls and DEM blocks needs fluid "
+                         "(remove 'walls' for a DEM-only scene).")
+    h = scene["sph"]["h_over_dx"] * (scene["sph"]["dx"] or 0.0)
+    hc = cp["smoothing_length"]
+    if hc != "auto" and hc < h * (1 - 1e-12):
+        raise SceneError(f"scene key 'coupling.smoothing_length': got {hc:g} m; it must be at least the SPH h = "
+                         f"{h:.4g} m (or 'auto' = h).")
+
+
 def build_fluid_problem(scene):
     """(SPHConfig, fluid positions, densities, velocities, wall blocks) for a resolved scene."""
     dim = scene["dim"]
@@ -217,6 +232,8 @@ def build_fluid_problem(scene):
                     domain_hi=np.asarray(scene["domain"]["max"], float), periodic=periodic,
                     rho0=fl["density"], sound_speed=c, gamma=fl["gamma"], mu=fl["viscosity"], gravity=g,
                     kernel=sph["kernel"], viscosity=sph["viscosity"], artificial_alpha=sph["artificial_viscosity"],
+                    pressure_form=sph["pressure_form"] if sph["pressure_form"] != "auto" else
+                    ("volume" if scene["dem_particles"] else "density"),
                     clump=sph["anticlump"], clump_eps_neg=sph["anticlump_epsilon"],
                     clump_eps_pos=sph["anticlump_positive"], clump_n=sph["anticlump_n"],
                     diffusion=sph["density_diffusion"], diffusion_delta=sph["delta"], cfl=tm["cfl"],

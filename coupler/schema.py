@@ -100,6 +100,10 @@ SCHEMA = {
         "viscosity": F("morris", "choice", doc="laminar viscosity model (eq. 44)", choices=["morris", "none"]),
         "artificial_viscosity": F(0.0, "float", doc="alpha of Monaghan's artificial viscosity, added to "
                                   "the laminar term when > 0 (not in the paper; stabilises thin jets)", nonneg=True),
+        "pressure_form": F("auto", "choice", doc="pressure term of eq. 43: density (the paper's p_i/rho_i^2 + "
+                           "p_j/rho_j^2), volume ((p_i + p_j)/(rho_i rho_j), Hu & Adams 2006: no error from the "
+                           "voidage's curvature next to solids); auto = volume in scenes with free DEM particles, "
+                           "else density", choices=["auto", "density", "volume"]),
         "anticlump": F("monaghan", "choice", doc="anti-clump / tensile-instability term (eq. 45)",
                        choices=["monaghan", "none"]),
         "anticlump_epsilon": F(0.2, "float", doc="eps_R of eq. 45 for negative pressure", nonneg=True),
@@ -142,6 +146,36 @@ SCHEMA = {
         "resort_every": F(100, "int", doc="DEM steps between re-sorts of the particle arrays by cell", positive=True),
         "overlap_limit": F(0.5, "float", doc="a contact overlap above this fraction of the smaller radius "
                            "stops the run (too soft contacts or too large a step)", positive=True),
+        "walls_from_sph": F(True, "bool", doc="scenes with fluid: add DEM walls on the wetted faces of the SPH "
+                            "walls (the inner faces of each tank, the faces of each slab), moving with them, so "
+                            "solids and structures meet the same container as the fluid"),
+    },
+    "coupling": {
+        "drag": F("ergun_wen_yu", "choice", doc="fluid-particle drag law: ergun_wen_yu (Gidaspow: Ergun below "
+                  "voidage 0.8, Wen-Yu above, PAPER.md eqs. 19-23), di_felice (Di Felice 1994), none",
+                  choices=["ergun_wen_yu", "di_felice", "none"]),
+        "buoyancy": F("pressure_gradient", "choice", doc="buoyancy on a solid: pressure_gradient (-V_p grad p "
+                      "from the SPH pressure: Archimedes at rest, and the dynamic pressure drop through a bed); "
+                      "archimedes (-rho_f V_p g times the wet fraction); paper_eq25 (eps_p rho_f V_p |g|, the "
+                      "paper's eq. 25; a neutrally buoyant particle then sinks at (1 - eps_p) g); none",
+                      choices=["pressure_gradient", "archimedes", "paper_eq25", "none"]),
+        "lubrication": F("reynolds", "choice", doc="lubrication between close wet solids: reynolds (eq. 24, "
+                         "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=["reynolds", "none"]),
+        "lubrication_cutoff": F(0.1, "float", doc="lubrication acts below this gap, as a fraction of the mean "
+                                "diameter", positive=True),
+        "lubrication_min_gap": F(0.01, "float", doc="the gap in eq. 24 is at least this fraction of the mean "
+                                 "diameter (regularises contact)", positive=True),
+        "smoothing_length": F("auto", "float", "m", "coupling smoothing length h_c of the voidage and the "
+                              "interpolation (eqs. 18, 21, 47); 'auto' = the SPH h", positive=True, auto=True),
+        "voidage_min": F(0.2, "float", doc="the fluid voidage is clipped to [voidage_min, 1] (eq. 18)", positive=True),
+        "solid_volume_2d": F("disc", "choice", doc="2D scenes: the solid volume in the voidage: disc (pi R^2 per "
+                             "unit thickness, as the paper; hexagonally packed discs leave a voidage of 0.09) or "
+                             "sphere_layer (a sphere of diameter 2R in a layer 2R thick, 2/3 pi R^2: packed "
+                             "voidage 0.40 as in 3D packings); forces always use the disc's volume",
+                             choices=["disc", "sphere_layer"]),
+        "structure_inside_radius": F(0.5, "float", doc="a fluid particle closer than this fraction of a structure "
+                                     "particle's radius to its centre is reported as inside the structure",
+                                     positive=True),
     },
     "dem_particles": Blocks({
         "name": F("particles", "str", doc="block name (in errors and output)"),
@@ -168,6 +202,9 @@ SCHEMA = {
         "damping_shear": F(0.0, "float", doc="shear critical damping ratio beta_s (eq. 16), 0 <= beta < 1",
                            nonneg=True),
         "velocity": F(None, "vector", "m/s", "initial velocity; default at rest"),
+        "spacing": F("auto", "float", "m", "hex/square: centre spacing of the lattice (>= 2 radius); 'auto' = "
+                     "2 radius (touching particles); a looser lattice sets a packed bed's voidage",
+                     positive=True, auto=True),
     }, doc="free solid particles (sediment, debris, granular columns) with linear contacts (PAPER.md §3)"),
     "dem_structures": Blocks({
         "name": F("structure", "str", doc="structure name"),
@@ -223,6 +260,12 @@ SCHEMA = {
         "ramp": F(0.0, "float", "s", "the load rises linearly from 0 over this time (0: applied at once)",
                   nonneg=True),
     }, doc="prescribed external forces on DEM particles (a cantilever's tip load)"),
+    "dem_probes": Blocks({
+        "name": F("probe", "str", doc="probe name (column names of the series)"),
+        "min": F(REQUIRED, "vector", "m", "lower corner of the box; the probe follows the DEM particles whose "
+                 "centre lies in it at the start"),
+        "max": F(REQUIRED, "vector", "m", "upper corner of the box"),
+    }, doc="groups of DEM particles whose mean displacement is written to the series (a gate's free end)"),
     "stability": {
         "density_band": F([0.8, 1.2], "pair", doc="allowed rho/rho0 range; outside it the run stops"),
     },
@@ -242,12 +285,17 @@ SCHEMA = {
                   "front vs Martin & Moyce); granular_collapse (DEM pile front and centre of mass vs time); "
                   "tension_test (stress-strain of a gripped structure, E and failure stress); cantilever "
                   "(tip deflection vs F L^3 / (3 E I))",
-                  choices=["none", "dam_break_front", "granular_collapse", "tension_test", "cantilever"]),
+                  choices=["none", "dam_break_front", "granular_collapse", "tension_test", "cantilever", "sedimentation", "packed_bed",
+                           "two_phase_dam_break", "elastic_gate", "structure_failure"]),
         "column_width": F(None, "float", "m", "dam_break_front: initial column width a", positive=True),
         "structure": F(0, "int", doc="tension_test/cantilever: index of the structure in dem_structures",
                        nonneg=True),
         "grip": F(1, "int", doc="tension_test: index of the moving grip in dem_constraints", nonneg=True),
         "load": F(0, "int", doc="cantilever: index of the tip load in dem_loads", nonneg=True),
+        "probe": F(0, "int", doc="elastic_gate: index of the free-end probe in dem_probes", nonneg=True),
+        "bed": F(0, "int", doc="packed_bed: index of the bed in dem_particles", nonneg=True),
+        "reference_run": F(None, "str", doc="two_phase_dam_break: output folder of the fluid-only dam break to "
+                           "compare the front with (relative to the working directory); optional"),
         "monotonic_from": F(0.0, "float", "s", "granular_collapse: time from which the front must not "
                             "retreat (e.g. once a gate has cleared the pile; before that it holds the front)",
                             nonneg=True),

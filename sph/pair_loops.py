@@ -67,9 +67,13 @@ def difference_from(a0, a1, a2, w, j):
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, start_w, order_w,
                     ncell, periodic, split, row_offsets, half_offsets, parts, slabs, bounds, period, h, f_scale, kdfq,
-                    diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho):
+                    diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho, eps_f):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
-    density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed).
+    density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed).  The diffusion
+    smooths the fluid density ρ = ρ̂/ε (eps_f = ε), entering dρ̂_i/dt as ε_i D_i: diffusing ρ̂
+    itself would fill the dip ε ρ0 that solids make in ρ̂ and raise the pressure next to them
+    (measured: fluid pushed out of a ring h_c wide around a settling disc).  With ε = 1 this is
+    the plain term, bit for bit.
     Fluid pairs are visited once (half stencil) and added to both particles; see the module
     docstring for why this is race-free and independent of the thread count.  bounds: scratch
     of (number of threads + 1) entries for the per-thread slab groups."""
@@ -94,6 +98,8 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xi0, xi1, xi2 = position(xf, i)
                     vi0, vi1, vi2 = position(vf, i)
                     rhat_i = rhat_f[i]
+                    eps_i = eps_f[i]
+                    rho_i = rhat_i / eps_i
                     m_i = m_f[i]
                     vol_i = vol_f[i]
                     q0, q1, ql = cell_coords(ci, ncell)
@@ -111,10 +117,11 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                             div = fij * (u0 * d0 + u1 * d1 + u2 * d2)
                             gx = g0 * d0 + g1 * d1 + g2 * d2
                             fr2 = fij * r2
-                            acc += continuity_pair(m_f[j], div) + diffusion(
-                                rhat_i, rhat_f[j], vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
-                            drho[j] += continuity_pair(m_i, div) + diffusion(
-                                rhat_f[j], rhat_i, vol_i, fr2, r2, -gx, diff_coef, rho0, b, inv_gamma, eta2)
+                            rho_j = rhat_f[j] / eps_f[j]
+                            acc += continuity_pair(m_f[j], div) + eps_i * diffusion(
+                                rho_i, rho_j, vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
+                            drho[j] += continuity_pair(m_i, div) + eps_f[j] * diffusion(
+                                rho_j, rho_i, vol_i, fr2, r2, -gx, diff_coef, rho0, b, inv_gamma, eta2)
                     for s in range(row_offsets.shape[0] * parts):
                         c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
                         if c < 0:
@@ -200,13 +207,15 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                   xw, vslip_w, rho_w, m_w, pr_w, start_w, order_w,
                   ncell, periodic, split, row_offsets, half_offsets, parts, slabs, bounds, period, h, f_scale, kf, kdfq,
                   viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos,
-                  alpha_c_h, eta2, g, ext_acc, acc, n_pairs):
+                  alpha_c_h, eta2, g, ext_acc, acc, n_pairs, rhat_f, pressure):
     """acc[i] = dv_i/dt [m/s²], eq. 43: pressure with the anti-clump term (eq. 45), the chosen
     viscosity (eq. 44 or an option), gravity g and an external acceleration (coupling reactions,
     eq. 47).  Wall particles enter with their extrapolated pressure and, for viscosity, with the
     no-slip velocity vslip_w = 2 v_wall - vfluid_w (Adami et al. 2012).  n_pairs[i] counts the
     neighbours inside the support (for interactions-per-second figures).
-    Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state).
+    Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state);
+    rhat_f = ρ̂ and the pressure form `pressure` (terms.pressure_density | pressure_volume; walls
+    enter with ρ̂_w = ρ_w).
     Fluid pairs are visited once: the terms are evaluated per unit neighbour mass (C_ij) and
     a_i += m_j C_ij, a_j -= m_i C_ij, so fluid-fluid momentum is conserved to round-off."""
     dim = xf.shape[1]
@@ -237,6 +246,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                     m_i = m_f[i]
                     rho_i = rho_f[i]
                     pr_i = pr_f[i]
+                    rhat_i = rhat_f[i]
                     clump_i = anticlump_coefficient(pr_i, clump_neg, clump_pos)
                     ci = cell_f[i]
                     xi0, xi1, xi2 = position(xf, i)
@@ -260,7 +270,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                             rij = 0.0
                             if rc > 0.0:
                                 rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                            cw = pressure_pair(1.0, pr_i, pr_f[j], rij)
+                            cw = pressure_pair(1.0, pressure(pr_i, pr_f[j], rhat_i, rhat_f[j]), rij)
                             u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
                             cv, cw2 = viscosity(1.0, mu, mu, rho_i, rho_f[j], fij * r2, r2,
                                                 u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
@@ -294,7 +304,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                             rij = 0.0
                             if rc > 0.0:
                                 rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                            cw = pressure_pair(m_w[j], pr_i, pr_w[j], rij)
+                            cw = pressure_pair(m_w[j], pressure(pr_i, pr_w[j], rhat_i, rho_w[j]), rij)
                             u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
                             cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
                                                 u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
@@ -314,7 +324,7 @@ def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
                   xf, vf, rho_f, m_f, pr_f, mu, start_f, order_f,
                   ncell, periodic, split, row_offsets, parts, period, h, f_scale, kf, kdfq,
                   viscosity, clump, inv_f_dp, clump_n, clump_neg, clump_pos, alpha_c_h, eta2,
-                  force, n_inside):
+                  force, n_inside, rhat_f, pressure):
     """Newton's third law for external ("structure") wall particles (PAPER.md §4): for each
     wall particle w = ext_wall[e], the force of the fluid on it [N, per unit thickness in 2D]
     force[e] = -Σ_i m_i a_(i<-w), where a_(i<-w) is exactly the fluid–wall pair term that
@@ -362,7 +372,7 @@ def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
                 rij = 0.0
                 if rc > 0.0:
                     rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_ww, pr_i, pr_ww, rij)
+                cw = pressure_pair(m_ww, pressure(pr_i, pr_ww, rhat_f[i], rho_ww), rij)
                 vi0, vi1, vi2 = position(vf, i)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, w)
                 cv, cw2 = viscosity(m_ww, mu, mu, rho_f[i], rho_ww, fij * r2, r2,

@@ -23,6 +23,7 @@ DIFFUSION = {"none": terms.diffusion_none, "molteni": terms.diffusion_molteni,
 VISCOSITY = {("none", False): terms.viscosity_none, ("morris", False): terms.viscosity_morris,
              ("none", True): terms.viscosity_artificial, ("morris", True): terms.viscosity_morris_artificial}
 CLUMP = {"none": terms.clump_none, "monaghan": terms.clump_monaghan}
+PRESSURE = {"density": terms.pressure_density, "volume": terms.pressure_volume}
 
 
 @dataclass
@@ -42,6 +43,7 @@ class SPHConfig:
     kernel: str = "wendland_c2"
     viscosity: str = "morris"      # laminar viscosity model: morris | none
     artificial_alpha: float = 0.0  # α of Monaghan's artificial viscosity, added when > 0
+    pressure_form: str = "density"  # eq. 43 pressure term: density (the paper's) | volume (sph/terms.py)
     clump: str = "monaghan"
     clump_eps_neg: float = 0.2     # ε_R of eq. 45 for p < 0
     clump_eps_pos: float = 0.0     # factor for p > 0 (Monaghan 2000 uses 0.01)
@@ -110,15 +112,16 @@ class FluidSolver:
         self.diffusion = DIFFUSION[cfg.diffusion]
         self.viscosity = VISCOSITY[(cfg.viscosity, cfg.artificial_alpha > 0.0)]
         self.clump = CLUMP[cfg.clump]
+        self.pressure = PRESSURE[cfg.pressure_form]
         # the pair drivers with these terms fixed, compiled once per combination and cached
         k = self.kernel
         self._continuity_rate = specialise(pair_loops.continuity_rate, kdfq=k.dfq, diffusion=self.diffusion)
         self._momentum_rate = specialise(pair_loops.momentum_rate, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
-                                         clump=self.clump)
+                                         clump=self.clump, pressure=self.pressure)
         self._wall_extrapolation = specialise(pair_loops.wall_extrapolation, kf=k.f)
         # compiled only for scenes with structure particles (a fluid-only scene never loads it)
         self._wall_reaction = (specialise(pair_loops.wall_reaction, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
-                                          clump=self.clump) if self.external else None)
+                                          clump=self.clump, pressure=self.pressure) if self.external else None)
         self.inv_f_dp = 1.0 / self.kernel.f.py_func(cfg.dx / cfg.h)
         self.eta2 = 0.01 * cfg.h**2
         self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h
@@ -291,7 +294,7 @@ class FluidSolver:
                             *self._grid_args(), cfg.h, k.f_scale, k.f, k.dfq,
                             self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
                             cfg.clump_eps_pos, self.alpha_c_h,
-                            self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs)
+                            self.eta2, self.g3, f.ext_acc, f.acc, f.n_pairs, f.rhat, self.pressure)
         self.timers.add("momentum", time.perf_counter() - tic)
 
     def _structure_forces(self):
@@ -303,7 +306,7 @@ class FluidSolver:
                             f.x, f.v, f.rho, f.m, f.pr, cfg.mu, self.cell_f.start, self.cell_f.order,
                             g.ncell, g.periodic, g.split, g.row_offsets, g.parts, g.period, cfg.h, k.f_scale,
                             k.f, k.dfq, self.viscosity, self.clump, self.inv_f_dp, cfg.clump_n, cfg.clump_eps_neg,
-                            cfg.clump_eps_pos, self.alpha_c_h, self.eta2, st.force, st.n_inside)
+                            cfg.clump_eps_pos, self.alpha_c_h, self.eta2, st.force, st.n_inside, f.rhat, self.pressure)
         self.timers.add("structure_forces", time.perf_counter() - tic)
 
     def _grid_args(self):
@@ -319,7 +322,7 @@ class FluidSolver:
                               self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
                               self.cell_w.order, *self._grid_args(), cfg.h,
                               k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
-                              1.0 / cfg.gamma, self.g3, self.eta2, f.drho)
+                              1.0 / cfg.gamma, self.g3, self.eta2, f.drho, f.eps)
         self.timers.add("continuity", time.perf_counter() - tic)
 
     # ------------------------------------------------------------------ time step

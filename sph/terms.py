@@ -70,10 +70,29 @@ def pressure_over_rho2(p, rhat):
 
 
 @kernel
-def pressure_pair(m_j, pr_i, pr_j, r_ij):
-    """Eq. 43 pressure + anti-clump factor: -m_j [p_i/ρ̂_i² + p_j/ρ̂_j² + R_ij] with
-    pr = p/ρ̂²; multiplies ∇_iW_ij to give an acceleration [m/s²]."""
-    return -m_j * (pr_i + pr_j + r_ij)
+def pressure_pair(m_j, p_sum, r_ij):
+    """Eq. 43 pressure + anti-clump factor: -m_j [P_ij + R_ij], P_ij the chosen pressure form
+    below; multiplies ∇_iW_ij to give an acceleration [m/s²]."""
+    return -m_j * (p_sum + r_ij)
+
+
+# signature: (pr_i, pr_j, rhat_i, rhat_j) -> P_ij [Pa m^(2d)/kg²], pr = p/ρ̂² (ρ̂ = ε ρ)
+@kernel
+def pressure_density(pr_i, pr_j, rhat_i, rhat_j):
+    """The paper's eq. 43: P_ij = p_i/ρ̂_i² + p_j/ρ̂_j²."""
+    return pr_i + pr_j
+
+
+@kernel
+def pressure_volume(pr_i, pr_j, rhat_i, rhat_j):
+    """Volume form (Hu & Adams 2006): P_ij = (p_i + p_j)/(ρ̂_i ρ̂_j) = pr_i ρ̂_i/ρ̂_j + pr_j ρ̂_j/ρ̂_i,
+    i.e. a_i = -(1/ρ̂_i) Σ_j V_j (p_i + p_j) ∇W with V_j = m_j/ρ̂_j.  Both forms approximate
+    -∇p/ρ̂ and conserve momentum pair by pair; this one has no error from the curvature of
+    1/ρ̂, which matters where the voidage ε (and so ρ̂) varies on the kernel scale next to
+    solids: with the density form the fluid's hydrostatic lift g(1-ε)/ε there (which the
+    buoyancy reaction cancels, eqs. 25/47) came out half its value (measured next to a settling
+    disc, h_c/h = 2.6), driving fluid away from the particle."""
+    return pr_i * rhat_i / rhat_j + pr_j * rhat_j / rhat_i
 
 
 # ---------------------------------------------------------------- anti-clump term (eq. 45)

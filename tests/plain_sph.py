@@ -32,13 +32,14 @@ def continuity(s):
     drho = (f.m[None, :] * F * (vij * d).sum(-1)).sum(1)
     if cfg.diffusion in ("molteni", "fourtakas"):
         r2 = r**2
-        diff = f.rhat[:, None] - f.rhat[None, :]
+        rho = f.rhat / f.eps       # the fluid density is diffused; it enters dρ̂_i/dt as ε_i D_i
+        diff = rho[:, None] - rho[None, :]
         if cfg.diffusion == "fourtakas":
             # hydrostatic density difference rho_j^H - rho_i^H from p_j^H - p_i^H = rho0 g.(x_j - x_i)
             dp_h = cfg.rho0 * (s.g3[None, None, :cfg.dim] * (-d)).sum(-1)
             diff = diff + cfg.rho0 * ((1 + dp_h / cfg.b) ** (1 / cfg.gamma) - 1)
-        drho += (cfg.diffusion_delta * cfg.h * cfg.sound_speed * 2 * diff * F * r2
-                 / (r2 + 0.01 * cfg.h**2) * (f.m / f.rhat)[None, :] * m).sum(1)
+        drho += f.eps * (cfg.diffusion_delta * cfg.h * cfg.sound_speed * 2 * diff * F * r2
+                         / (r2 + 0.01 * cfg.h**2) * (f.m / f.rhat)[None, :] * m).sum(1)
     dw, rw, mw = pairs(f.x, w.x, 2 * cfg.h, per)
     Fw = grad_factor(k, rw) * mw
     vw = f.v[:, None, :] - w.v[None, :, :]
@@ -84,7 +85,11 @@ def momentum(s):
         Rij = (R(p_f, f.rhat)[:, None] + R(py, rhat_y)[None, :]) * (fq / f_dp) ** cfg.clump_n
         if cfg.clump == "none":
             Rij[:] = 0
-        coef = -my[None, :] * (p_f[:, None] / f.rhat[:, None] ** 2 + py[None, :] / rhat_y[None, :] ** 2 + Rij)
+        if cfg.pressure_form == "volume":     # (p_i + p_j) / (ρ̂_i ρ̂_j)
+            psum = (p_f[:, None] + py[None, :]) / (f.rhat[:, None] * rhat_y[None, :])
+        else:                                  # p_i/ρ̂_i² + p_j/ρ̂_j² (eq. 43)
+            psum = p_f[:, None] / f.rhat[:, None] ** 2 + py[None, :] / rhat_y[None, :] ** 2
+        coef = -my[None, :] * (psum + Rij)
         acc += ((coef * F)[..., None] * d).sum(1)
         vij = f.v[:, None, :] - viscous_v[None, :, :]
         rho_i = (f.rhat / f.eps)[:, None]

@@ -20,6 +20,9 @@ MODELS = [
     dict(kernel="wendland_c2", viscosity="none", artificial_alpha=0.1, clump="monaghan", diffusion="molteni"),
     dict(kernel="cubic_spline", viscosity="morris", artificial_alpha=0.1, clump="none", diffusion="molteni"),
     dict(kernel="wendland_c2", viscosity="none", artificial_alpha=0.0, clump="none", diffusion="none"),
+    # the volume form of the pressure term (coupled scenes with solids)
+    dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.05, clump="monaghan", diffusion="molteni",
+         pressure_form="volume"),
 ]
 
 

@@ -430,6 +430,8 @@ def half_kick(i, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_
     relax = 1.0 / (1.0 + b * h_m)
     for d in range(dim):
         if (fx >> d) & 1:
+            # a held component keeps its velocity; the support takes what the fluid gives
+            impulse[i, d] += h * (f_fluid[i, d] + b * (u_fluid[i, d] - v[i, d]))
             continue
         fd = force[i, d] + f_fluid[i, d] + f_applied[i, d] + m * gravity[d]
         if alpha > 0.0 and v[i, d] != 0.0:

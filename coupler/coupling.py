@@ -1,0 +1,287 @@
+"""The coupling step (DESIGN.md, "The coupling step"): one SPH step dt with the DEM sub-cycled
+inside it, exchanging voidage, drag, buoyancy, lubrication and structure forces.
+
+`CouplingStep(scene, solver, adapter)` is assembled once from the scene: without free solids no
+voidage, sampling, drag or spreading runs; without structures no structure exchange; a
+fluid-only scene never builds one (coupler/driver.Run runs the SPH step alone).
+
+Time levels of one call `advance(dt)` (n -> n+1):
+ 1. `state = dem.state()`: solids at x^n, v^n.
+ 2. locate the solids on the coupling grid (cell list of h_c);
+ 3. voidage ε_f^n at fluid particles (eq. 18) and, by the Shepard filter, ε_p, the wet
+    fraction S_p, the fluid velocity ū_f (eq. 21) and ∇p at each solid;
+ 4. drag coefficient γ_p = β V_p / (1 − ε_p) (eqs. 19–23), buoyancy (coupling.buoyancy) and
+    lubrication (eq. 24) from those; the SPH force on each structure particle (from the SPH
+    evaluation at t^n, Newton's third law of the fluid–structure pair terms);
+ 5. `dem.apply_fluid_coupling`, `J = dem.advance(dt, n_sub)`: the engine re-evaluates the drag
+    γ (ū_f − v) at each sub-step (implicitly) and returns the impulse J_p each solid received;
+ 6. the free solids' impulse, less the solid–solid lubrication share, goes back to the fluid
+    by normalised kernel weights as a velocity change (eqs. 47–48 in impulse form), so the
+    momentum handed to the DEM equals minus the momentum the fluid lost, every step;
+ 7. structure particles are placed in the SPH sums at x^{n+1}, v^{n+1}; the SPH step
+    (continuity, EOS with ρ = ρ̂/ε^n, momentum) advances the fluid to t^{n+1}.
+The voidage used in the SPH step is the one of t^n (explicit coupling, first order in the
+exchange, as in the paper's Fig. 8 loop).
+"""
+import math
+import time
+
+import numpy as np
+
+from dem_adapters.base import FREE, STRUCTURE, FluidCoupling
+from sph.cell_list import CellList, Grid
+from sph.kernels import Kernel
+from sph.stability import InstabilityError
+
+
+def solid_volumes(dim, radius, voidage_2d="disc"):
+    """(V_force, V_void) [m^d]: the volume the forces use (disc area per unit thickness in 2D,
+    sphere volume in 3D) and the one the voidage uses (the same, or in 2D with sphere_layer
+    a sphere of diameter 2R in a layer 2R thick: (2/3) π R²)."""
+    r = np.asarray(radius, float)
+    if dim == 3:
+        v = 4.0 / 3.0 * math.pi * r**3
+        return v, v
+    v = math.pi * r**2
+    return v, (2.0 / 3.0 * v if voidage_2d == "sphere_layer" else v)
+
+
+def structure_volume(dim, radius):
+    """Volume of one particle of a close-packed structure [m^d]: 2√3 R² (2D hexagonal), 4√2 R³
+    (3D FCC) — the wall mass ρ0 V it has in the SPH sums."""
+    r = np.asarray(radius, float)
+    return 2.0 * math.sqrt(3.0) * r**2 if dim == 2 else 4.0 * math.sqrt(2.0) * r**3
+
+
+class CouplingTimers:
+    """Wall time per coupling stage [s] (merged into the run summary with the SPH stages)."""
+
+    def __init__(self):
+        self.total = {}
+
+    def add(self, stage, tic):
+        now = time.perf_counter()
+        self.total[stage] = self.total.get(stage, 0.0) + now - tic
+        return now
+
+
+class CouplingStep:
+    """The coupling of one scene (module docstring).  Attributes read by the driver:
+    `momentum_to_dem`, `momentum_from_fluid` (cumulative, N s), `max_residual` (largest
+    per-step |ΣJ + Σ m Δv| / |ΣJ|), `n_sub` (last sub-step count), `timers`."""
+
+    def __init__(self, scene, solver, adapter, dem_dt, structure_block=None):
+        from coupler import forces
+        from coupler.interpolation import Averaging
+        self.scene, self.solver, self.dem = scene, solver, adapter
+        self.dim = scene["dim"]
+        cp = scene["coupling"]
+        self.cp = cp
+        self.dem_dt = dem_dt
+        self.implicit = adapter.capabilities.supports_implicit_drag
+        st = adapter.state()
+        self.n_dem = st.id.size
+        order = np.argsort(st.id)
+        kind = st.kind[order]
+        self.ids = st.id[order]
+        self.free_ids = self.ids[kind == FREE]
+        self.struct_ids = self.ids[kind == STRUCTURE]
+        self.has_free = self.free_ids.size > 0
+        self.has_structure = self.struct_ids.size > 0 and structure_block is not None
+        self.structure_block = structure_block
+        self.rho_f, self.mu = solver.cfg.rho0, solver.cfg.mu
+        self.g3 = solver.g3.copy()
+        self.timers = CouplingTimers()
+        self.momentum_to_dem = np.zeros(self.dim)
+        self.momentum_from_fluid = np.zeros(self.dim)
+        self.structure_impulse = np.zeros(self.dim)
+        self.max_residual = 0.0
+        self.last_residual = 0.0
+        self.n_sub = 0
+        self.steps = 0
+        radius_by_id = np.empty(self.ids.max() + 1 if self.ids.size else 0)
+        radius_by_id[st.id] = st.radius
+        self.radius_by_id = radius_by_id
+        self.index_of = np.full(radius_by_id.size, -1, dtype=np.int64)
+        if self.has_free:
+            r = radius_by_id[self.free_ids]
+            self.d = 2.0 * r
+            self.vol_force, self.vol_void = solid_volumes(self.dim, r, cp["solid_volume_2d"])
+            h_c = solver.cfg.h if cp["smoothing_length"] == "auto" else cp["smoothing_length"]
+            self.h_c = h_c
+            if h_c == solver.cfg.h:
+                self.grid, self.own_fluid_cells = solver.grid, False
+            else:
+                cfg = solver.cfg
+                self.grid = Grid(cfg.domain_lo, cfg.domain_hi, 2.0 * h_c, cfg.periodic, cfg.cell_split)
+                self.own_fluid_cells = True
+                self.cell_fc = CellList(self.grid, solver.fluid.n)
+            self.kernel = Kernel(solver.cfg.kernel, self.dim, h_c)
+            self.avg = Averaging(self.grid, self.kernel, self.dim)
+            self.cell_s = CellList(self.grid, self.free_ids.size)
+            self.particle_forces = forces.make_particle_forces(cp["drag"], cp["buoyancy"])
+            self.lub = forces.LUBRICATION[cp["lubrication"]] if cp["lubrication"] != "none" else None
+            # eq. 24's gap cut-off and regularisation as fractions of the diameter [m]
+            self.lub_cutoff = cp["lubrication_cutoff"] * float(self.d.max())
+            self.lub_min_gap = cp["lubrication_min_gap"] * float(self.d.min())
+            self.period = solver.grid.period[:self.dim] if np.any(solver.grid.period > 0) else None
+            n = self.free_ids.size
+            self.wet = np.zeros(n)
+            self.eps_s = np.ones(n)
+            self.u_s = np.zeros((n, self.dim))
+            self.gradp = np.zeros((n, self.dim))
+            self.gamma = np.zeros(n)
+            self.f_explicit = np.zeros((n, self.dim))
+            self.f_lub = np.zeros((n, self.dim))
+            self.dv = np.zeros((solver.fluid.n, self.dim))
+            self.slip = np.zeros((n, self.dim))
+        self.coupling_ids = np.concatenate([self.free_ids, self.struct_ids]) if self.has_structure else self.free_ids
+        nc = self.coupling_ids.size
+        self.c_force = np.zeros((nc, self.dim))
+        self.c_beta = np.zeros(nc)
+        self.c_u = np.zeros((nc, self.dim))
+        self.c_torque = np.zeros((nc, 1 if self.dim == 2 else 3))
+        self.index_of[self.coupling_ids] = np.arange(nc)
+        self.struct_v_prev = None
+
+    # ------------------------------------------------------------------ pieces
+    def _fluid_cells(self):
+        if self.own_fluid_cells:
+            self.cell_fc.update(self.solver.fluid.x)
+            return self.cell_fc
+        return self.solver.cell_f
+
+    def start(self):
+        """t = 0: structure particles into the SPH sums, the voidage ε_f, and ρ̂ = ε ρ with the
+        fluid masses m = ε ρ Δx^d (solids take the place of fluid), then a^0."""
+        f = self.solver.fluid
+        self.place_structure()
+        if self.has_free:
+            self.solver.cell_f.update(f.x)
+            self.refresh_voidage()
+            f.rhat *= f.eps
+            f.m *= f.eps
+        self.solver.evaluate()
+
+    @staticmethod
+    def _rows(st, ids, a):
+        """a (aligned with st.id) re-ordered to follow `ids`."""
+        pos = np.empty(st.id.max() + 1, dtype=np.int64)
+        pos[st.id] = np.arange(st.id.size)
+        return a[pos[ids]]
+
+    def _wrap(self, x):
+        """Positions wrapped into the domain on periodic axes (the cell list clamps, it does not wrap)."""
+        g = self.solver.grid
+        per = g.period[:self.dim]
+        if np.any(per > 0):
+            x = x.copy()
+            for k in np.flatnonzero(per > 0):
+                x[:, k] = g.lo[k] + np.mod(x[:, k] - g.lo[k], per[k])
+        return x
+
+    def refresh_voidage(self):
+        """ε_f at the current fluid and solid positions (after a restore)."""
+        if self.has_free:
+            st = self.dem.state()
+            xs = self._wrap(self._rows(st, self.free_ids, st.x))
+            self.cell_s.update(xs)
+            self.avg.voidage(self.solver.fluid.x, self._fluid_cells(), xs, self.vol_void, self.cell_s,
+                             self.cp["voidage_min"], self.solver.fluid.eps)
+
+    def place_structure(self, st=None, dt=0.0):
+        """Structure particles into the SPH sums at the DEM's current x, v (a from the change of v)."""
+        if not self.has_structure:
+            return
+        st = st or self.dem.state()
+        x = self._rows(st, self.struct_ids, st.x)
+        v = self._rows(st, self.struct_ids, st.v)
+        a = np.zeros_like(v) if self.struct_v_prev is None or dt <= 0.0 else (v - self.struct_v_prev) / dt
+        self.struct_v_prev = v
+        self.solver.set_external_block(self.structure_block, x, v, a)
+
+    def solid_means(self):
+        """(mean ε_p, mean |ū_f − v_p| [m/s], mean S_p) over the free solids at the last coupling
+        step (nan without free solids)."""
+        if not self.has_free:
+            return math.nan, math.nan, math.nan
+        return float(self.eps_s.mean()), float(np.mean(np.sqrt((self.slip**2).sum(axis=1)))), float(self.wet.mean())
+
+    def n_substeps(self, dt):
+        return max(1, int(math.ceil(dt / self.dem_dt * (1.0 - 1e-12))))
+
+    # ------------------------------------------------------------------ the step
+    def advance(self, dt):
+        """One coupled step of dt [s] (module docstring, points 1-7)."""
+        from coupler import forces
+        s, f = self.solver, self.solver.fluid
+        tic = time.perf_counter()
+        st = self.dem.state()                                                    # 1
+        tic = self.timers.add("dem_state", tic)
+        if self.has_free:
+            xs = self._wrap(self._rows(st, self.free_ids, st.x))
+            vs = self._rows(st, self.free_ids, st.v)
+            self.cell_s.update(xs)                                               # 2
+            cell_f = self._fluid_cells()
+            tic = self.timers.add("locate", tic)
+            self.avg.voidage(f.x, cell_f, xs, self.vol_void, self.cell_s, self.cp["voidage_min"], f.eps)   # 3
+            self.avg.sample(xs, self.cell_s, f.x, f.v, f.vol, f.eps, f.p, cell_f,
+                            self.wet, self.eps_s, self.u_s, self.gradp)
+            tic = self.timers.add("voidage_interpolation", tic)
+            self.particle_forces(None, None, self.eps_s, self.u_s, vs, self.gradp, self.wet, self.d, self.vol_force,   # 4
+                                 self.rho_f, self.mu, self.g3, self.gamma, self.f_explicit)
+            self.f_lub[:] = 0.0
+            if self.lub is not None:
+                pairs = forces.candidate_pairs(xs, 0.5 * self.d, self.lub_cutoff, self.period)
+                if pairs.shape[0]:
+                    forces.lubrication_forces(pairs, xs, vs, self.d, self.wet, self.mu, self.lub_cutoff,
+                                              self.lub_min_gap, self.lub, self.f_lub, self.period)
+            np.subtract(self.u_s, vs, out=self.slip)
+            nf = self.free_ids.size
+            self.c_force[:nf] = self.f_explicit + self.f_lub
+            self.c_beta[:nf] = self.gamma
+            self.c_u[:nf] = self.u_s
+            if not self.implicit:
+                self._check_response_time(dt, st)
+            tic = self.timers.add("fluid_forces", tic)
+        if self.has_structure:
+            nf = self.free_ids.size
+            self.c_force[nf:] = s.external_force(self.structure_block)
+            self.structure_impulse += dt * self.c_force[nf:].sum(axis=0)
+        self.dem.apply_fluid_coupling(FluidCoupling(self.coupling_ids, self.c_force, self.c_torque, self.c_beta,
+                                                    self.c_u))                  # 5
+        self.n_sub = self.n_substeps(dt)
+        ids, impulse = self.dem.advance(dt, self.n_sub)
+        tic = self.timers.add("dem", tic)
+        if self.has_free:                                                        # 6
+            pos = np.empty(ids.max() + 1, dtype=np.int64)
+            pos[ids] = np.arange(ids.size)
+            j_free = impulse[pos[self.free_ids]] - dt * self.f_lub
+            self.avg.spread(f.x, cell_f, f.m, f.vol, xs, self.cell_s, j_free, self.wet, self.dv)
+            f.v += self.dv
+            to_dem = j_free.sum(axis=0)
+            from_fluid = (f.m[:, None] * self.dv).sum(axis=0)
+            self.momentum_to_dem += to_dem
+            self.momentum_from_fluid += from_fluid
+            scale = float(np.abs(j_free).sum())
+            self.last_residual = float(np.abs(to_dem + from_fluid).max()) / scale if scale > 0.0 else 0.0
+            self.max_residual = max(self.max_residual, self.last_residual)
+            tic = self.timers.add("spread_reaction", tic)
+        if self.has_structure:                                                   # 7
+            self.place_structure(None, dt)
+            tic = self.timers.add("structure_placement", tic)
+        self.steps += 1
+
+    def _check_response_time(self, dt, st):
+        """Engines without implicit drag: the particle response time m/γ must exceed dt."""
+        m = self._rows(st, self.free_ids, st.mass)
+        with np.errstate(divide="ignore"):
+            tau = np.where(self.gamma > 0.0, m / np.maximum(self.gamma, 1e-300), np.inf)
+        k = int(np.argmin(tau))
+        if tau[k] < dt:
+            raise InstabilityError(
+                f"the drag response time m/gamma = {tau[k]:.3g} s of solid {int(self.free_ids[k])} is below the SPH "
+                f"step {dt:.3g} s and engine '{self.dem.name}' cannot re-evaluate the drag at each sub-step; use the "
+                "reference engine (supports_implicit_drag), larger particles or a smaller time.dt.",
+                {"reason": "drag response time below the SPH step", "limit": f"m/gamma >= dt = {dt:.3g} s",
+                 "particles": [int(self.free_ids[k])]})
