@@ -10,7 +10,7 @@ dim: 2
 gravity: [0.625, 0.0]
 domain: {min: [0.0, 0.0], max: [0.06, 0.012], periodic: [true, true]}
 time: {end: 0.1}
-fluid: {density: 1000.0, viscosity: 1.0e-3, sound_speed: 20.0}
+fluid: {density: 1000.0, viscosity: 1.0e-3, sound_speed: 20.0, background_pressure: 5000.0}
 sph:
   dx: 0.001
   h_over_dx: 1.3

@@ -231,6 +231,7 @@ def build_fluid_problem(scene):
     cfg = SPHConfig(dim=dim, dx=dx, h=h, domain_lo=np.asarray(scene["domain"]["min"], float),
                     domain_hi=np.asarray(scene["domain"]["max"], float), periodic=periodic,
                     rho0=fl["density"], sound_speed=c, gamma=fl["gamma"], mu=fl["viscosity"], gravity=g,
+                    background_pressure=fl["background_pressure"],
                     kernel=sph["kernel"], viscosity=sph["viscosity"], artificial_alpha=sph["artificial_viscosity"],
                     pressure_form=sph["pressure_form"] if sph["pressure_form"] != "auto" else
                     ("volume" if scene["dem_particles"] else "density"),

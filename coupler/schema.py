@@ -92,6 +92,10 @@ SCHEMA = {
         "sound_speed_factor": F(10.0, "float", doc="c_s / max_velocity (>= 10 keeps density "
                                 "variations near 1%)", positive=True),
         "gamma": F(7.0, "float", doc="Tait exponent (eq. 46)", positive=True),
+        "background_pressure": F(0.0, "float", "Pa", "constant added to the Tait pressure (eq. 46) for flows "
+                                 "without a free surface (periodic channels, packed beds): keeps the pressure "
+                                 "positive where the flow lowers it, which prevents the tensile instability; "
+                                 "0 with a free surface", nonneg=True),
     },
     "sph": {
         "dx": F(None, "float", "m", "particle spacing (required when the scene has fluid_blocks)", positive=True),

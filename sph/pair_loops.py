@@ -140,12 +140,12 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
 @driver
 def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
                        ncell, periodic, split, row_offsets, parts, period, h, w_scale, kf, g, rho0, b, inv_gamma,
-                       p_w, vfluid_w, wsum_w, rho_w, pr_w, vslip_w):
+                       p_w, vfluid_w, wsum_w, rho_w, pr_w, vslip_w, p_back):
     """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
     p_w = [Σ_f p_f W_wf + (g - a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf    [Pa]
     vfluid_w = Σ_f v_f W_wf / Σ_f W_wf (Shepard-smoothed fluid velocity) [m/s]
     wsum_w = Σ_f W_wf (0 for a wall particle out of reach of any fluid).
-    p_w is clipped at 0 (no adhesion).  Then, per wall particle: ρ_w from p_w by the inverse
+    p_w is clipped at 0 (no adhesion).  Then, per wall particle: ρ_w from p_w − p_back by the inverse
     Tait law, pr_w = p_w/ρ_w², and the no-slip velocity vslip_w = 2 v_w - vfluid_w (v_w where
     no fluid is in reach)."""
     n = xw.shape[0]
@@ -196,7 +196,7 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
             p_w[w] = 0.0
             for d in range(dim):
                 vfluid_w[w, d] = 0.0
-        rho_w[w] = tait_density(p_w[w], rho0, b, inv_gamma)
+        rho_w[w] = tait_density(p_w[w] - p_back, rho0, b, inv_gamma)
         pr_w[w] = pressure_over_rho2(p_w[w], rho_w[w])
         for d in range(dim):
             vslip_w[w, d] = 2.0 * vw[w, d] - vfluid_w[w, d] if ws > 0.0 else vw[w, d]
@@ -391,13 +391,14 @@ def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
 
 # ---------------------------------------------------------------- per-particle drivers
 @cached_driver
-def particle_state(rhat, drho, dt, eps, m, rho0, b, gamma, p, rho, pr, vol):
+def particle_state(rhat, drho, dt, eps, m, rho0, b, gamma, p, rho, pr, vol, p_back=0.0):
     """Advance the density, ρ̂ += dt dρ̂/dt (dt = 0: leave it), then the per-particle quantities
-    of the step: p = Tait(ρ̂/ε) (eq. 46) [Pa], ρ = ρ̂/ε, pr = p/ρ̂², vol = m/ρ̂ [m^d]."""
+    of the step: p = Tait(ρ̂/ε) + p_back (eq. 46 with an optional background pressure [Pa] for
+    flows without a free surface), ρ = ρ̂/ε, pr = p/ρ̂², vol = m/ρ̂ [m^d]."""
     for i in numba.prange(rhat.size):
         if dt != 0.0:
             rhat[i] += dt * drho[i]
         rho[i] = rhat[i] / eps[i]
-        p[i] = tait_pressure(rho[i], rho0, b, gamma)
+        p[i] = tait_pressure(rho[i], rho0, b, gamma) + p_back
         pr[i] = pressure_over_rho2(p[i], rhat[i])
         vol[i] = m[i] / rhat[i]

@@ -38,6 +38,7 @@ class SPHConfig:
     rho0: float = 1000.0           # reference density [kg/m^3]
     sound_speed: float = 20.0      # c_s [m/s]
     gamma: float = 7.0
+    background_pressure: float = 0.0   # p_back added to the Tait pressure [Pa] (flows without a free surface)
     mu: float = 1.0e-3             # dynamic viscosity [Pa s]
     gravity: np.ndarray = None     # [m/s^2]
     kernel: str = "wendland_c2"
@@ -273,7 +274,7 @@ class FluidSolver:
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         pair_loops.particle_state(f.rhat, f.drho, dt, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr,
-                                  f.vol)
+                                  f.vol, cfg.background_pressure)
         self.timers.add("eos", time.perf_counter() - tic)
         tic = time.perf_counter()
         if w.n:
@@ -282,7 +283,7 @@ class FluidSolver:
                                      self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
                                      g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
                                      cfg.rho0, cfg.b, 1.0 / cfg.gamma,
-                                     w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip)
+                                     w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip, cfg.background_pressure)
         self.timers.add("boundary", time.perf_counter() - tic)
 
     def _momentum(self):
