@@ -300,75 +300,144 @@ def _in_box(x, lo, hi, tol):
     return np.all((x >= np.asarray(lo) - tol) & (x <= np.asarray(hi) + tol), axis=1)
 
 
-def packed_bed(scene, out_dir):
-    """Pressure drop of the fixed bed dem_particles[report.bed] in a periodic channel (last frame).
+def _bed_extent(xc, lo, hi, tol):
+    """(start, length) of a bed along the flow axis from its particles' centres xc [m].  A lattice
+    bed (columns of several particles at distinct x) of n_c columns at pitch a = span/(n_c − 1)
+    occupies n_c a, half a pitch beyond its outer columns: its own period, whatever gap the box
+    [lo, hi] it was cut from leaves at its ends.  Otherwise (one column, or no column holding two
+    particles: a random bed) the box."""
+    xs = np.sort(np.asarray(xc, float))
+    if xs.size < 2:
+        return float(lo), float(hi - lo)
+    n_col = 1 + int(np.count_nonzero(np.diff(xs) > tol))
+    if n_col < 2 or 2 * n_col > xs.size:
+        return float(lo), float(hi - lo)
+    pitch = (xs[-1] - xs[0]) / (n_col - 1)
+    return float(xs[0] - 0.5 * pitch), float(n_col * pitch)
+
+
+def packed_bed(scene, out_dir, average_from=0.5):
+    """Pressure drop of the fixed bed dem_particles[report.bed] in a periodic channel, averaged
+    over the frames of the last part of the run (time >= average_from × the last frame's time).
 
     Piezometric pressure p* = p − ρ0 g_x x; U = Σ m v_x / (ρ0 V_domain) (the superficial
-    velocity: the mean flux over the whole section); ε = 1 − n V_p / V_bed box with n the DEM
-    particles inside the bed's box.  p* is binned along x (bins of sph.dx); the drop is the mean
-    of the bins wholly upstream (before the bed, farther than 2h from its edge) minus the mean
-    of those wholly downstream (after it), per bed length.  In the periodic box the bed carries
-    the whole body force: drop = ρ0 g_x L_x."""
+    velocity: the mean flux over the whole section).  The bed's voidage is its interior value
+    ε = 1 − n V_p / (A L_bed), with L_bed = n_c a the length its n_c particle columns (pitch a)
+    occupy (`_bed_extent`) and A the section of its box: Ergun's law is a law of the bed's bulk,
+    and this is also what the coupling sees inside it (eq. 18 averaged over the fluid in the
+    interior, reported as voidage_fluid_interior) and what its drag law gets there (ε_p).  The
+    box value 1 − n V_p / V_box (voidage_box) also counts as voidage the part of the box the
+    lattice leaves empty at its ends, and the pressure gradient is the drop per bed length:
+    both must refer to the same length.
+    p* is binned along x (bins of sph.dx) and averaged over the frames; the drop is the mean of
+    the bins wholly upstream (before the bed, farther than 2h from its edge) minus the mean of
+    those wholly downstream (after it), per bed length.  In the periodic box the bed carries the
+    whole body force in steady state: drop = ρ0 g_x L_x.  Steadiness over the averaged frames:
+    velocity_spread = (max − min)/mean of the frames' U, velocity_drift = the change of U over
+    the window from a straight-line fit, relative to the mean; the same for the gradient."""
     from coupler import forces
     dim = scene["dim"]
     files = frame_files(out_dir)
-    fr = read_frame(files[-1])
-    fl, dem = fr["fluid"], fr["dem"]
-    x = fl["x"][:, :dim]
+    frames = [read_frame(f) for f in files]
+    t_last = float(frames[-1]["time"])
+    use = [fr for fr in frames if float(fr["time"]) >= average_from * t_last and (float(fr["time"]) > 0.0 or t_last == 0.0)]
     rho0, mu = scene["fluid"]["density"], scene["fluid"]["viscosity"]
     gx = float(_gravity(scene)[0])
     lo_d, hi_d = np.asarray(scene["domain"]["min"], float), np.asarray(scene["domain"]["max"], float)
     L = hi_d - lo_d
-    pstar = fl["pressure"] - rho0 * gx * x[:, 0]
-    U = float(np.sum(fl["mass"] * fl["velocity"][:, 0]) / (rho0 * np.prod(L)))
     blk = scene["dem_particles"][scene["report"]["bed"]]
     blo, bhi = np.asarray(blk["min"], float), np.asarray(blk["max"], float)
     R = blk["radius"]
-    inside = _in_box(dem["x"][:, :dim], blo, bhi, 1e-9 * float(L.max())) & (dem["kind"] == 2)
+    tol = 1e-9 * float(L.max())
+    dem = frames[-1]["dem"]
+    inside = _in_box(dem["x"][:, :dim], blo, bhi, tol) & (dem["kind"] == 2)
     n = int(inside.sum())
-    eps = 1.0 - n * particle_volume(scene, R) / float(np.prod(bhi - blo))
+    vp = particle_volume(scene, R)
+    section = float(np.prod((bhi - blo)[1:]))
+    x0, L_bed = _bed_extent(dem["x"][inside, 0], blo[0], bhi[0], tol)
+    x1 = x0 + L_bed
+    eps = 1.0 - n * vp / (section * L_bed)
+    eps_box = 1.0 - n * vp / float(np.prod(bhi - blo))
     dx = scene["sph"]["dx"]
     h = scene["sph"]["h_over_dx"] * dx
+    h_c = h if scene["coupling"]["smoothing_length"] == "auto" else scene["coupling"]["smoothing_length"]
     nb = max(1, int(round(L[0] / dx)))
     edges = lo_d[0] + L[0] * np.arange(nb + 1) / nb
-    k = np.clip(np.searchsorted(edges, x[:, 0], side="right") - 1, 0, nb - 1)
-    count = np.bincount(k, minlength=nb)
-    total = np.bincount(k, weights=pstar, minlength=nb)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        prof = np.where(count > 0, total / np.maximum(count, 1), np.nan)
     centres = 0.5 * (edges[:-1] + edges[1:])
-    up = (edges[1:] <= blo[0] - 2.0 * h + 1e-12 * L[0]) & (count > 0)
-    down = (edges[:-1] >= bhi[0] + 2.0 * h - 1e-12 * L[0]) & (count > 0)
-    p_up = float(prof[up].mean()) if up.any() else math.nan
-    p_down = float(prof[down].mean()) if down.any() else math.nan
-    L_bed = float(bhi[0] - blo[0])
+    up = edges[1:] <= x0 - 2.0 * h + 1e-12 * L[0]
+    down = edges[:-1] >= x1 + 2.0 * h - 1e-12 * L[0]
+    times, Us, grads, profs, counts, eps_f = [], [], [], [], [], []
+    for fr in use:
+        fl = fr["fluid"]
+        x = fl["x"][:, :dim]
+        pstar = fl["pressure"] - rho0 * gx * x[:, 0]
+        k = np.clip(np.searchsorted(edges, x[:, 0], side="right") - 1, 0, nb - 1)
+        count = np.bincount(k, minlength=nb)
+        total = np.bincount(k, weights=pstar, minlength=nb)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            prof = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+        pu, pd = prof[up & (count > 0)], prof[down & (count > 0)]
+        grads.append((pu.mean() - pd.mean()) / L_bed if pu.size and pd.size else math.nan)
+        Us.append(float(np.sum(fl["mass"] * fl["velocity"][:, 0]) / (rho0 * np.prod(L))))
+        interior = (x[:, 0] >= x0 + 2.0 * h_c) & (x[:, 0] <= x1 - 2.0 * h_c)
+        eps_f.append(float(fl["voidage"][interior].mean()) if interior.any() and "voidage" in fl else math.nan)
+        times.append(float(fr["time"]))
+        profs.append(prof)
+        counts.append(count)
+    times, Us, grads = np.array(times), np.array(Us), np.array(grads)
+    with np.errstate(invalid="ignore"):
+        prof = np.nanmean(np.array(profs), axis=0) if len(profs) > 1 else profs[0]
+    count = np.mean(np.array(counts, float), axis=0)
+    p_up = float(prof[up & (count > 0)].mean()) if (up & (count > 0)).any() else math.nan
+    p_down = float(prof[down & (count > 0)].mean()) if (down & (count > 0)).any() else math.nan
     grad = (p_up - p_down) / L_bed
+    U = float(Us.mean())
+
+    def spread_drift(y):
+        m = float(np.mean(y))
+        if y.size < 2 or m == 0.0:
+            return 0.0, 0.0
+        slope = np.polyfit(times, y, 1)[0] if y.size > 2 else (y[-1] - y[0]) / (times[-1] - times[0])
+        return float((y.max() - y.min()) / abs(m)), float(slope * (times[-1] - times[0]) / m)
+
+    u_spread, u_drift = spread_drift(Us)
+    g_spread, g_drift = spread_drift(grads)
     d = 2.0 * R
     ergun = forces.ergun_pressure_gradient(U, eps, d, mu, rho0)
+    ergun_viscous = forces.ergun_pressure_gradient(U, eps, d, mu, 0.0)
     balance = rho0 * gx * float(L[0]) / L_bed
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(centres, prof, "k.-", ms=3, label="sphdem: piezometric p − ρ0 g_x x (bins of dx)")
-    ax.axvspan(blo[0], bhi[0], color="0.88", zorder=0, label="bed")
-    xb = np.array([blo[0], bhi[0]])
+    ax.axvspan(x0, x1, color="0.88", zorder=0, label="bed")
+    xb = np.array([x0, x1])
     if math.isfinite(p_up):
-        ax.plot(xb, p_up - ergun * (xb - blo[0]), "r--", label=f"Ergun slope {ergun:.4g} Pa/m")
-        ax.plot(xb, p_up - balance * (xb - blo[0]), "b:", label=f"global balance {balance:.4g} Pa/m")
+        ax.plot(xb, p_up - ergun * (xb - x0), "r--", label=f"Ergun slope {ergun:.4g} Pa/m")
+        ax.plot(xb, p_up - balance * (xb - x0), "b:", label=f"global balance {balance:.4g} Pa/m")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("piezometric pressure [Pa]")
     ax.legend(fontsize=7)
-    ax.set_title(f"{scene['name']}: ε = {eps:.3f}, U = {U:.4g} m/s, t = {float(fr['time']):.4g} s")
+    ax.set_title(f"{scene['name']}: ε = {eps:.4f}, U = {U:.4g} m/s, mean of {len(use)} frames, "
+                 f"t = {times[0]:.3g}–{times[-1]:.3g} s", fontsize=9)
     png = _save(plt, fig, os.path.join(out_dir, "packed_bed.png"))
     _write_csv(os.path.join(out_dir, "packed_bed_profile.csv"),
-               "piezometric pressure p - rho0 g_x x of the last frame, mean per bin along x",
+               f"piezometric pressure p - rho0 g_x x, mean per bin along x over {len(use)} frames "
+               f"(t = {times[0]:.6g} .. {times[-1]:.6g} s); particles = mean count per frame",
                {"x_m": centres, "piezometric_Pa": prof, "particles": count})
-    rep = {"type": "packed_bed", "plot": png, "time_s": float(fr["time"]), "superficial_velocity_m_s": U,
-           "voidage": eps, "bed_particles": n, "diameter_m": d, "bed_length_m": L_bed,
+    Re = rho0 * U * d / mu
+    rep = {"type": "packed_bed", "plot": png, "time_s": t_last, "window_start_s": float(times[0]),
+           "frames_averaged": len(use), "superficial_velocity_m_s": U,
+           "voidage": eps, "voidage_box": eps_box, "voidage_fluid_interior": float(np.mean(eps_f)),
+           "bed_particles": n, "diameter_m": d, "bed_start_m": x0, "bed_length_m": L_bed,
+           "particle_reynolds": Re, "ergun_inertial_share": 1.0 - ergun_viscous / ergun if ergun else math.nan,
            "upstream_Pa": p_up, "downstream_Pa": p_down, "measured_gradient_Pa_m": grad,
            "ergun_gradient_Pa_m": ergun, "balance_gradient_Pa_m": balance,
            "ratio_to_ergun": grad / ergun if ergun else math.nan,
            "ratio_to_balance": grad / balance if balance else math.nan,
-           "ergun_to_balance": ergun / balance if balance else math.nan}
+           "ergun_to_balance": ergun / balance if balance else math.nan,
+           "velocity_spread": u_spread, "velocity_drift": u_drift,
+           "gradient_spread": g_spread, "gradient_drift": g_drift,
+           "frame_times_s": times.tolist(), "frame_velocity_m_s": Us.tolist(), "frame_gradient_Pa_m": grads.tolist()}
     return _write_json(os.path.join(out_dir, "packed_bed.json"), rep)
 
 
