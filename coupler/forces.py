@@ -81,7 +81,8 @@ DRAG = {"ergun_wen_yu": drag_ergun_wen_yu, "di_felice": drag_di_felice, "none": 
 # g = (g0, g1, g2) [m/s²]; missing components are 0.
 @kernel
 def buoyancy_pressure_gradient(vol, eps, wet, gp0, gp1, gp2, rho_f, g0, g1, g2):
-    """Pressure-gradient force (Anderson & Jackson 1967): F = −V_p ∇p [N].
+    """Pressure-gradient force (Anderson & Jackson 1967): F = −V_p ∇p · min(S_p, 1) [N] (S_p the
+    wet fraction: 1 when immersed).
 
     The default.  In a hydrostatic fluid ∇p = ρ_f g, so this is Archimedes' −ρ_f V_p g; a dry
     particle (p = 0 around it) gets none, and near the free surface it fades with the pressure.
@@ -93,7 +94,10 @@ def buoyancy_pressure_gradient(vol, eps, wet, gp0, gp1, gp2, rho_f, g0, g1, g2):
       fluid −ε ∇p (Anderson & Jackson).  In a fixed bed the drag per unit mixture volume β u then
       balances ε ∇p, so |∇p| = β u / ε = Ergun's Δp/L (u = U/ε interstitial); without the
       −V_p ∇p part drag balances the whole ∇p and the bed's pressure drop comes out ε × Ergun."""
-    return -vol * gp0, -vol * gp1, -vol * gp2
+    # the wetted share: a particle leaving the fluid keeps few fluid neighbours, whose pressure
+    # fit is unreliable, and its whole force would be handed back to those few (eqs. 47-48)
+    c = -vol * min(max(wet, 0.0), 1.0)
+    return c * gp0, c * gp1, c * gp2
 
 
 @kernel
@@ -151,9 +155,9 @@ lubrication_coefficient = lubrication_reynolds
 @driver
 def particle_forces(drag, buoyancy, eps, u_f, v, grad_p, wet, d, vol, rho_f, mu, g3, gamma_out, force_out):
     """Per solid particle i (gather, each thread writes only i):
-    gamma_out[i] = (γ/V_p)(ε_i, |ū_f − v_i|, d_i, ρ_f, μ) · V_i [N s/m] (the drag force is
-    gamma_out[i] (ū_f − v_i)), force_out[i] = buoyancy [N]; both 0 where wet[i] ≤ 0 (a dry
-    particle feels no fluid).  eps, wet, d, vol: (N,); u_f, v, grad_p, force_out: (N, dim);
+    gamma_out[i] = (γ/V_p)(ε_i, |ū_f − v_i|, d_i, ρ_f, μ) · V_i · min(S_i, 1) [N s/m] (the drag
+    force is gamma_out[i] (ū_f − v_i); S_i = wet[i], the wet fraction, 1 when immersed),
+    force_out[i] = buoyancy [N]; both 0 where wet[i] ≤ 0 (a dry particle feels no fluid).  eps, wet, d, vol: (N,); u_f, v, grad_p, force_out: (N, dim);
     g3: gravity, 3 entries [m/s²]; rho_f [kg/m³], mu [Pa s] scalars."""
     n = v.shape[0]
     dim = v.shape[1]
@@ -164,7 +168,9 @@ def particle_forces(drag, buoyancy, eps, u_f, v, grad_p, wet, d, vol, rho_f, mu,
             v0, v1, v2 = position(v, i)
             s0, s1, s2 = u0 - v0, u1 - v1, u2 - v2
             slip = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-            gamma_out[i] = drag(eps[i], slip, d[i], rho_f, mu) * vol[i]
+            # drag of the wetted share (min(S_p, 1) = 1 when immersed): it fades as the particle
+            # leaves the fluid instead of loading its last few fluid neighbours with all of it
+            gamma_out[i] = drag(eps[i], slip, d[i], rho_f, mu) * vol[i] * min(wet[i], 1.0)
             p0, p1, p2 = position(grad_p, i)
             b0, b1, b2 = buoyancy(vol[i], eps[i], wet[i], p0, p1, p2, rho_f, g0, g1, g2)
             force_out[i, 0] = b0

@@ -92,6 +92,9 @@ def test_buoyancy_laws():
     gp = tuple(rho * gk for gk in g)               # hydrostatic: ∇p = ρ g
     archimedes = tuple(-rho * vol * gk for gk in g)
     assert F.buoyancy_pressure_gradient(vol, eps, 1.0, *gp, rho, *g) == archimedes
+    # partly out of the fluid: the wetted share (wet fraction capped at 1)
+    assert F.buoyancy_pressure_gradient(vol, eps, 0.5, *gp, rho, *g) == tuple(0.5 * a for a in archimedes)
+    assert F.buoyancy_pressure_gradient(vol, eps, 1.3, *gp, rho, *g) == archimedes
     assert F.buoyancy_archimedes(vol, eps, 1.0, 0.0, 0.0, 0.0, rho, *g) == archimedes
     assert F.buoyancy_archimedes(vol, eps, 0.5, 0.0, 0.0, 0.0, rho, *g) == tuple(0.5 * a for a in archimedes)
     assert F.buoyancy_archimedes(vol, eps, 1.3, 0.0, 0.0, 0.0, rho, *g) == archimedes     # wet capped at 1
@@ -234,7 +237,7 @@ def python_particle_forces(drag, buoyancy, eps, u_f, v, grad_p, wet, d, vol, rho
         if wet[i] <= 0.0:
             continue
         slip = np.linalg.norm(u_f[i] - v[i])
-        gamma[i] = drag.py_func(eps[i], slip, d[i], rho_f, mu) * vol[i]
+        gamma[i] = drag.py_func(eps[i], slip, d[i], rho_f, mu) * vol[i] * min(wet[i], 1.0)   # wetted share
         gp = np.zeros(3)
         gp[:dim] = grad_p[i]
         force[i] = buoyancy.py_func(vol[i], eps[i], wet[i], *gp, rho_f, *g3)[:dim]
