@@ -4,8 +4,23 @@
 # the disc (d = 2.5 mm) is larger than the fluid spacing, so the voidage and interpolation use a
 # coupling smoothing length h_c = 5 mm = 2 d (with the paper's default h_c = h the voidage at the
 # particle drops to ~0.3 and the drag law switches to its dense (Ergun) branch).
-# Reported: settling position and velocity vs time, the terminal velocity against the drag law
-# at the local voidage and against the single-sphere value (reference-data/case5_...).
+# Buoyancy: archimedes (rho_f V_p g times the wet fraction), not the default pressure_gradient.
+# With pressure_gradient (-V_p grad p from the SPH pressure) the disc feels the pressure field of
+# its own drag reaction: measured 1.065 rho_f V g in the steady phase (self-induced gradient ~
+# (1 - eps_p) of the reaction), 26% of the net weight at drho/rho = 0.25, so the drag carried only
+# 73% of it and the disc settled at 0.033 m/s; also, at h/dx = 1.3 the fluid's SPH equilibrium has
+# a true pressure gradient rho_f g / 0.974 (tests/test_single_particle.py), which lifts a neutrally
+# buoyant particle.  Archimedes gives the drag law's force balance.  The packed bed keeps
+# pressure_gradient (it needs the dynamic pressure drop for Ergun).
+# Reported: settling position and velocity vs time, the terminal velocity (median over the plateau
+# window, coupler/coupled_report.settling_window) against the drag law at the local voidage and
+# against the single-sphere value (reference-data/case5_...).
+# Measured (1 s, 31501 steps, 173 s wall on a loaded 2-core machine): window 0.11..0.76 s, disc
+# velocity 0.04185 m/s, slip |u_f - v_p| 0.04306 m/s, at eps_p = 0.946 the drag law predicts
+# 0.04245 m/s (velocity 0.986, slip 1.014 of it; the slip is the drag law's statement, the disc
+# velocity also holds the fluid's motion at the disc); 0.04694 m/s at eps = 1.  Before, with
+# pressure_gradient: 0.033 m/s.  The disc speeds up to ~0.07 m/s in the last 2 d above the floor
+# (an artefact of the unresolved coupling next to a wall) and rests on the floor at 0.92 s.
 name: sedimentation_2d
 dim: 2
 domain: {min: [-0.006, -0.006], max: [0.026, 0.07]}
@@ -19,7 +34,7 @@ fluid_blocks:
   - {name: water, min: [0.0, 0.0], max: [0.0195, 0.06]}
 walls:
   - {name: box, type: tank, min: [0.0, 0.0], max: [0.0195, 0.064], open: [y+]}
-coupling: {drag: ergun_wen_yu, buoyancy: pressure_gradient, smoothing_length: 0.005}
+coupling: {drag: ergun_wen_yu, buoyancy: archimedes, smoothing_length: 0.005}
 dem: {dt: auto, dt_factor: 0.5}
 dem_particles:
   - name: particle

@@ -202,30 +202,55 @@ def floor_height(scene):
     return float(scene["domain"]["min"][ax])
 
 
-def settling_window(t, w, gap, d):
+STARTUP_RESPONSE_TIMES = 5.0    # the plateau starts no earlier than this many response times m/γ
+
+
+def response_time(law, rho_p, rho_f, d, mu, g_abs, eps):
+    """Drag response time m/γ = ρ_p / (γ/V_p) [s] of a particle settling at the drag law's terminal
+    slip at voidage eps (V_p cancels: disc and sphere alike); inf without drag."""
+    from coupler import forces
+    if law == "none":
+        return math.inf
+    u = abs(forces.terminal_velocity(law, rho_p, rho_f, d, mu, g_abs, eps))
+    return rho_p / forces.DRAG[law](eps, u, d, rho_f, mu)
+
+
+def settling_window(t, w, gap, d, tau=0.0):
     """(k0, k1): rows of the terminal-velocity plateau of settling speed w(t) [m/s] with the
-    particle's lowest point `gap` [m] above the floor, d the diameter [m].
+    particle's lowest point `gap` [m] above the floor, d the diameter [m], tau the drag response
+    time m/γ [s] (0: unknown).
 
     Ends at the last row before the particle comes within 3 d of the floor (the wall slows it
-    there); starts at twice the time w first reaches 95% of its largest value before that end
-    (counted from the first row).  For a first-order approach w = U(1 - exp(-t/τ)) 95% is at
-    3τ, and from 6τ on the deficit is below exp(-6) = 0.25% (and averages to much less), where
-    the mean from the 95% point would be biased by up to 5%.  Falls back to the 95% point when
-    twice its time leaves fewer than 3 rows."""
+    there).  Starts at t0 + max(STARTUP_RESPONSE_TIMES τ, 2 t95): t95 is when w first reaches 95%
+    of the plateau estimate, the median of w over the later half of the descent (not its largest
+    value: one noisy spike near the end put t95, and with it the whole window, into the last
+    8 ms of a 1 s run).  For a first-order approach w = U(1 − exp(−t/τ')) 95% is at 3τ', and
+    from 6τ' on the deficit is below exp(−6) = 0.25%; the floor 5 m/γ keeps a noisy early
+    crossing of the 95% level from starting the window inside the start-up (the linearised
+    response time of a drag growing with the slip is below m/γ).  Falls back to the later half
+    of the descent when that leaves fewer than 3 rows."""
     near = np.nonzero(gap < 3.0 * d)[0]
     k1 = int(near[0]) - 1 if near.size else t.size - 1
     k1 = max(k1, 0)
-    wmax = float(w[:k1 + 1].max())
-    k95 = int(np.nonzero(w[:k1 + 1] >= 0.95 * wmax)[0][0])
-    t2 = t[0] + 2.0 * (t[k95] - t[0])
-    k0 = int(np.searchsorted(t, t2 - 1e-12 * max(abs(t2), 1.0)))
+    half = int(np.searchsorted(t, 0.5 * (t[0] + t[k1])))
+    plateau = float(np.median(w[half:k1 + 1]))
+    above = np.nonzero(w[:k1 + 1] >= 0.95 * plateau)[0]
+    t95 = t[above[0]] - t[0] if above.size else 0.0
+    t_start = t[0] + max(STARTUP_RESPONSE_TIMES * tau, 2.0 * t95)
+    k0 = int(np.searchsorted(t, t_start - 1e-12 * max(abs(t_start), 1.0)))
     if k1 - k0 + 1 < 3:
-        k0 = k95
+        k0 = min(half, max(k1 - 2, 0))
     return k0, k1
 
 
 def sedimentation(scene, out_dir):
-    """Settling of free solids (module docstring); settling speed w = v_mean · g/|g| [m/s]."""
+    """Settling of free solids (module docstring); settling speed w = v_mean · g/|g| [m/s].
+
+    The terminal velocity is the median of w over the plateau window (settling_window; robust
+    to the SPH noise in w), also given as the window's mean; the slip |ū_f − v_p| likewise.
+    The drag law balances the net weight with the slip, not with the particle's velocity (the
+    fluid around it is dragged along and the displaced fluid flows back up): `slip_ratio` is the
+    drag law's statement, `velocity_ratio` what an observer of the particle sees."""
     from coupler import forces
     s = read_series(out_dir)
     dim = scene["dim"]
@@ -240,13 +265,19 @@ def sedimentation(scene, out_dir):
     R, rho_p = blk["radius"], blk["density"]
     d = 2.0 * R
     rho_f, mu = scene["fluid"]["density"], scene["fluid"]["viscosity"]
+    law = scene["coupling"]["drag"]
     floor = floor_height(scene)
-    k0, k1 = settling_window(t, w, y - R - floor, d)
+    gap = y - R - floor
+    descent = gap >= 3.0 * d
+    eps_descent = float(np.median(s["solid_mean_voidage"][descent])) if descent.any() else 1.0
+    tau = response_time(law, rho_p, rho_f, d, mu, g_abs, eps_descent)
+    k0, k1 = settling_window(t, w, gap, d, tau if math.isfinite(tau) else 0.0)
     win = slice(k0, k1 + 1)
-    U = float(np.mean(w[win]))
+    U = float(np.median(w[win]))
+    U_mean = float(np.mean(w[win]))
     eps = float(np.mean(s["solid_mean_voidage"][win]))
     slip = float(np.mean(s["solid_mean_slip_m_s"][win]))
-    law = scene["coupling"]["drag"]
+    slip_median = float(np.median(s["solid_mean_slip_m_s"][win]))
     if law == "none":
         pred, pred1 = math.nan, math.nan
     else:
@@ -263,8 +294,10 @@ def sedimentation(scene, out_dir):
     ax1.set_title("settling position")
     ax2.plot(t, w, "k-", label="sphdem: settling velocity")
     ax2.plot(t, s["solid_mean_slip_m_s"], "0.5", lw=0.8, label="sphdem: slip |u_f − v_p|")
-    ax2.axvspan(t[k0], t[k1], color="0.92", zorder=0, label="plateau window")
-    ax2.axhline(U, color="k", ls=":", label=f"measured terminal {U:.4g} m/s")
+    ax2.axvspan(t[k0], t[k1], color="0.92", zorder=0,
+                label=f"plateau window (from max(5 m/γ, 2 t95); m/γ = {tau:.3g} s)")
+    ax2.axhline(U, color="k", ls=":", label=f"measured terminal (median) {U:.4g} m/s")
+    ax2.axhline(slip_median, color="0.5", ls=":", label=f"measured slip (median) {slip_median:.4g} m/s")
     if math.isfinite(pred):
         ax2.axhline(pred, color="r", ls="--", label=f"{law} at ε = {eps:.3f}: {pred:.4g} m/s")
         ax2.axhline(pred1, color="b", ls="-.", label=f"{law} at ε = 1: {pred1:.4g} m/s")
@@ -277,7 +310,9 @@ def sedimentation(scene, out_dir):
                {"time_s": t, f"com_{a}_m": y, "settling_velocity_m_s": w, "slip_m_s": s["solid_mean_slip_m_s"],
                 "voidage": s["solid_mean_voidage"]})
     rep = {"type": "sedimentation", "plot": png, "window_s": [float(t[k0]), float(t[k1])],
-           "window_rows": k1 - k0 + 1, "terminal_velocity_m_s": U, "mean_voidage": eps, "mean_slip_m_s": slip,
+           "window_rows": k1 - k0 + 1, "response_time_s": tau, "terminal_velocity_m_s": U,
+           "terminal_velocity_mean_m_s": U_mean, "mean_voidage": eps, "mean_slip_m_s": slip,
+           "median_slip_m_s": slip_median,
            "drag_law": law, "predicted_m_s": pred, "predicted_eps1_m_s": pred1,
            "velocity_ratio": U / pred if pred else math.nan, "slip_ratio": slip / pred if pred else math.nan,
            "velocity_ratio_eps1": U / pred1 if pred1 else math.nan,
