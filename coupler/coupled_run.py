@@ -102,6 +102,11 @@ class CoupledRun(DEMRun):
                               {"bonds": self.bond_counts} if lines is not None else None)
         return rel
 
+    def record_breaks(self, st):
+        """Breaks the coupling step's state() calls saw, then this state's own."""
+        st.breaks = self.coupling.take_breaks() + list(st.breaks)
+        super().record_breaks(st)
+
     def write_snapshot(self, st, t_wanted):
         from coupler import coupled_report
         s = self.solver

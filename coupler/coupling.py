@@ -143,6 +143,7 @@ class CouplingStep:
         self.c_torque = np.zeros((nc, 1 if self.dim == 2 else 3))
         self.index_of[self.coupling_ids] = np.arange(nc)
         self.struct_v_prev = None
+        self.breaks = []
 
     # ------------------------------------------------------------------ pieces
     def _fluid_cells(self):
@@ -170,6 +171,17 @@ class CouplingStep:
         pos[st.id] = np.arange(st.id.size)
         return a[pos[ids]]
 
+    def state(self):
+        """dem.state(), keeping its bond breaks for the driver (take_breaks)."""
+        st = self.dem.state()
+        self.breaks.extend(st.breaks)
+        return st
+
+    def take_breaks(self):
+        """The bond breaks seen since the last call (the driver logs them)."""
+        out, self.breaks = self.breaks, []
+        return out
+
     def _wrap(self, x):
         """Positions wrapped into the domain on periodic axes (the cell list clamps, it does not wrap)."""
         g = self.solver.grid
@@ -183,7 +195,7 @@ class CouplingStep:
     def refresh_voidage(self):
         """ε_f at the current fluid and solid positions (after a restore)."""
         if self.has_free:
-            st = self.dem.state()
+            st = self.state()
             xs = self._wrap(self._rows(st, self.free_ids, st.x))
             self.cell_s.update(xs)
             self.avg.voidage(self.solver.fluid.x, self._fluid_cells(), xs, self.vol_void, self.cell_s,
@@ -193,7 +205,7 @@ class CouplingStep:
         """Structure particles into the SPH sums at the DEM's current x, v (a from the change of v)."""
         if not self.has_structure:
             return
-        st = st or self.dem.state()
+        st = st or self.state()
         x = self._rows(st, self.struct_ids, st.x)
         v = self._rows(st, self.struct_ids, st.v)
         a = np.zeros_like(v) if self.struct_v_prev is None or dt <= 0.0 else (v - self.struct_v_prev) / dt
@@ -216,7 +228,7 @@ class CouplingStep:
         from coupler import forces
         s, f = self.solver, self.solver.fluid
         tic = time.perf_counter()
-        st = self.dem.state()                                                    # 1
+        st = self.state()                                                        # 1
         tic = self.timers.add("dem_state", tic)
         if self.has_free:
             xs = self._wrap(self._rows(st, self.free_ids, st.x))

@@ -1,0 +1,44 @@
+# Elastic gate (Antoci, Gallati & Sibilla 2007; PAPER.md §7, fluid-structure): water 0.1 m wide and 0.14 m
+# high held by a rubber gate 0.079 m high and 0.005 m thick clamped at its top (x = 0.1 .. 0.105 m); a rigid
+# wall above the gate holds the water above 0.079 m.  At t = 0 the water pushes the gate open and flows out
+# beneath it.  Gate: rho = 1100 kg/m^3, E = 12 MPa (Antoci et al.), nu_rubber ~ 0.4.
+# Material choice: the gate spans the tank width (plane strain); its bending stiffness per metre is
+# E t^3 / (12 (1 - nu^2)).  The 2D hexagonal lattice is a plane-stress solid with nu <= 1/3, so the lattice
+# gets E_2D = E / (1 - nu^2) = 14.3 MPa (the plane-strain bending modulus, which governs the gate's response)
+# and nu = 0.3 (the shear share; for a gate 16 times longer than thick, shear adds ~1% to the deflection).
+# Bonds do not break here (strengths far above the stresses).  Reported: the free end's horizontal and
+# vertical displacement vs time (gate_displacement.csv/png), the peak and when it happens.
+name: elastic_gate_2d
+dim: 2
+domain: {min: [-0.006, -0.006], max: [0.30, 0.16]}
+time: {end: 0.4}
+fluid: {density: 1000.0, viscosity: 1.0e-3}
+sph:
+  dx: 0.001
+  h_over_dx: 1.3
+  density_diffusion: molteni
+  artificial_viscosity: 0.05
+fluid_blocks:
+  - {name: water, min: [0.0, 0.0], max: [0.1, 0.14]}
+walls:
+  - {name: tank, type: tank, min: [0.0, 0.0], max: [0.294, 0.155], open: [y+]}
+  - {name: upper_wall, type: slab, min: [0.1, 0.079], max: [0.105, 0.155]}
+dem: {dt: auto, dt_factor: 0.5}
+dem_structures:
+  - name: gate
+    min: [0.1, 0.0]
+    max: [0.105, 0.079]
+    radius: 0.0005
+    density: 1100.0
+    youngs_modulus: 1.43e7
+    poisson: 0.3
+    tensile_strength: 1.0e9
+    shear_strength: 1.0e9
+    damping_normal: 0.1
+    damping_shear: 0.1
+dem_constraints:
+  - {name: clamp, min: [0.099, 0.0765], max: [0.106, 0.08], fix: [x, y, spin]}
+dem_probes:
+  - {name: free_end, min: [0.099, 0.0], max: [0.106, 0.0015]}
+output: {every: 0.01, checkpoint_every: 0.1, series_every: 0.001, snapshots: [0.0, 0.1, 0.2, 0.4]}
+report: {type: elastic_gate, probe: 0}

@@ -1,0 +1,57 @@
+# Fluid-particle-structure interaction with failure (PAPER.md §7): the two-phase dam break with its gate
+# replaced by a bottom-fixed bonded structure.  Water 0.05 m x 0.1 m with glass beads (d = 2.4 mm) packed at
+# its bottom left; the structure, a wall 12 mm thick and 0.11 m high of bonded discs (R = 1 mm, hexagonal
+# packing, rho = 2000 kg/m^3, E = 10 MPa, nu = 0.2: a weak masonry-like block; the OCR lost the paper's
+# values), stands on the floor at x = 0.05 m with its two bottom rows held.  The water loads it from t = 0.
+# Two cases: bond tensile strength 4.0e4 Pa (this file) and 2.0e4 Pa (--set
+# dem_structures[0].tensile_strength=2.0e4 --set dem_structures[0].shear_strength=4.0e4); shear strength = 2 x
+# tensile (masonry is stronger in shear than in tension).  After a bond breaks the pair meets through the linear
+# contact, whose stiffness is the paper's 1% share of the bond's (PAPER.md §4): loose pieces overlap deeply on
+# impact, so dem.overlap_limit is raised to 0.9 of the radius.
+# Reported: broken bonds vs time, time and height of the first breaks (crack initiation near the base), the
+# debris and bead motion (snapshots), fluid particles entering the structure.
+name: fpsi_failure_2d
+dim: 2
+domain: {min: [-0.006, -0.006], max: [0.256, 0.16]}
+time: {end: 0.2}
+fluid: {density: 1000.0, viscosity: 8.9e-4}
+sph:
+  dx: 0.0015
+  h_over_dx: 1.3
+  density_diffusion: molteni
+  artificial_viscosity: 0.05
+fluid_blocks:
+  - {name: column, min: [0.0, 0.0], max: [0.0495, 0.1005]}
+walls:
+  - {name: tank, type: tank, min: [0.0, 0.0], max: [0.25, 0.15], open: [y+]}
+coupling: {drag: ergun_wen_yu, buoyancy: pressure_gradient, smoothing_length: 0.003, solid_volume_2d: sphere_layer}
+dem: {dt: auto, dt_factor: 0.5, overlap_limit: 0.9}
+dem_particles:
+  - name: beads
+    arrangement: hex
+    min: [0.0, 0.0]
+    max: [0.03, 0.02]
+    radius: 0.0012
+    density: 2500.0
+    youngs_modulus: 5.0e6
+    poisson: 0.25
+    friction: 0.3
+    damping_normal: 0.3
+    damping_shear: 0.3
+dem_structures:
+  - name: wall
+    min: [0.0500, 0.0]
+    max: [0.0620, 0.11]
+    radius: 0.001
+    density: 2000.0
+    youngs_modulus: 1.0e7
+    poisson: 0.2
+    tensile_strength: 4.0e4
+    shear_strength: 8.0e4
+    friction: 0.5
+    damping_normal: 0.2
+    damping_shear: 0.2
+dem_constraints:
+  - {name: base, min: [0.049, -0.001], max: [0.063, 0.0028], fix: [x, y, spin]}
+output: {every: 0.01, checkpoint_every: 0.05, series_every: 0.002, snapshots: [0.0, 0.05, 0.1, 0.2]}
+report: {type: structure_failure, structure: 0}
