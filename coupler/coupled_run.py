@@ -181,7 +181,7 @@ class CoupledRun(DEMRun):
         arrays, sc, _ = output.read_checkpoint(ckpt_path)
         s, c = self.solver, self.coupling
         self.adapter.restore({k: v for k, v in arrays.items() if k.startswith("dem/")})
-        s.restore_arrays({k: v for k, v in arrays.items() if k.startswith(("fluid/", "boundary/"))},
+        s.restore_arrays({k: v for k, v in arrays.items() if k.startswith(("fluid/", "boundary/", "structure/"))},
                          sc["solver_t"], sc["solver_step"], sc["solver_dt"])
         c.struct_v_prev = arrays.get("coupling/struct_v_prev")
         c.momentum_to_dem = np.array(sc["momentum_to_dem"])
@@ -244,9 +244,10 @@ class CoupledRun(DEMRun):
                     self.record_breaks(st)
                     self.check(st)
                     if due:
-                        self._events(st)
+                        # the row before _events, which may write a checkpoint that must hold it
                         if self._coupling_row_due():
                             self.record_coupling(st)
+                        self._events(st)
                 now = time.perf_counter()
                 if self.scene["output"]["progress"] and not self.quiet and now - last_print > 2.0 \
                         and s.step_count - steps0 >= 10:

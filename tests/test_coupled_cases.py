@@ -1,0 +1,181 @@
+"""The paper's coupled cases (PAPER.md §7) through the coupled driver: fluid–particle–structure
+failure with two bond strengths, the elastic gate, the gate failure, the two-phase dam break, and
+resuming a coupled run.  Physics asserted: failure only where a bond's stress reached its
+strength, the weaker structure failing earlier and more, cracks starting at the base, no fluid
+through an intact structure, the gate's free end moving with the flow and recovering, solids
+carried by the surge, momentum exchange zero to round-off, a bit-for-bit restart."""
+import csv
+import glob
+import json
+import os
+
+import numpy as np
+import pytest
+
+from coupler.cli import make_run
+from coupler.scene import load_scene
+from sph.output import read_frame
+from tests.conftest import case
+
+
+def run(name, out, overrides=()):
+    scene = load_scene(case(name), list(overrides) + ["output.progress=false"])
+    r = make_run(scene, str(out), quiet=True)
+    summary = r.execute()
+    return r, summary
+
+
+def breaks(out):
+    with open(os.path.join(out, "breaks.csv")) as fh:
+        rows = [ln for ln in fh if not ln.startswith("#")]
+    return list(csv.DictReader(rows)) if rows else []
+
+
+def series(out, name="coupling_series.csv"):
+    path = os.path.join(out, name)
+    with open(path) as fh:
+        header = [ln for ln in fh if not ln.startswith("#")][0].strip().split(",")
+    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=2, ndmin=2)
+    return {k: data[:, i] for i, k in enumerate(header)}
+
+
+WEAK = ["dem_structures[0].tensile_strength=2.0e4", "dem_structures[0].shear_strength=4.0e4"]
+
+
+@pytest.fixture(scope="module")
+def fpsi_runs(tmp_path_factory):
+    """fpsi_failure_2d with bond strengths 4e4 Pa (the case file) and 2e4 Pa, 0.2 s each."""
+    root = tmp_path_factory.mktemp("fpsi")
+    quick = ["output.snapshots=[]", "output.every=0.02"]
+    strong = run("fpsi_failure_2d.yaml", root / "strong", quick)
+    weak = run("fpsi_failure_2d.yaml", root / "weak", quick + WEAK)
+    return {"strong": (root / "strong", strong), "weak": (root / "weak", weak)}
+
+
+def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
+    (ds, (rs, ss)), (dw, (rw, sw)) = fpsi_runs["strong"], fpsi_runs["weak"]
+    bs, bw = breaks(ds), breaks(dw)
+    assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
+    t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
+    assert t_w < t_s, (t_w, t_s)                       # measured 0.0175 s vs 0.0416 s
+    assert len(bw) > len(bs), (len(bw), len(bs))       # measured 37 vs 24 at 0.2 s
+    assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
+    # the crack starts at the base, where the bending moment of the water load is largest
+    for s in (ss, sw):
+        assert s["report"]["first_breaks_height_fraction_mean"] < 0.1, s["report"]
+
+
+@pytest.mark.parametrize("which, sigma_c, tau_c", [("strong", 4.0e4, 8.0e4), ("weak", 2.0e4, 4.0e4)])
+def test_fpsi_bonds_break_only_where_stress_reached_strength(fpsi_runs, which, sigma_c, tau_c):
+    out, _ = fpsi_runs[which]
+    for b in breaks(out):
+        if b["mode"] == "tension":
+            assert float(b["sigma_Pa"]) >= sigma_c * (1 - 1e-9), b
+        else:
+            assert b["mode"] == "shear" and float(b["tau_Pa"]) >= tau_c * (1 - 1e-9), b
+            assert float(b["sigma_Pa"]) < sigma_c, b        # tension is checked first (PAPER.md §4)
+
+
+@pytest.mark.parametrize("which", ["strong", "weak"])
+def test_fpsi_no_fluid_through_intact_structure_and_exact_exchange(fpsi_runs, which):
+    out, (r, summary) = fpsi_runs[which]
+    t_first = float(breaks(out)[0]["time_s"])
+    s = series(out)
+    intact = s["time_s"] < t_first
+    assert np.all(s["fluid_inside_structure"][intact] == 0)
+    # frames before the first break: no fluid downstream of the structure (the water, 0.1 m high,
+    # stays below the 0.11 m top, so fluid there could only have come through it)
+    checked = 0
+    for path in sorted(glob.glob(os.path.join(out, "frames", "frame_*.h5"))):
+        fr = read_frame(path)
+        if fr["time"] >= t_first:
+            break
+        kind = fr["dem"]["kind"]
+        xs = fr["dem"]["x"][kind == kind.max()]
+        xf = fr["fluid"]["x"]
+        assert xf[:, 1].max() < xs[:, 1].max()
+        assert not np.any(xf[:, 0] > xs[:, 0].max()), fr["time"]
+        checked += 1
+    assert checked >= 1
+    assert summary["max_exchange_residual"] < 1e-12        # free beads: drag and buoyancy exchange
+
+
+def test_elastic_gate_opens_with_the_flow(tmp_path):
+    """The first 20 ms at the case's resolution: the free end moves downstream, steadily and much
+    more than vertically; the gate does not break; no fluid enters it; the fluid's push on it is
+    downstream.  (Peak and recovery over 0.4 s: test_elastic_gate_peaks_and_recovers, validate.)"""
+    r, summary = run("elastic_gate_2d.yaml", tmp_path, ["time.end=0.02", "output.snapshots=[]"])
+    s = series(tmp_path)
+    dx, dy = s["displacement_free_end_x_m"], s["displacement_free_end_y_m"]
+    assert dx[-1] > 2e-3, dx[-1]                            # measured 3.4 mm at 0.018 s
+    assert np.all(np.diff(dx[s["time_s"] > 0.005]) > 0.0)   # opening
+    assert abs(dy[-1]) < 0.2 * dx[-1]
+    assert s["structure_impulse_x_Ns"][-1] > 0.0
+    assert s["intact_bonds"][-1] == s["intact_bonds"][0]
+    assert summary["fluid_inside_structure_max"] == 0
+    assert os.path.exists(tmp_path / "gate_displacement.csv")
+
+
+@pytest.mark.validate
+def test_elastic_gate_peaks_and_recovers(tmp_path):
+    r, summary = run("elastic_gate_2d.yaml", tmp_path, ["output.snapshots=[]"])
+    rep = summary["report"]
+    assert 0.05 < rep["peak_time_s"] < 0.35, rep
+    assert rep["recovers"], rep
+
+
+@pytest.mark.validate
+def test_gate_failure_starts_at_the_base(tmp_path):
+    r, summary = run("gate_failure_2d.yaml", tmp_path, ["output.snapshots=[]"])
+    rep = summary["report"]
+    assert rep["breaks"] > 0
+    assert rep["first_breaks_height_fraction_mean"] < 0.25, rep
+
+
+def test_two_phase_dam_break_front_and_solids(tmp_path):
+    """The front of the two-phase dam break against the fluid-only one (same scene without the
+    beads), 0.1 s: both fronts advance; the beads slow the surge (they take momentum from it)
+    and are carried downstream by it."""
+    fluid_only = tmp_path / "fluid_only"
+    run("two_phase_dam_break_2d.yaml", fluid_only, ["dem_particles=[]", "report.type=none", "time.end=0.1",
+                                                    "output.snapshots=[]", "output.front_every=0.002"])
+    r, summary = run("two_phase_dam_break_2d.yaml", tmp_path / "two_phase",
+                     ["time.end=0.1", "output.snapshots=[]", f"report.reference_run={fluid_only}"])
+    s = series(tmp_path / "two_phase")
+    front = s["fluid_front_x_m"]
+    assert front[-1] > 0.1                                   # the surge has run > 5 cm beyond the gate
+    with open(fluid_only / "front.csv") as fh:
+        f1 = np.loadtxt([ln for ln in fh if not ln.startswith(("#", "time"))], delimiter=",")
+    ref = np.interp(s["time_s"], f1[:, 0], f1[:, 1])
+    late = s["time_s"] > 0.05
+    assert np.all(front[late] <= ref[late] + 0.003), (front[late] - ref[late]).max()
+    assert s["solid_com_x_m"][-1] - s["solid_com_x_m"][0] > 2e-3       # beads carried downstream
+    assert s["solid_max_speed_m_s"].max() > 0.1
+    assert summary["max_exchange_residual"] < 1e-12
+    assert os.path.exists(tmp_path / "two_phase" / "two_phase_front.png")
+
+
+def test_coupled_resume_is_bit_for_bit(tmp_path):
+    """A coupled run (beads + a bonded structure + fluid) resumed from a mid-run checkpoint ends
+    in the same state, with the same CSV rows, as the uninterrupted run."""
+    over = ["time.end=0.012", "output.checkpoint_every=0.006", "output.every=0.006", "output.snapshots=[]",
+            "dem_structures[0].tensile_strength=5.0e3", "dem_structures[0].shear_strength=1.0e4"]
+    full, _ = run("fpsi_failure_2d.yaml", tmp_path / "full", over)
+    ckpts = sorted(glob.glob(str(tmp_path / "full" / "checkpoints" / "checkpoint_*.h5")))
+    mid = [c for c in ckpts if 0 < int(os.path.basename(c)[11:19]) < full.step][0]
+    scene = load_scene(case("fpsi_failure_2d.yaml"), over + ["output.progress=false"])
+    import shutil
+    shutil.copytree(tmp_path / "full", tmp_path / "resumed")
+    res = make_run(scene, str(tmp_path / "resumed"), quiet=True)
+    res.restore(mid.replace(str(tmp_path / "full"), str(tmp_path / "resumed")))
+    res.execute(fresh=False)
+    a, b = full.solver.fluid, res.solver.fluid
+    order_a, order_b = np.argsort(a.id), np.argsort(b.id)
+    assert np.array_equal(a.x[order_a], b.x[order_b]) and np.array_equal(a.v[order_a], b.v[order_b])
+    sa, sb = full.adapter.state(), res.adapter.state()
+    assert np.array_equal(sa.x[np.argsort(sa.id)], sb.x[np.argsort(sb.id)])
+    for name in ("coupling_series.csv", "breaks.csv", "dem_series.csv"):
+        pa, pb = tmp_path / "full" / name, tmp_path / "resumed" / name
+        if os.path.exists(pa):
+            assert open(pa).read() == open(pb).read(), name
+    assert json.load(open(tmp_path / "resumed" / "summary.json"))["status"] == "completed"
