@@ -8,7 +8,10 @@ setup:
 	@$(SETUP)
 
 demo: setup
-	$(PY) -m coupler.cli run cases/dam_break_2d.yaml --out out/demo_dam_break_2d
+	$(PY) -m coupler.cli run cases/fpsi_failure_2d.yaml --out out/demo_fpsi_strong
+	$(PY) -m coupler.cli run cases/fpsi_failure_2d.yaml --out out/demo_fpsi_weak \
+		--set dem_structures[0].tensile_strength=2.0e4 --set dem_structures[0].shear_strength=4.0e4
+	$(PY) -m coupler.cli compare out/demo_fpsi_strong out/demo_fpsi_weak --out out/demo_fpsi_comparison.png
 
 test: setup
 	$(PY) -m pytest -q tests

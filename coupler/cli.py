@@ -74,6 +74,13 @@ def cmd_resume(args):
     return 0
 
 
+def cmd_compare(args):
+    from coupler.compare import compare_runs, describe
+    png = args.out or os.path.join(os.path.dirname(os.path.normpath(args.runs[0])) or ".", "comparison.png")
+    print(describe(compare_runs(args.runs, png), png))
+    return 0
+
+
 def cmd_schema(args):
     from coupler.schema import reference_markdown
     text = reference_markdown()
@@ -105,6 +112,10 @@ def parser():
     s.add_argument("--end", type=float, help="new end time [s]")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(fn=cmd_resume)
+    k = sub.add_parser("compare", help="compare finished runs of a scene (broken bonds over time, first break)")
+    k.add_argument("runs", nargs="+", help="output folders of finished coupled runs")
+    k.add_argument("--out", help="figure path (default: comparison.png beside the first run)")
+    k.set_defaults(fn=cmd_compare)
     d = sub.add_parser("schema", help="print the scene reference (markdown) generated from the schema")
     d.add_argument("--write", metavar="FILE")
     d.set_defaults(fn=cmd_schema)

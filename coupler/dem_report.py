@@ -20,6 +20,10 @@ import numpy as np
 
 
 def _plt():
+    import warnings
+    # Debian's python3-matplotlib (pulled in by yade) sits in the system site beside the venv's:
+    # matplotlib then warns that the 3D projection cannot be imported; sphdem does not use it
+    warnings.filterwarnings("ignore", message="Unable to import Axes3D")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
