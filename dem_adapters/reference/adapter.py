@@ -15,6 +15,7 @@ implicitly (`supports_implicit_drag`).
 """
 import math
 
+import numba
 import numpy as np
 
 from dem_adapters import lattice
@@ -23,6 +24,7 @@ from dem_adapters.reference import packing
 from dem_adapters.reference.engine import FIX_SPIN, FIX_X, FIX_Y, FIX_Z, ReferenceDEM
 
 FIX_BITS = {"x": FIX_X, "y": FIX_Y, "z": FIX_Z, "spin": FIX_SPIN}
+PARTICLES_PER_THREAD = 2000     # advance(): fewer particles per thread than this, fewer threads
 
 
 class ReferenceAdapter(DEMAdapter):
@@ -97,13 +99,19 @@ class ReferenceAdapter(DEMAdapter):
     def state(self):
         p = self.dem.p
         rot = p.w[:, 2:3] if self.dem.dim == 2 else p.w
-        bonds = (p.b_partner >= 0).sum(axis=1).astype(np.int32)
-        i, b = np.nonzero((p.b_partner >= 0) & (p.id[:, None] < p.b_partner))
-        pairs = np.stack([p.id[i], p.b_partner[i, b]], axis=1).astype(np.int32)
+        if p.n and (p.b_partner >= 0).any():
+            bonded = p.b_partner >= 0
+            bonds = bonded.sum(axis=1).astype(np.int32)
+            i, b = np.nonzero(bonded & (p.id[:, None] < p.b_partner))
+            pairs = np.stack([p.id[i], p.b_partner[i, b]], axis=1).astype(np.int32)
+            sigma, tau = p.b_sigma[i, b], p.b_tau[i, b]     # fancy indexing: already copies
+        else:                                   # no intact bond: the same (empty) answer, cheaper
+            bonds = np.zeros(p.n, dtype=np.int32)
+            pairs = np.zeros((0, 2), dtype=np.int32)
+            sigma, tau = np.zeros(0), np.zeros(0)
         return DEMState(p.id.copy(), p.x.copy(), p.v.copy(), rot.copy(), p.radius.copy(), p.mass.copy(),
                         p.kind.copy(), bonds, self.dem.take_breaks(), force=p.force.copy(), bond_pairs=pairs,
-                        bond_sigma=p.b_sigma[i, b].copy(), bond_tau=p.b_tau[i, b].copy(),
-                        inertia=p.inertia.copy())
+                        bond_sigma=sigma, bond_tau=tau, inertia=p.inertia.copy())
 
     def worst_overlap(self):
         """(largest overlap / smaller radius, id_a, id_b) over the particle pairs now."""
@@ -116,21 +124,37 @@ class ReferenceAdapter(DEMAdapter):
     def apply_fluid_coupling(self, c):
         p = self.dem.p
         rows = self.dem.index(c.id)
-        p.f_fluid[:] = 0.0
-        p.beta[:] = 0.0
-        p.u_fluid[:] = 0.0
+        if rows.size != p.n:                    # ids are unique: with all n of them every row is written
+            p.f_fluid[:] = 0.0
+            p.beta[:] = 0.0
+            p.u_fluid[:] = 0.0
         p.f_fluid[rows] = c.force
         p.beta[rows] = c.beta
         p.u_fluid[rows] = c.u_fluid
         # c.torque is not applied: the paper's fluid forces act at the particle centre
 
     def advance(self, dt, n_sub):
+        """n_sub leapfrog sub-steps of dt / n_sub; returns (ids, impulse from the fluid).  Runs on
+        fewer threads for small particle counts (one per PARTICLES_PER_THREAD): a parallel region
+        over a few hundred particles costs more than it saves, and on a busy host each launch
+        waits for a core (measured on the two-phase dam break, 180 discs, 2 threads on a loaded
+        2-core machine: 450 us per sub-step vs 70 us on one).  The loops' sums are taken in a
+        fixed order, so the result does not depend on the thread count."""
         p = self.dem.p
         p.impulse[:] = 0.0
         h = dt / n_sub
-        for _ in range(n_sub):
-            self._place_loads(self.dem.t)
-            self.dem.step(h)
+        threads = numba.get_num_threads()
+        use = max(1, min(threads, p.n // PARTICLES_PER_THREAD))
+        if use != threads:
+            numba.set_num_threads(use)
+        try:
+            for _ in range(n_sub):
+                if self.loads:
+                    self._place_loads(self.dem.t)
+                self.dem.step(h)
+        finally:
+            if use != threads:
+                numba.set_num_threads(threads)
         return p.id.copy(), p.impulse.copy()
 
     def move_walls(self, t):

@@ -27,7 +27,7 @@ import numpy as np
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops, neighbours
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
-from sph.boundaries import Fixed, make_motion
+from sph.boundaries import Fixed, Linear, make_motion
 from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet
 
@@ -109,6 +109,7 @@ class Walls:
         self.length = np.zeros((0, 2))
         self.v = np.zeros((0, 3))
         self.mu = np.zeros(0)
+        self._moving = None          # (rows of the linear walls, their u, start, stop; other moving walls)
 
     def add(self, name, centre, axis1, half1, axis2=None, half2=0.0, mu=math.inf, motion=None):
         c = np.zeros(3)
@@ -130,14 +131,37 @@ class Walls:
         self.length = np.vstack([self.length, [min(half1, big), min(half2, big)]])
         self.v = np.vstack([self.v, np.zeros(3)])
         self.mu = np.append(self.mu, mu)
+        self._moving = None
+
+    def _moving_walls(self):
+        """The moving walls, split once per wall set (place runs at every sub-step): the rows,
+        velocities [m/s], start and stop times [s] of the linear ones, and the other moving ones."""
+        rows, other = [], []
+        for k, m in enumerate(self.motions):
+            if type(m) is Linear:
+                rows.append(k)
+            elif type(m) is not Fixed:
+                other.append((k, m))
+        lin = [self.motions[k] for k in rows]
+        u = np.array([m.u for m in lin], float).reshape(len(rows), self.dim)
+        start = np.array([m.start for m in lin], float)
+        stop = np.array([m.stop for m in lin], float)
+        self._moving = (np.array(rows, dtype=np.int64), u, start, stop, other)
+        return self._moving
 
     def place(self, t):
-        """Centres and velocities of the moving walls at time t (fixed walls never change)."""
-        for k, m in enumerate(self.motions):
-            if type(m) is Fixed:
-                continue
-            self.o[k, :self.dim] = self.o0[k, :self.dim] + m.displacement(t)
-            self.v[k, :self.dim] = m.velocity(t)
+        """Centres and velocities of the moving walls at time t (fixed walls never change).  The
+        linear walls in one array expression, the same arithmetic as Linear.displacement and
+        .velocity (u (min(max(t, start), stop) - start); u while start <= t < stop, else 0)."""
+        rows, u, start, stop, other = self._moving or self._moving_walls()
+        d = self.dim
+        if rows.size:
+            s = np.minimum(np.maximum(t, start), stop) - start
+            self.o[rows, :d] = self.o0[rows, :d] + u * s[:, None]
+            self.v[rows, :d] = np.where(((start <= t) & (t < stop))[:, None], u, 0.0)
+        for k, m in other:
+            self.o[k, :d] = self.o0[k, :d] + m.displacement(t)
+            self.v[k, :d] = m.velocity(t)
 
 
 class ReferenceDEM:
@@ -308,6 +332,8 @@ class ReferenceDEM:
         self._bonded = bool((p.b_partner >= 0).any())
         self._g = np.zeros(3)
         self._g[:self.dim] = self.gravity
+        self._gd = self._g[:self.dim]
+        self._bounds = np.empty(0, dtype=np.int64)
         self.walls.place(self.t)
         self._wall_n = self._wall_normals()
         self._ready = True
@@ -343,7 +369,10 @@ class ReferenceDEM:
         if self._wall_n.shape[0] != w.o.shape[0]:      # walls added since the last preparation
             self._wall_n = self._wall_normals()
             self._near_wall[:] = 1                      # every particle checks them until the next build
-        bounds = np.empty(numba.get_num_threads() + 1, dtype=np.int64)
+        nt = numba.get_num_threads()
+        bounds = self._bounds
+        if bounds.size != nt + 1:                       # scratch of the per-thread slab groups
+            bounds = self._bounds = np.empty(nt + 1, dtype=np.int64)
         n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
                                       nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
                                       p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
@@ -383,7 +412,7 @@ class ReferenceDEM:
             self.check_dt(dt)
             self._dt_checked = dt
         p = self.p
-        moved = loops.kick_drift(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim],
+        moved = loops.kick_drift(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd,
                                  p.f_fluid, p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2,
                                  self.local_damping, p.x, dt, p.x_list, self.nlist.half_skin())
         self.t += dt
@@ -394,7 +423,7 @@ class ReferenceDEM:
         elif moved:
             self._build_list(p.x)
         self.forces(dt)
-        loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._g[:self.dim], p.f_fluid,
+        loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd, p.f_fluid,
                    p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
 
     def resort(self, rebuild=True):
