@@ -144,7 +144,9 @@ def test_terminal_velocity_2d_mu001(tmp_path):
 
 @pytest.mark.validate
 def test_terminal_velocity_2d_water(tmp_path):
-    """2D disc in water (μ = 1e-3 Pa s, Re ≈ 250, m/γ = 0.054 s): a taller box (0.1 m of fluid), 0.45 s."""
+    """2D disc in water (μ = 1e-3 Pa s, Re ≈ 250, m/γ = 0.051 s): a taller box (0.1 m of fluid), 0.45 s.
+    Measured: slip 0.10070 m/s vs the drag law at ε_p = 0.946: 0.09949 m/s (1.012); disc velocity
+    0.09751 m/s (0.980); 0.10685 m/s at ε = 1 (case5 table)."""
     box = ["fluid_blocks[0].max=[0.0195,0.1]", "walls[0].max=[0.0195,0.105]", "domain.max=[0.026,0.11]",
            "dem_particles[0].positions=[[0.00975,0.088]]", "fluid.viscosity=0.001", "coupling.buoyancy=archimedes",
            "fluid.max_velocity=1.0"]
@@ -155,7 +157,9 @@ def test_terminal_velocity_2d_water(tmp_path):
 @pytest.mark.validate
 @pytest.mark.parametrize("mu,t_end", [(0.01, 0.25), (0.001, 0.45)])
 def test_terminal_velocity_3d(tmp_path, mu, t_end):
-    """3D sphere (cases/sedimentation_3d.yaml), μ = 0.01 and water; water in a box 0.1 m tall."""
+    """3D sphere (cases/sedimentation_3d.yaml), μ = 0.01 and water; water in a box 0.1 m tall.
+    Measured at μ = 0.01: slip 0.04580 m/s vs the drag law at ε_p = 0.981: 0.04534 m/s (1.010);
+    sphere velocity 0.04344 m/s (0.958)."""
     tall = ["fluid_blocks[0].max=[0.02,0.02,0.1]", "walls[0].max=[0.02,0.02,0.105]", "domain.max=[0.028,0.028,0.11]",
             "dem_particles[0].positions=[[0.01,0.01,0.088]]"] if mu < 0.005 else []
     res = settle(CASE_3D, tall + [f"fluid.viscosity={mu}", "fluid.max_velocity=1.0"], t_end, tmp_path)
