@@ -27,7 +27,7 @@ import numpy as np
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops, neighbours
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
-from sph.boundaries import Fixed, Linear, make_motion
+from sph.boundaries import Fixed, make_motion
 from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet
 
@@ -109,7 +109,6 @@ class Walls:
         self.length = np.zeros((0, 2))
         self.v = np.zeros((0, 3))
         self.mu = np.zeros(0)
-        self._moving = None          # (rows of the linear walls, their u, start, stop; other moving walls)
 
     def add(self, name, centre, axis1, half1, axis2=None, half2=0.0, mu=math.inf, motion=None):
         c = np.zeros(3)
@@ -131,37 +130,14 @@ class Walls:
         self.length = np.vstack([self.length, [min(half1, big), min(half2, big)]])
         self.v = np.vstack([self.v, np.zeros(3)])
         self.mu = np.append(self.mu, mu)
-        self._moving = None
-
-    def _moving_walls(self):
-        """The moving walls, split once per wall set (place runs at every sub-step): the rows,
-        velocities [m/s], start and stop times [s] of the linear ones, and the other moving ones."""
-        rows, other = [], []
-        for k, m in enumerate(self.motions):
-            if type(m) is Linear:
-                rows.append(k)
-            elif type(m) is not Fixed:
-                other.append((k, m))
-        lin = [self.motions[k] for k in rows]
-        u = np.array([m.u for m in lin], float).reshape(len(rows), self.dim)
-        start = np.array([m.start for m in lin], float)
-        stop = np.array([m.stop for m in lin], float)
-        self._moving = (np.array(rows, dtype=np.int64), u, start, stop, other)
-        return self._moving
 
     def place(self, t):
-        """Centres and velocities of the moving walls at time t (fixed walls never change).  The
-        linear walls in one array expression, the same arithmetic as Linear.displacement and
-        .velocity (u (min(max(t, start), stop) - start); u while start <= t < stop, else 0)."""
-        rows, u, start, stop, other = self._moving or self._moving_walls()
-        d = self.dim
-        if rows.size:
-            s = np.minimum(np.maximum(t, start), stop) - start
-            self.o[rows, :d] = self.o0[rows, :d] + u * s[:, None]
-            self.v[rows, :d] = np.where(((start <= t) & (t < stop))[:, None], u, 0.0)
-        for k, m in other:
-            self.o[k, :d] = self.o0[k, :d] + m.displacement(t)
-            self.v[k, :d] = m.velocity(t)
+        """Centres and velocities of the moving walls at time t (fixed walls never change)."""
+        for k, m in enumerate(self.motions):
+            if type(m) is Fixed:
+                continue
+            self.o[k, :self.dim] = self.o0[k, :self.dim] + m.displacement(t)
+            self.v[k, :self.dim] = m.velocity(t)
 
 
 class ReferenceDEM:
