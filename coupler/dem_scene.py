@@ -249,6 +249,6 @@ def walls_from_sph(scene):
                 e1, e2 = [j for j in range(3) if j != k]
                 entry.update(type="rectangle", centre=c.tolist(), axis1=np.eye(3)[e1].tolist(),
                              axis2=np.eye(3)[e2].tolist(),
-                             half_lengths=[0.5 * (hi[e1] - lo[e1]), 0.5 * (hi[e2] - lo[e2])])
+                             half_lengths=[float(0.5 * (hi[e1] - lo[e1])), float(0.5 * (hi[e2] - lo[e2]))])
             out.append(entry)
     return out

@@ -179,3 +179,13 @@ def test_coupled_resume_is_bit_for_bit(tmp_path):
         if os.path.exists(pa):
             assert open(pa).read() == open(pb).read(), name
     assert json.load(open(tmp_path / "resumed" / "summary.json"))["status"] == "completed"
+
+
+@pytest.mark.validate
+def test_two_phase_dam_break_3d(tmp_path):
+    """The 3D slice: the surge runs out and carries the spheres, exchange exact to round-off."""
+    r, summary = run("two_phase_dam_break_3d.yaml", tmp_path, ["time.end=0.1", "output.snapshots=[]"])
+    s = series(tmp_path)
+    assert s["fluid_front_x_m"][-1] > 0.1
+    assert s["solid_com_x_m"][-1] - s["solid_com_x_m"][0] > 1e-3
+    assert summary["max_exchange_residual"] < 1e-12

@@ -13,8 +13,9 @@ from coupler.driver import Run
 from coupler.scene import load_scene
 
 ALL = sorted(glob.glob(os.path.join(CASES, "*.yaml")))
-DEM_CASES = [p for p in ALL if has_dem(load_scene(p))]
-FLUID_CASES = [p for p in ALL if p not in DEM_CASES]
+COUPLED_CASES = [p for p in ALL if has_dem(load_scene(p)) and load_scene(p)["fluid_blocks"]]
+DEM_CASES = [p for p in ALL if has_dem(load_scene(p)) and p not in COUPLED_CASES]
+FLUID_CASES = [p for p in ALL if p not in DEM_CASES and p not in COUPLED_CASES]
 
 
 def test_there_are_cases():
@@ -22,6 +23,35 @@ def test_there_are_cases():
     assert {"dam_break_2d.yaml", "dam_break_3d.yaml", "static_tank_2d.yaml", "poiseuille_2d.yaml"} <= names
     assert {"dry_collapse_2d.yaml", "dry_collapse_3d.yaml", "cantilever_2d.yaml", "tension_block_2d.yaml",
             "impact_2d.yaml"} <= names
+    assert {"sedimentation_2d.yaml", "sedimentation_3d.yaml", "two_phase_dam_break_2d.yaml", "elastic_gate_2d.yaml",
+            "gate_failure_2d.yaml", "fpsi_failure_2d.yaml", "packed_bed_2d.yaml"} <= names
+
+
+@pytest.mark.parametrize("path", COUPLED_CASES, ids=os.path.basename)
+def test_coupled_case_runs_one_step(path, tmp_path):
+    """One SPH step with the DEM sub-cycled inside: finite state on both sides, the momentum
+    exchange zero to round-off, n_sub >= 1 sub-steps of at most the DEM step."""
+    from coupler.coupled_run import CoupledRun
+    scene = load_scene(path, ["output.progress=false", "report.type=none", "output.snapshots=[]"])
+    run = CoupledRun(scene, str(tmp_path), quiet=True)
+    dt, _, _ = run.solver.next_dt()
+    scene["time"]["end"] = dt
+    run.execute()
+    s, c = run.solver, run.coupling
+    assert s.step_count == 1 and c.steps == 1
+    assert c.n_sub >= 1 and dt / c.n_sub <= run.dem_dt * (1 + 1e-12)
+    st = run.adapter.state()
+    assert np.all(np.isfinite(st.x)) and np.all(np.isfinite(s.fluid.x)) and np.all(np.isfinite(s.fluid.acc))
+    assert c.max_residual < 1e-12
+    assert os.path.isfile(tmp_path / f"{scene['name']}.xdmf")
+
+
+@pytest.mark.parametrize("path", COUPLED_CASES, ids=os.path.basename)
+def test_check_prints_what_a_coupled_scene_implies(path, capsys):
+    assert main(["check", path]) == 0
+    out = capsys.readouterr().out
+    for text in ("fluid +", "dt limits", "DEM (engine", "critical step", "n_sub =", "coupling: drag"):
+        assert text in out
 
 
 @pytest.mark.parametrize("path", DEM_CASES, ids=os.path.basename)
