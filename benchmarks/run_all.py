@@ -14,6 +14,10 @@
    installed from the Debian packages by benchmarks/peers/setup_liggghts.sh / setup_yade.sh
    (apt, root or sudo).  The combined table benchmarks/results/dem_peers.{md,json} gives
    ns/particle-step of sphdem (1 thread), LIGGGHTS and YADE and the ratios peer / sphdem.
+6. Coupled runs (benchmarks/coupled_throughput.py): every fluid + DEM case in cases/, 1 and 2
+   threads: particles (fluid, boundary, DEM), ns/particle-step, the share of the step in the
+   coupling stages (incl. the DEM) and the largest stages; the fluid-only dam break through the
+   driver vs the SPH solver alone (interleaved, median ratio); benchmarks/results/coupled_throughput.{md,json}.
 
 Set SPHDEM_BENCH_SKIP_PEERS=1 to skip the peers (PySPH, LIGGGHTS, YADE; PySPH's first build
 takes several minutes); `--skip-throughput` reuses benchmarks/results/sph_throughput.json;
@@ -107,6 +111,7 @@ def main():
         print("\n".join(lines))
     run([sys.executable, os.path.join(HERE, "dam_break_accuracy.py")], check=True)
     run([sys.executable, os.path.join(HERE, "dem_throughput.py")], check=True)
+    run([sys.executable, os.path.join(HERE, "coupled_throughput.py")], check=True)
     if os.environ.get("SPHDEM_BENCH_SKIP_PEERS") != "1":
         run(["bash", os.path.join(HERE, "peers", "setup_liggghts.sh")], check=True)
         run([sys.executable, os.path.join(HERE, "peers", "liggghts_pile.py")], check=True)
