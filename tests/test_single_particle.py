@@ -159,7 +159,9 @@ def test_terminal_velocity_2d_water(tmp_path):
 def test_terminal_velocity_3d(tmp_path, mu, t_end):
     """3D sphere (cases/sedimentation_3d.yaml), μ = 0.01 and water; water in a box 0.1 m tall.
     Measured at μ = 0.01: slip 0.04580 m/s vs the drag law at ε_p = 0.981: 0.04534 m/s (1.010);
-    sphere velocity 0.04344 m/s (0.958)."""
+    sphere velocity 0.04344 m/s (0.958).  Water: slip 0.10616 m/s vs 0.10425 m/s at ε_p = 0.981
+    (1.018); sphere velocity 0.10637 m/s (1.020).  (make validate: ~34 min for the three on a
+    loaded 2-core machine, most of it the 3D water run.)"""
     tall = ["fluid_blocks[0].max=[0.02,0.02,0.1]", "walls[0].max=[0.02,0.02,0.105]", "domain.max=[0.028,0.028,0.11]",
             "dem_particles[0].positions=[[0.01,0.01,0.088]]"] if mu < 0.005 else []
     res = settle(CASE_3D, tall + [f"fluid.viscosity={mu}", "fluid.max_velocity=1.0"], t_end, tmp_path)
