@@ -125,6 +125,8 @@ class CouplingStep:
             self.lub_cutoff = cp["lubrication_cutoff"] * float(self.d.max())
             self.lub_min_gap = cp["lubrication_min_gap"] * float(self.d.min())
             self.period = solver.grid.period[:self.dim] if np.any(solver.grid.period > 0) else None
+            self.lub_skin = 0.25 * float(self.d.min())
+            self.lub_pairs, self.lub_x0 = None, None
             n = self.free_ids.size
             self.wet = np.zeros(n)
             self.eps_s = np.ones(n)
@@ -244,7 +246,13 @@ class CouplingStep:
                                  self.rho_f, self.mu, self.g3, self.gamma, self.f_explicit)
             self.f_lub[:] = 0.0
             if self.lub is not None:
-                pairs = forces.candidate_pairs(xs, 0.5 * self.d, self.lub_cutoff, self.period)
+                # candidate pairs within cut-off + skin, rebuilt when a solid has moved half the
+                # skin (a Verlet list: the tree search was most of this stage at every step)
+                if self.lub_pairs is None or np.abs(xs - self.lub_x0).max() > 0.5 * self.lub_skin:
+                    self.lub_pairs = forces.candidate_pairs(xs, 0.5 * self.d, self.lub_cutoff + self.lub_skin,
+                                                            self.period)
+                    self.lub_x0 = xs.copy()
+                pairs = self.lub_pairs
                 if pairs.shape[0]:
                     forces.lubrication_forces(pairs, xs, vs, self.d, self.wet, self.mu, self.lub_cutoff,
                                               self.lub_min_gap, self.lub, self.f_lub, self.period)

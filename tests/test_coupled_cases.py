@@ -189,3 +189,42 @@ def test_two_phase_dam_break_3d(tmp_path):
     assert s["fluid_front_x_m"][-1] > 0.1
     assert s["solid_com_x_m"][-1] - s["solid_com_x_m"][0] > 1e-3
     assert summary["max_exchange_residual"] < 1e-12
+
+
+def test_the_step_runs_only_what_the_scene_needs(tmp_path):
+    """Stages that run, by scene: fluid-only → the SPH solver alone (no coupling objects);
+    fluid + structure without free solids → no voidage, sampling or spreading; fluid + free
+    solids without a structure → no structure placement or SPH structure forces."""
+    from coupler.coupled_run import CoupledRun
+    from coupler.driver import Run
+    fluid_only = make_run(load_scene(case("dam_break_2d.yaml")), str(tmp_path / "f"), quiet=True)
+    assert type(fluid_only) is Run and not hasattr(fluid_only, "coupling")
+
+    def one_step(name):
+        r = CoupledRun(load_scene(case(name), ["output.progress=false"]), str(tmp_path / name), quiet=True)
+        dt, _, _ = r.solver.next_dt()
+        r.coupling.advance(dt)
+        r.solver.step(dt)
+        return set(r.coupling.timers.total), set(r.solver.timers.total)
+
+    coupling, sph = one_step("elastic_gate_2d.yaml")               # structure, no free solids
+    assert {"locate", "voidage_interpolation", "fluid_forces", "spread_reaction"}.isdisjoint(coupling)
+    assert {"dem", "structure_placement"} <= coupling and "structure_forces" in sph
+    coupling, sph = one_step("sedimentation_2d.yaml")              # free solid, no structure
+    assert {"locate", "voidage_interpolation", "fluid_forces", "spread_reaction", "dem"} <= coupling
+    assert "structure_placement" not in coupling and "structure_forces" not in sph
+
+
+def test_engine_without_implicit_drag_checks_the_response_time(tmp_path):
+    """Where the engine cannot re-evaluate the drag per sub-step, a particle whose response time
+    m/gamma is below the SPH step stops the run with a diagnosis naming it."""
+    from coupler.coupled_run import CoupledRun
+    from sph.stability import InstabilityError
+    r = CoupledRun(load_scene(case("sedimentation_2d.yaml"), ["output.progress=false"]), str(tmp_path), quiet=True)
+    c = r.coupling
+    c.implicit = False
+    st = r.adapter.state()
+    c.gamma[:] = st.mass[0] / 1e-4                 # response time 1e-4 s
+    c._check_response_time(5e-5, st)               # above the step: fine
+    with pytest.raises(InstabilityError, match="response time.*solid 0.*supports_implicit_drag"):
+        c._check_response_time(2e-4, st)

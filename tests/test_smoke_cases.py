@@ -35,7 +35,7 @@ def test_coupled_case_runs_one_step(path, tmp_path):
     scene = load_scene(path, ["output.progress=false", "report.type=none", "output.snapshots=[]"])
     run = CoupledRun(scene, str(tmp_path), quiet=True)
     dt, _, _ = run.solver.next_dt()
-    scene["time"]["end"] = dt
+    run.scene["time"]["end"] = dt          # the run's own (resolved) copy of the scene
     run.execute()
     s, c = run.solver, run.coupling
     assert s.step_count == 1 and c.steps == 1
