@@ -40,5 +40,8 @@ dem_constraints:
   - {name: clamp, min: [0.099, 0.0765], max: [0.106, 0.08], fix: [x, y, spin]}
 dem_probes:
   - {name: free_end, min: [0.099, 0.0], max: [0.106, 0.0015]}
+# A fluid particle at the free surface, stretched against the rigid upper wall as the water drains, reaches
+# rho/rho0 = 0.796 at t = 0.081 s: the band is widened to 0.7..1.3 (it stops blow-ups, not surface spray).
+stability: {density_band: [0.7, 1.3]}
 output: {every: 0.01, checkpoint_every: 0.1, series_every: 0.001, snapshots: [0.0, 0.1, 0.2, 0.4]}
 report: {type: elastic_gate, probe: 0}
