@@ -167,7 +167,9 @@ class CoupledRun(DEMRun):
                    "snap_done": self.snap_done, "breaks": self.breaks,
                    "momentum_to_dem": c.momentum_to_dem.tolist(), "momentum_from_fluid": c.momentum_from_fluid.tolist(),
                    "structure_impulse": c.structure_impulse.tolist(), "max_residual": c.max_residual,
-                   "n_sub": c.n_sub, "csv_bytes": output.file_sizes(self._csv_paths())}
+                   "n_sub": c.n_sub, "residual_since_row": self.residual_since_row,
+                   "fluid_inside_max": self.fluid_inside_max, "last_row_t": self.last_row_t,
+                   "csv_bytes": output.file_sizes(self._csv_paths())}
         arrays = dict(s.state_arrays())
         arrays.update(self.adapter.checkpoint())
         if c.struct_v_prev is not None:
@@ -188,6 +190,8 @@ class CoupledRun(DEMRun):
         c.momentum_from_fluid = np.array(sc["momentum_from_fluid"])
         c.structure_impulse = np.array(sc["structure_impulse"])
         c.max_residual, c.n_sub = sc["max_residual"], sc["n_sub"]
+        self.residual_since_row, self.fluid_inside_max = sc["residual_since_row"], sc["fluid_inside_max"]
+        self.last_row_t = sc["last_row_t"]
         self.t, self.step = sc["t"], sc["step"]
         self.frames = [tuple(f) for f in sc["frames"]]
         self.bond_counts = list(sc["bond_counts"])

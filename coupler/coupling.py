@@ -239,6 +239,7 @@ class CouplingStep:
             cell_f = self._fluid_cells()
             tic = self.timers.add("locate", tic)
             self.avg.voidage(f.x, cell_f, xs, self.vol_void, self.cell_s, self.cp["voidage_min"], f.eps)   # 3
+            np.divide(f.rhat, f.eps, out=f.rho)           # ρ = ρ̂/ε at the new voidage (continuity's diffusion)
             self.avg.sample(xs, self.cell_s, f.x, f.v, f.vol, f.eps, f.p, cell_f,
                             self.wet, self.eps_s, self.u_s, self.gradp)
             tic = self.timers.add("voidage_interpolation", tic)
@@ -248,7 +249,8 @@ class CouplingStep:
             if self.lub is not None:
                 # candidate pairs within cut-off + skin, rebuilt when a solid has moved half the
                 # skin (a Verlet list: the tree search was most of this stage at every step)
-                if self.lub_pairs is None or np.abs(xs - self.lub_x0).max() > 0.5 * self.lub_skin:
+                moved = 0.0 if self.lub_pairs is None else float(np.sqrt(((xs - self.lub_x0) ** 2).sum(axis=1)).max())
+                if self.lub_pairs is None or moved > 0.5 * self.lub_skin:
                     self.lub_pairs = forces.candidate_pairs(xs, 0.5 * self.d, self.lub_cutoff + self.lub_skin,
                                                             self.period)
                     self.lub_x0 = xs.copy()

@@ -218,6 +218,22 @@ def _check_coupling(scene):
     if hc != "auto" and hc < h * (1 - 1e-12):
         raise SceneError(f"scene key 'coupling.smoothing_length': got {hc:g} m; it must be at least the SPH h = "
                          f"{h:.4g} m (or 'auto' = h).")
+    hc = h if hc == "auto" else hc
+    lo, hi = scene["domain"]["min"], scene["domain"]["max"]
+    for k, per in enumerate(scene["domain"]["periodic"] or []):
+        if per and hi[k] - lo[k] < 2.5 * 2 * hc:
+            raise SceneError(f"scene key 'coupling.smoothing_length': h_c = {hc:.4g} m needs a periodic axis {k} of at "
+                             f"least 2.5 coupling supports = {5 * hc:.4g} m (the domain has {hi[k] - lo[k]:.4g} m).")
+        held = any(set(c["fix"]) >= set("xyz"[:scene["dim"]]) for c in scene["dem_constraints"])
+        if per and scene["dem_particles"] and not held:
+            raise SceneError(f"scene key 'domain.periodic': the reference DEM has no periodic boundaries, so free "
+                             f"dem_particles cannot cross periodic axis {k}; hold them (dem_constraints) or close "
+                             "the axis with walls.")
+    r_max = max([s_["radius"] for s_ in scene["dem_structures"]] or [0.0])
+    if cp["structure_inside_radius"] * r_max > 2.0 * h:
+        raise SceneError(f"scene key 'coupling.structure_inside_radius': {cp['structure_inside_radius']:g} x the "
+                         f"structure radius {r_max:g} m exceeds the SPH kernel support 2h = {2 * h:.4g} m; allowed "
+                         f"<= {2 * h / r_max:.3g}.")
 
 
 def build_fluid_problem(scene):

@@ -165,10 +165,10 @@ SCHEMA = {
                       choices=["pressure_gradient", "archimedes", "paper_eq25", "none"]),
         "lubrication": F("reynolds", "choice", doc="lubrication between close wet solids: reynolds (eq. 24, "
                          "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=["reynolds", "none"]),
-        "lubrication_cutoff": F(0.1, "float", doc="lubrication acts below this gap, as a fraction of the mean "
-                                "diameter", positive=True),
-        "lubrication_min_gap": F(0.01, "float", doc="the gap in eq. 24 is at least this fraction of the mean "
-                                 "diameter (regularises contact)", positive=True),
+        "lubrication_cutoff": F(0.1, "float", doc="lubrication acts below this gap, as a fraction of the largest "
+                                "solid diameter", positive=True),
+        "lubrication_min_gap": F(0.01, "float", doc="the gap in eq. 24 is at least this fraction of the smallest "
+                                 "solid diameter (regularises contact)", positive=True),
         "smoothing_length": F("auto", "float", "m", "coupling smoothing length h_c of the voidage and the "
                               "interpolation (eqs. 18, 21, 47); 'auto' = the SPH h", positive=True, auto=True),
         "voidage_min": F(0.2, "float", doc="the fluid voidage is clipped to [voidage_min, 1] (eq. 18)", positive=True),

@@ -67,10 +67,10 @@ def difference_from(a0, a1, a2, w, j):
 def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     xw, vw, m_w, start_w, order_w,
                     ncell, periodic, split, row_offsets, half_offsets, parts, slabs, bounds, period, h, f_scale, kdfq,
-                    diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho, eps_f):
+                    diffusion, diff_coef, rho0, b, inv_gamma, g, eta2, drho, eps_f, rho_f):
     """drho[i] = dρ̂_i/dt [kg/(m^d s)]: eq. 42 over fluid and wall neighbours, plus the chosen
     density-diffusion term among fluid particles (vol_f = m/ρ̂, precomputed).  The diffusion
-    smooths the fluid density ρ = ρ̂/ε (eps_f = ε), entering dρ̂_i/dt as ε_i D_i: diffusing ρ̂
+    smooths the fluid density ρ = ρ̂/ε (rho_f, eps_f = ε), entering dρ̂_i/dt as ε_i D_i: diffusing ρ̂
     itself would fill the dip ε ρ0 that solids make in ρ̂ and raise the pressure next to them
     (measured: fluid pushed out of a ring h_c wide around a settling disc).  With ε = 1 this is
     the plain term, bit for bit.
@@ -99,7 +99,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                     vi0, vi1, vi2 = position(vf, i)
                     rhat_i = rhat_f[i]
                     eps_i = eps_f[i]
-                    rho_i = rhat_i / eps_i
+                    rho_i = rho_f[i]
                     m_i = m_f[i]
                     vol_i = vol_f[i]
                     q0, q1, ql = cell_coords(ci, ncell)
@@ -117,7 +117,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                             div = fij * (u0 * d0 + u1 * d1 + u2 * d2)
                             gx = g0 * d0 + g1 * d1 + g2 * d2
                             fr2 = fij * r2
-                            rho_j = rhat_f[j] / eps_f[j]
+                            rho_j = rho_f[j]
                             acc += continuity_pair(m_f[j], div) + eps_i * diffusion(
                                 rho_i, rho_j, vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
                             drho[j] += continuity_pair(m_i, div) + eps_f[j] * diffusion(

@@ -323,7 +323,7 @@ class FluidSolver:
                               self.cell_f.order, w.x, w.v, w.m, self.cell_w.start,
                               self.cell_w.order, *self._grid_args(), cfg.h,
                               k.f_scale, k.dfq, self.diffusion, self.diff_coef, cfg.rho0, cfg.b,
-                              1.0 / cfg.gamma, self.g3, self.eta2, f.drho, f.eps)
+                              1.0 / cfg.gamma, self.g3, self.eta2, f.drho, f.eps, f.rho)
         self.timers.add("continuity", time.perf_counter() - tic)
 
     # ------------------------------------------------------------------ time step
