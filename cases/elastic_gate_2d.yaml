@@ -8,9 +8,11 @@
 # and nu = 0.3 (the shear share; for a gate 16 times longer than thick, shear adds ~1% to the deflection).
 # Bonds do not break here (strengths far above the stresses).  Reported: the free end's horizontal and
 # vertical displacement vs time (gate_displacement.csv/png), the peak and when it happens.
+# Measured (dx = 1 mm): the free end peaks at 0.043 m horizontally (0.016 m vertically) at t = 0.125 s and is back
+# to 0.032 m (0.75 of the peak) at 0.3 s.  (The tank walls reach 0.29 m: the jet splashes up the far wall.)
 name: elastic_gate_2d
 dim: 2
-domain: {min: [-0.006, -0.006], max: [0.30, 0.16]}
+domain: {min: [-0.006, -0.006], max: [0.30, 0.30]}
 time: {end: 0.4}
 fluid: {density: 1000.0, viscosity: 1.0e-3}
 sph:
@@ -21,7 +23,7 @@ sph:
 fluid_blocks:
   - {name: water, min: [0.0, 0.0], max: [0.1, 0.14]}
 walls:
-  - {name: tank, type: tank, min: [0.0, 0.0], max: [0.294, 0.155], open: [y+]}
+  - {name: tank, type: tank, min: [0.0, 0.0], max: [0.294, 0.29], open: [y+]}
   - {name: upper_wall, type: slab, min: [0.1, 0.079], max: [0.105, 0.155]}
 dem: {dt: auto, dt_factor: 0.5}
 dem_structures:
