@@ -1,7 +1,8 @@
 # Gate failure (PAPER.md §7, fluid-structure with fracture): a dam-break surge (water column 0.05 m wide,
 # 0.1 m high, released at t = 0) runs 0.1 m along the floor and strikes a bottom-fixed elastic gate 4 mm
 # thick and 40 mm high at x = 0.15 m, made of bonded discs (R = 0.5 mm, rho = 1100 kg/m^3, E = 5 MPa,
-# nu = 0.3) that can fail (tensile strength 0.1 MPa, shear strength 0.2 MPa; a choice: the paper gives none).
+# nu = 0.3) that can fail (tensile strength 50 kPa, shear strength 100 kPa; a choice: the paper gives none;
+# with 0.1 MPa nothing broke: the largest bond stress in the frames was 79 kPa, at t = 0.17 s).
 # The bottom row is held.  Reported: broken bonds vs time, time and height of the first breaks (the base,
 # where the bending moment is largest), snapshots.
 name: gate_failure_2d
@@ -27,8 +28,8 @@ dem_structures:
     density: 1100.0
     youngs_modulus: 5.0e6
     poisson: 0.3
-    tensile_strength: 1.0e5
-    shear_strength: 2.0e5
+    tensile_strength: 5.0e4
+    shear_strength: 1.0e5
     damping_normal: 0.1
     damping_shear: 0.1
 dem_constraints:
