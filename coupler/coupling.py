@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+from coupler import forces
+from coupler.interpolation import Averaging, apply_velocity_change
 from dem_adapters.base import FREE, STRUCTURE, FluidCoupling
 from sph.cell_list import CellList, Grid
 from sph.kernels import Kernel
@@ -71,8 +73,6 @@ class CouplingStep:
     per-step |ΣJ + Σ m Δv| / |ΣJ|), `n_sub` (last sub-step count), `timers`."""
 
     def __init__(self, scene, solver, adapter, dem_dt, structure_block=None):
-        from coupler import forces
-        from coupler.interpolation import Averaging
         self.scene, self.solver, self.dem = scene, solver, adapter
         self.dim = scene["dim"]
         cp = scene["coupling"]
@@ -146,6 +146,7 @@ class CouplingStep:
         self.index_of[self.coupling_ids] = np.arange(nc)
         self.struct_v_prev = None
         self.breaks = []
+        self._row_cache = None
 
     # ------------------------------------------------------------------ pieces
     def _fluid_cells(self):
@@ -166,12 +167,24 @@ class CouplingStep:
             f.m *= f.eps
         self.solver.evaluate()
 
-    @staticmethod
-    def _rows(st, ids, a):
+    def _rows_of(self, engine_ids, ids):
+        """Rows of `ids` (self.free_ids or self.struct_ids) in arrays aligned with `engine_ids`
+        (the engine's current order).  Kept until the engine re-orders its particles (checked
+        by comparing the ids: cheaper than building the map at every call)."""
+        cache = self._row_cache
+        if cache is None or not np.array_equal(cache[0], engine_ids):
+            pos = np.empty(engine_ids.max() + 1, dtype=np.int64)
+            pos[engine_ids] = np.arange(engine_ids.size)
+            cache = self._row_cache = (engine_ids.copy(), pos[self.free_ids], pos[self.struct_ids])
+        if ids is self.free_ids:
+            return cache[1]
+        if ids is self.struct_ids:
+            return cache[2]
+        raise ValueError("rows are kept for the free and the structure ids only")
+
+    def _rows(self, st, ids, a):
         """a (aligned with st.id) re-ordered to follow `ids`."""
-        pos = np.empty(st.id.max() + 1, dtype=np.int64)
-        pos[st.id] = np.arange(st.id.size)
-        return a[pos[ids]]
+        return a[self._rows_of(st.id, ids)]
 
     def state(self):
         """dem.state(), keeping its bond breaks for the driver (take_breaks)."""
@@ -200,8 +213,8 @@ class CouplingStep:
             st = self.state()
             xs = self._wrap(self._rows(st, self.free_ids, st.x))
             self.cell_s.update(xs)
-            self.avg.voidage(self.solver.fluid.x, self._fluid_cells(), xs, self.vol_void, self.cell_s,
-                             self.cp["voidage_min"], self.solver.fluid.eps)
+            self.avg.find_pairs(xs, self.cell_s, self.solver.fluid.x, self._fluid_cells())
+            self.avg.voidage(self.vol_void, self.cp["voidage_min"], self.solver.fluid.eps)
 
     def place_structure(self, st=None, dt=0.0):
         """Structure particles into the SPH sums at the DEM's current x, v (a from the change of v)."""
@@ -227,21 +240,21 @@ class CouplingStep:
     # ------------------------------------------------------------------ the step
     def advance(self, dt):
         """One coupled step of dt [s] (module docstring, points 1-7)."""
-        from coupler import forces
         s, f = self.solver, self.solver.fluid
         tic = time.perf_counter()
         st = self.state()                                                        # 1
         tic = self.timers.add("dem_state", tic)
         if self.has_free:
-            xs = self._wrap(self._rows(st, self.free_ids, st.x))
-            vs = self._rows(st, self.free_ids, st.v)
+            rows = self._rows_of(st.id, self.free_ids)
+            xs = self._wrap(st.x[rows])
+            vs = st.v[rows]
             self.cell_s.update(xs)                                               # 2
             cell_f = self._fluid_cells()
+            self.avg.find_pairs(xs, self.cell_s, f.x, cell_f)       # the solid–fluid pairs of this step
             tic = self.timers.add("locate", tic)
-            self.avg.voidage(f.x, cell_f, xs, self.vol_void, self.cell_s, self.cp["voidage_min"], f.eps)   # 3
+            self.avg.voidage(self.vol_void, self.cp["voidage_min"], f.eps)                    # 3
             np.divide(f.rhat, f.eps, out=f.rho)           # ρ = ρ̂/ε at the new voidage (continuity's diffusion)
-            self.avg.sample(xs, self.cell_s, f.x, f.v, f.vol, f.eps, f.p, cell_f,
-                            self.wet, self.eps_s, self.u_s, self.gradp)
+            self.avg.sample(xs, f.x, f.v, f.vol, f.eps, f.p, self.wet, self.eps_s, self.u_s, self.gradp)
             tic = self.timers.add("voidage_interpolation", tic)
             self.particle_forces(None, None, self.eps_s, self.u_s, vs, self.gradp, self.wet, self.d, self.vol_force,   # 4
                                  self.rho_f, self.mu, self.g3, self.gamma, self.f_explicit)
@@ -249,7 +262,7 @@ class CouplingStep:
             if self.lub is not None:
                 # candidate pairs within cut-off + skin, rebuilt when a solid has moved half the
                 # skin (a Verlet list: the tree search was most of this stage at every step)
-                moved = 0.0 if self.lub_pairs is None else float(np.sqrt(((xs - self.lub_x0) ** 2).sum(axis=1)).max())
+                moved = 0.0 if self.lub_pairs is None else forces.max_displacement(xs, self.lub_x0)
                 if self.lub_pairs is None or moved > 0.5 * self.lub_skin:
                     self.lub_pairs = forces.candidate_pairs(xs, 0.5 * self.d, self.lub_cutoff + self.lub_skin,
                                                             self.period)
@@ -276,17 +289,10 @@ class CouplingStep:
         ids, impulse = self.dem.advance(dt, self.n_sub)
         tic = self.timers.add("dem", tic)
         if self.has_free:                                                        # 6
-            pos = np.empty(ids.max() + 1, dtype=np.int64)
-            pos[ids] = np.arange(ids.size)
-            j_free = impulse[pos[self.free_ids]] - dt * self.f_lub
-            self.avg.spread(f.x, cell_f, f.m, f.vol, xs, self.cell_s, j_free, self.wet, self.dv)
-            f.v += self.dv
-            to_dem = j_free.sum(axis=0)
-            from_fluid = (f.m[:, None] * self.dv).sum(axis=0)
-            self.momentum_to_dem += to_dem
-            self.momentum_from_fluid += from_fluid
-            scale = float(np.abs(j_free).sum())
-            self.last_residual = float(np.abs(to_dem + from_fluid).max()) / scale if scale > 0.0 else 0.0
+            j_free = impulse[self._rows_of(ids, self.free_ids)] - dt * self.f_lub
+            self.avg.spread(f.m, f.vol, j_free, self.wet, self.dv)
+            self.last_residual = apply_velocity_change(f.v, self.dv, f.m, j_free, self.momentum_to_dem,
+                                                       self.momentum_from_fluid)
             self.max_residual = max(self.max_residual, self.last_residual)
             tic = self.timers.add("spread_reaction", tic)
         if self.has_structure:                                                   # 7

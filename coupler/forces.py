@@ -21,7 +21,7 @@ import math
 import numba
 import numpy as np
 
-from sph.jit import driver, kernel
+from sph.jit import driver, kernel, serial
 from sph.pair_loops import position, separation_from
 
 
@@ -229,6 +229,18 @@ def lubrication_forces(pairs, x, v, d, wet, mu, gap_cutoff, gap_min, lub, out_fo
 
 
 # ----------------------------------------------------------------------------- Python helpers
+@serial
+def max_displacement(x, x0):
+    """max_i |x_i − x0_i| [m] (the lubrication pair list's rebuild test)."""
+    worst = 0.0
+    for i in range(x.shape[0]):
+        r2 = 0.0
+        for k in range(x.shape[1]):
+            r2 += (x[i, k] - x0[i, k]) ** 2
+        worst = max(worst, r2)
+    return math.sqrt(worst)
+
+
 def _choose(registry, name, role):
     if name not in registry:
         raise ValueError(f"unknown {role} law {name!r}; valid: {', '.join(sorted(registry))}")

@@ -184,3 +184,31 @@ def test_checkpoint_resume_is_bit_for_bit_with_contacts_and_bonds():
     for name, arr in a.dem.p.arrays().items():
         np.testing.assert_array_equal(arr, ref[name], err_msg=name)
     assert [(b.id_a, b.id_b, b.mode) for b in a.dem.breaks] == ref_breaks
+
+
+def test_compiled_substeps_equal_single_steps_bit_for_bit():
+    """ReferenceDEM.advance(dt, n) (the sub-steps in one compiled loop, back to Python only for
+    list rebuilds, re-sorts, critical-step checks and bond breaks) equals n calls of step(dt) to
+    the last bit: an impact on a weak block under gravity, on a floor, pushed by a wall in
+    linear motion, so every return path is taken (bonds break in both modes, the list is
+    rebuilt and re-sorted)."""
+    def build():
+        dem = ReferenceDEM(2, [-0.03, -0.03], [0.06, 0.05], gravity=[0.0, -9.81])
+        build_bonded_block_2d(dem, [0.0, 0.0], [0.02, 0.02], R, RHO, E, NU, 1e3, 1e3)
+        kn = dem.p.kn[0]
+        dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])
+        dem.walls.add("floor", [0.0, -R], [1.0, 0.0], math.inf)
+        dem.walls.add("piston", [0.0225, 0.01], [0.0, 1.0], 0.02,
+                      motion={"type": "linear", "velocity": [-0.05, 0.0], "start": 0.002})
+        return dem
+    a, b = build(), build()
+    dt = 0.3 * a.critical_dt()
+    for _ in range(60):
+        a.advance(dt, 50)
+        for _ in range(50):
+            b.step(dt)
+    assert a.step_count == b.step_count == 3000 and a.t == b.t
+    assert a.break_counts["tension"] > 0 and a.break_counts["shear"] > 0
+    assert a.breaks == b.breaks
+    for name in a.p.specs:
+        np.testing.assert_array_equal(getattr(a.p, name), getattr(b.p, name), err_msg=name)

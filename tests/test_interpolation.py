@@ -1,5 +1,5 @@
-"""Local averaging between fluid and solid particles (coupler/interpolation.py): the cell-list
-drivers equal an all-pairs numpy reference, and the averages have the properties the coupling
+"""Local averaging between fluid and solid particles (coupler/interpolation.py): the sums over
+the cell-list pair list equal an all-pairs numpy reference, and the averages have the properties the coupling
 relies on — voidage 1 − φ inside a uniform solid fraction, Shepard exactness for linear fields at
 symmetric points, a normalised pressure gradient exact for linear fields, and momentum
 conservation of the impulse spreading."""
@@ -31,13 +31,14 @@ def run_all(avg, xf, vf, vol_f, m_f, eps_min, xs, vol_s, p_f, J_s):
     """Every driver once: (eps_f, wet, eps_s, u_s, gradp, dv_f)."""
     dim = xf.shape[1]
     cf, cs = cells(avg.grid, xf), cells(avg.grid, xs)
-    eps_f = np.empty(xf.shape[0])
-    avg.voidage(xf, cf, xs, vol_s, cs, eps_min, eps_f)
+    eps_f = np.full(xf.shape[0], np.nan)
+    avg.find_pairs(xs, cs, xf, cf)
+    avg.voidage(vol_s, eps_min, eps_f)
     ns = xs.shape[0]
     wet, eps_s, u_s, gp = np.empty(ns), np.empty(ns), np.empty((ns, dim)), np.empty((ns, dim))
-    avg.sample(xs, cs, xf, vf, vol_f, eps_f, p_f, cf, wet, eps_s, u_s, gp)
+    avg.sample(xs, xf, vf, vol_f, eps_f, p_f, wet, eps_s, u_s, gp)
     dv = np.full(xf.shape, np.nan)
-    avg.spread(xf, cf, m_f, vol_f, xs, cs, J_s, wet, dv)
+    avg.spread(m_f, vol_f, J_s, wet, dv)
     return eps_f, wet, eps_s, u_s, gp, dv
 
 
@@ -157,11 +158,13 @@ def test_voidage_of_a_uniform_solid_fraction(dim):
     eps = np.empty(xf.shape[0])
     for phi in (0.3, 0.55):
         xs, vol_s = solid_lattice(dim, lo, shi, ds, phi)
-        avg.voidage(xf, cells(grid, xf), xs, vol_s, cells(grid, xs), 0.05, eps)
+        avg.find_pairs(xs, cells(grid, xs), xf, cells(grid, xf))
+        avg.voidage(vol_s, 0.05, eps)
         np.testing.assert_allclose(eps[inside], 1 - phi, rtol=0.01)
         assert np.all(eps[outside] == 1.0)
     xs, vol_s = solid_lattice(dim, lo, shi, ds, 0.8)
-    avg.voidage(xf, cells(grid, xf), xs, vol_s, cells(grid, xs), 0.35, eps)
+    avg.find_pairs(xs, cells(grid, xs), xf, cells(grid, xf))
+    avg.voidage(vol_s, 0.35, eps)
     assert np.all(eps[inside] == 0.35)
 
 
@@ -180,8 +183,8 @@ def sample(avg, xs, xf, vf, vol_f, p_f):
     dim = xf.shape[1]
     ns = xs.shape[0]
     wet, eps_s, u_s, gp = np.empty(ns), np.empty(ns), np.empty((ns, dim)), np.empty((ns, dim))
-    avg.sample(xs, cells(avg.grid, xs), xf, vf, vol_f, np.full(xf.shape[0], 0.7), p_f, cells(avg.grid, xf),
-               wet, eps_s, u_s, gp)
+    avg.find_pairs(xs, cells(avg.grid, xs), xf, cells(avg.grid, xf))
+    avg.sample(xs, xf, vf, vol_f, np.full(xf.shape[0], 0.7), p_f, wet, eps_s, u_s, gp)
     return wet, eps_s, u_s, gp
 
 

@@ -99,7 +99,7 @@ class ReferenceAdapter(DEMAdapter):
     def state(self):
         p = self.dem.p
         rot = p.w[:, 2:3] if self.dem.dim == 2 else p.w
-        if p.n and (p.b_partner >= 0).any():
+        if p.n and getattr(self.dem, "_bonded", True) and (p.b_partner >= 0).any():
             bonded = p.b_partner >= 0
             bonds = bonded.sum(axis=1).astype(np.int32)
             i, b = np.nonzero(bonded & (p.id[:, None] < p.b_partner))
@@ -147,12 +147,16 @@ class ReferenceAdapter(DEMAdapter):
         use = max(1, min(threads, p.n // PARTICLES_PER_THREAD))
         if use != threads:
             numba.set_num_threads(use)
+        self.dem.threads = use                  # the sub-steps need not ask numba again
         try:
-            for _ in range(n_sub):
-                if self.loads:
+            if self.loads:
+                for _ in range(n_sub):
                     self._place_loads(self.dem.t)
-                self.dem.step(h)
+                    self.dem.step(h)
+            else:
+                self.dem.advance(h, n_sub)
         finally:
+            self.dem.threads = None
             if use != threads:
                 numba.set_num_threads(threads)
         return p.id.copy(), p.impulse.copy()

@@ -27,7 +27,7 @@ import numpy as np
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
 from dem_adapters.reference import loops, neighbours
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
-from sph.boundaries import Fixed, make_motion
+from sph.boundaries import Fixed, Linear, make_motion
 from sph.cell_list import CellList
 from sph.particles import ArraySpec, ParticleSet
 
@@ -131,13 +131,33 @@ class Walls:
         self.v = np.vstack([self.v, np.zeros(3)])
         self.mu = np.append(self.mu, mu)
 
+    def _motion_groups(self):
+        """(rows, u, start, stop) of the walls with linear motion, stacked so `place` moves them
+        in one compiled call (it runs at every DEM sub-step), and the rows of other moving
+        walls; rebuilt when walls are added."""
+        if getattr(self, "_groups_for", -1) != len(self.motions):
+            lin = [k for k, m in enumerate(self.motions) if type(m) is Linear]
+            other = [k for k, m in enumerate(self.motions) if type(m) not in (Fixed, Linear)]
+            ms = [self.motions[k] for k in lin]
+            self._groups = (np.array(lin, dtype=np.int64),
+                            np.array([m.u for m in ms], float).reshape(len(lin), self.dim),
+                            np.array([m.start for m in ms], float), np.array([m.stop for m in ms], float), other)
+            self._groups_for = len(self.motions)
+        return self._groups
+
     def place(self, t):
-        """Centres and velocities of the moving walls at time t (fixed walls never change)."""
-        for k, m in enumerate(self.motions):
-            if type(m) is Fixed:
-                continue
-            self.o[k, :self.dim] = self.o0[k, :self.dim] + m.displacement(t)
-            self.v[k, :self.dim] = m.velocity(t)
+        """Centres and velocities of the moving walls at time t (fixed walls never change);
+        linear motions as in sph.boundaries.Linear, all in one compiled call."""
+        lin, u, start, stop, other = self._motion_groups()
+        if not (lin.size or other):
+            return
+        d = self.dim
+        if lin.size:
+            loops.place_linear(lin, u, start, stop, float(t), self.o0, self.o, self.v)
+        for k in other:
+            m = self.motions[k]
+            self.o[k, :d] = self.o0[k, :d] + m.displacement(t)
+            self.v[k, :d] = m.velocity(t)
 
 
 class ReferenceDEM:
@@ -154,6 +174,7 @@ class ReferenceDEM:
         self._dt_checked = None
         self.local_damping = local_damping
         self.resort_every = resort_every
+        self.threads = None              # set while a caller holds the thread count fixed (adapter.advance)
         self.p = ParticleSet("dem", dim, 0, particle_specs(dim, 1, BOND_SLOTS[dim]))
         self.walls = Walls(dim)
         self.t = 0.0
@@ -345,7 +366,7 @@ class ReferenceDEM:
         if self._wall_n.shape[0] != w.o.shape[0]:      # walls added since the last preparation
             self._wall_n = self._wall_normals()
             self._near_wall[:] = 1                      # every particle checks them until the next build
-        nt = numba.get_num_threads()
+        nt = self.threads or numba.get_num_threads()
         bounds = self._bounds
         if bounds.size != nt + 1:                       # scratch of the per-thread slab groups
             bounds = self._bounds = np.empty(nt + 1, dtype=np.int64)
@@ -394,13 +415,74 @@ class ReferenceDEM:
         self.t += dt
         self.step_count += 1
         self.walls.place(self.t)
+        self._finish_step(dt, moved)
+
+    def _finish_step(self, dt, moved):
+        """The rest of a step after its drift: re-sort or rebuild the list, forces, second half kick."""
+        p = self.p
         if self.step_count % self.resort_every == 0:
             self.resort(rebuild=moved > 0)
         elif moved:
             self._build_list(p.x)
         self.forces(dt)
+        self._kick(dt)
+
+    def _kick(self, dt):
+        p = self.p
         loops.kick(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd, p.f_fluid,
                    p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2, self.local_damping)
+
+    def advance(self, dt, n):
+        """n steps of dt [s], the same as n calls of step(dt) to the last bit, with the steps where
+        nothing needs Python (no list rebuild, re-sort, critical-step check or bond break) run in
+        one compiled loop (loops.substeps: the sub-steps of a coupling step cost the numba call
+        overheads of one).  Walls with a motion other than linear take the step() path."""
+        if not self._ready:
+            self._prepare()
+        lin, u, start, stop, other = self.walls._motion_groups()
+        if other or self._wall_n.shape[0] != self.walls.o.shape[0]:
+            for _ in range(n):
+                self.step(dt)
+            return
+        p, w = self.p, self.walls
+        done = 0
+        while done < n:
+            if self._dt_checked is None or dt > self._dt_checked:
+                self.step(dt)
+                done += 1
+                continue
+            nt = self.threads or numba.get_num_threads()
+            if self._bounds.size != nt + 1:
+                self._bounds = np.empty(nt + 1, dtype=np.int64)
+            nl = self.nlist
+            clock = np.array([self.t])
+            counter = np.array([self.step_count], dtype=np.int64)
+            k, status, moved = loops.substeps(
+                n - done, dt, clock, counter, self.resort_every, self.dim == 2, self.local_damping,
+                nl.half_skin(), self._bonded, self.moment_factor,
+                p.x, p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd, p.f_fluid, p.f_applied,
+                p.beta, p.u_fluid, p.impulse, p.x_list, p.radius, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
+                nl.cells.order, nl.cells.start, nl.grid.slabs, self._bounds, nl.rows, nl.params, p.c_slots,
+                p.c_shear, w.o0, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall, p.c_wall_shear,
+                self._near_wall, p.c_n, self._full, lin, u, start, stop,
+                p.id, self.index_of, p.b_partner, p.b_fn, p.b_fs, p.b_m, p.bond_kn, p.bond_ks, p.bond_area,
+                p.bond_inertia, p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, p.b_sigma, p.b_tau, self._broken)
+            self.t, self.step_count = float(clock[0]), int(counter[0])
+            done += k
+            if status == loops.SUBSTEPS_DONE:
+                break
+            if status == loops.SUBSTEPS_START:
+                self.step(dt)
+            elif status == loops.SUBSTEPS_AFTER_DRIFT:
+                self._finish_step(dt, moved)
+            else:                                        # SUBSTEPS_AFTER_BONDS
+                if self._full.any():
+                    bad = p.id[np.flatnonzero(self._full)][:10].tolist()
+                    raise RuntimeError(f"DEM particles {bad} touch more than {p.c_wall.shape[1]} walls at once")
+                if self._broken.any():
+                    self._log_breaks()
+                self._kick(dt)
+            done += 1
 
     def resort(self, rebuild=True):
         """Permute every particle array into cell order (memory locality) and rebuild the

@@ -19,7 +19,7 @@ import numpy as np
 from dem_adapters.reference.terms import bond_stresses, bond_update, cross, linear_contact, rotate_into_plane
 from sph.cell_list import cell_coords, neighbour_row, slab_groups
 from sph.pair_loops import position        # row i of an (N, dim) array as 3 components
-from sph.jit import cached_driver, kernel
+from sph.jit import cached_driver, kernel, serial
 
 
 @kernel
@@ -538,3 +538,66 @@ def worst_overlap(x, radius, cell, start, order, ncell, periodic, row_offsets, p
                     who = j
         rel[i] = best
         partner[i] = who
+
+
+@serial
+def place_linear(rows, u, start, stop, t, o0, o, v):
+    """Walls `rows` in linear motion (sph.boundaries.Linear: velocity u [m/s] for
+    start <= t < stop [s]) at time t: o = o0 + u (clip(t, start, stop) − start) [m], v = u or 0."""
+    dim = u.shape[1]
+    for a in range(rows.size):
+        k = rows[a]
+        tau = min(max(t, start[a]), stop[a]) - start[a]
+        moving = start[a] <= t < stop[a]
+        for d in range(dim):
+            o[k, d] = o0[k, d] + u[a, d] * tau
+            v[k, d] = u[a, d] if moving else 0.0
+
+
+# statuses of `substeps`: why it returned to Python
+SUBSTEPS_DONE = 0        # all n sub-steps done
+SUBSTEPS_START = 1       # the next sub-step starts with a critical-step check (at a re-sort interval)
+SUBSTEPS_AFTER_DRIFT = 2  # the last sub-step drifted and needs a list rebuild or re-sort before its forces
+SUBSTEPS_AFTER_BONDS = 3  # the last sub-step broke bonds (or over-filled wall slots): log them, then kick
+
+
+@numba.njit(cache=True, nogil=True)
+def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor,
+             x, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, impulse,
+             x_list, radius, kn, ks, beta_n, beta_s, mu, order, start, slabs, bounds, rows, params, slots, shear,
+             wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, near_wall,
+             n_contacts, full, lin, lin_u, lin_start, lin_stop,
+             pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area, bond_inertia,
+             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken):
+    """Up to n leapfrog sub-steps of h [s] in one compiled loop: the same calls, in the same order,
+    as ReferenceDEM.step (kick_drift, the walls' linear motion, contact_forces, bond_forces, kick),
+    for the sub-steps where no Python event intervenes.  clock[0] = t [s] and counter[0] = the
+    step count are advanced in place.  Returns (sub-steps completed, status): it stops before a
+    sub-step that must start with a critical-step check (SUBSTEPS_START), or after the drift of a
+    sub-step whose particles left their skin or that falls on a re-sort (SUBSTEPS_AFTER_DRIFT), or
+    after the forces of one that broke bonds or over-filled wall slots (SUBSTEPS_AFTER_BONDS); the
+    caller completes that sub-step in Python."""
+    for k in range(n):
+        if counter[0] % resort_every == 0:
+            return k, SUBSTEPS_START, 0
+        moved = kick_drift(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid,
+                           0.5 * h, impulse, planar, alpha, x, h, x_list, half_skin)
+        clock[0] += h
+        counter[0] += 1
+        if lin.size:
+            place_linear(lin, lin_u, lin_start, lin_stop, clock[0], wall_o0, wall_o, wall_v)
+        if moved > 0 or counter[0] % resort_every == 0:
+            return k, SUBSTEPS_AFTER_DRIFT, moved
+        n_full = contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu, order, start, slabs, bounds, rows,
+                                params, slots, shear, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu,
+                                wall_slot, wall_shear, near_wall, h, force, torque, n_contacts, full)
+        n_broken = 0
+        if bonded:
+            n_broken = bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn,
+                                   bond_ks, bond_area, bond_inertia, bond_polar, bond_radius, sigma_c, tau_c,
+                                   moment_factor, h, force, torque, bond_sigma, bond_tau, broken)
+        if n_full > 0 or n_broken > 0:
+            return k, SUBSTEPS_AFTER_BONDS, 0
+        kick(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, 0.5 * h, impulse,
+             planar, alpha)
+    return n, SUBSTEPS_DONE, 0
