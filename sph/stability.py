@@ -6,7 +6,9 @@ material of a boundary block (it crossed a wall).
 """
 import numpy as np
 
-from sph.jit import serial
+import numba
+
+from sph.jit import cached_driver
 
 OK, NONFINITE, DENSITY, ESCAPED, CROSSED = 0, 1, 2, 3, 4
 REASONS = {
@@ -17,12 +19,13 @@ REASONS = {
 }
 
 
-@serial
+@cached_driver
 def find_violations(x, v, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box_lo, box_hi, flags):
-    """flags[i] = first violated check of fluid particle i (0 = fine); returns the count."""
+    """flags[i] = first violated check of fluid particle i (0 = fine); returns the count (one
+    thread per particle: the check runs every step, so it is parallel like the step's loops)."""
     n, dim = x.shape
     count = 0
-    for i in range(n):
+    for i in numba.prange(n):
         f = OK
         finite = np.isfinite(rhat[i])
         for d in range(dim):
