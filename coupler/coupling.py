@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from coupler import forces
-from coupler.interpolation import Averaging, apply_velocity_change
+from coupler.interpolation import Averaging, apply_velocity_change, wet_fraction_of_open_support
 from dem_adapters.base import FREE, STRUCTURE, FluidCoupling
 from sph.cell_list import CellList, Grid
 from sph.kernels import Kernel
@@ -116,6 +116,18 @@ class CouplingStep:
                 self.grid = Grid(cfg.domain_lo, cfg.domain_hi, 2.0 * h_c, cfg.periodic, cfg.cell_split)
                 self.own_fluid_cells = True
                 self.cell_fc = CellList(self.grid, solver.fluid.n)
+            # the boundary particles on the coupling grid (their share of a solid's kernel support,
+            # wet_fraction_of_open_support); the SPH's own wall cell list when the grids agree
+            w = solver.walls
+            self.vol_w = w.m / solver.cfg.rho0
+            if w.n == 0:
+                self.cell_wc = None
+            elif self.own_fluid_cells:
+                self.cell_wc = CellList(self.grid, w.n)
+                self.cell_wc.update(w.x)
+            else:
+                self.cell_wc = solver.cell_w
+            self.walls_move = bool(solver.moving) or bool(solver.external)
             self.kernel = Kernel(solver.cfg.kernel, self.dim, h_c)
             self.avg = Averaging(self.grid, self.kernel, self.dim)
             self.cell_s = CellList(self.grid, self.free_ids.size)
@@ -129,6 +141,7 @@ class CouplingStep:
             self.lub_pairs, self.lub_x0 = None, None
             n = self.free_ids.size
             self.wet = np.zeros(n)
+            self.wet_force = np.zeros(n)
             self.eps_s = np.ones(n)
             self.u_s = np.zeros((n, self.dim))
             self.gradp = np.zeros((n, self.dim))
@@ -149,6 +162,15 @@ class CouplingStep:
         self._row_cache = None
 
     # ------------------------------------------------------------------ pieces
+    def _walls(self):
+        """(x_w, V_w, cell list) of the boundary particles on the coupling grid, or None."""
+        if self.cell_wc is None:
+            return None
+        w = self.solver.walls
+        if self.walls_move and self.own_fluid_cells:
+            self.cell_wc.update(w.x)
+        return w.x, self.vol_w, self.cell_wc
+
     def _fluid_cells(self):
         if self.own_fluid_cells:
             self.cell_fc.update(self.solver.fluid.x)
@@ -213,7 +235,7 @@ class CouplingStep:
             st = self.state()
             xs = self._wrap(self._rows(st, self.free_ids, st.x))
             self.cell_s.update(xs)
-            self.avg.find_pairs(xs, self.cell_s, self.solver.fluid.x, self._fluid_cells())
+            self.avg.find_pairs(xs, self.cell_s, self.solver.fluid.x, self._fluid_cells(), self._walls())
             self.avg.voidage(self.vol_void, self.cp["voidage_min"], self.solver.fluid.eps)
 
     def place_structure(self, st=None, dt=0.0):
@@ -250,13 +272,14 @@ class CouplingStep:
             vs = st.v[rows]
             self.cell_s.update(xs)                                               # 2
             cell_f = self._fluid_cells()
-            self.avg.find_pairs(xs, self.cell_s, f.x, cell_f)       # the solid–fluid pairs of this step
+            self.avg.find_pairs(xs, self.cell_s, f.x, cell_f, self._walls())   # the solid–fluid pairs of this step
             tic = self.timers.add("locate", tic)
             self.avg.voidage(self.vol_void, self.cp["voidage_min"], f.eps)                    # 3
             np.divide(f.rhat, f.eps, out=f.rho)           # ρ = ρ̂/ε at the new voidage (continuity's diffusion)
             self.avg.sample(xs, f.x, f.v, f.vol, f.eps, f.p, self.wet, self.eps_s, self.u_s, self.gradp)
             tic = self.timers.add("voidage_interpolation", tic)
-            self.particle_forces(None, None, self.eps_s, self.u_s, vs, self.gradp, self.wet, self.d, self.vol_force,   # 4
+            wet_fraction_of_open_support(self.wet, self.avg.wall_support, self.wet_force)
+            self.particle_forces(None, None, self.eps_s, self.u_s, vs, self.gradp, self.wet_force, self.d, self.vol_force,   # 4
                                  self.rho_f, self.mu, self.g3, self.gamma, self.f_explicit)
             self.f_lub[:] = 0.0
             if self.lub is not None:
@@ -269,7 +292,7 @@ class CouplingStep:
                     self.lub_x0 = xs.copy()
                 pairs = self.lub_pairs
                 if pairs.shape[0]:
-                    forces.lubrication_forces(pairs, xs, vs, self.d, self.wet, self.mu, self.lub_cutoff,
+                    forces.lubrication_forces(pairs, xs, vs, self.d, self.wet_force, self.mu, self.lub_cutoff,
                                               self.lub_min_gap, self.lub, self.f_lub, self.period)
             np.subtract(self.u_s, vs, out=self.slip)
             nf = self.free_ids.size

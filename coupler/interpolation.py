@@ -49,12 +49,15 @@ def gradient_normalisation(s):
 
 
 @driver
-def fill_pairs(xs, cell_s, xf, start_f, order_f, ncell, periodic, split, row_offsets, parts, period, h, kf,
-               counts, pair_f, pair_w):
+def fill_pairs(xs, cell_s, xf, start_f, order_f, xw, vol_w, start_w, order_w, ncell, periodic, split, row_offsets,
+               parts, period, h, kf, counts, pair_f, pair_w, wall_s):
     """Row p of the pair list, slots p·cap .. p·cap + counts[p] (cap = pair_f.size / N_s): the
     fluid neighbours j of solid p within 2 h (pair_f) and the kernel shape f(q), q = |x_p − x_j|/h
     (pair_w, dimensionless: W = w_scale f), in cell order.  counts[p] is the number of neighbours
-    even where it exceeds cap (then only cap are stored and the caller must grow the rows)."""
+    even where it exceeds cap (then only cap are stored and the caller must grow the rows).
+    In the same pass over the neighbour cells: wall_s[p] = Σ_w V_w f(q_pw) over the boundary
+    particles w (volumes vol_w [m^d], cell list start_w, order_w on the same grid): the share of
+    the kernel support walls fill, w_scale · wall_s (wet_fraction_of_open_support)."""
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
@@ -63,6 +66,7 @@ def fill_pairs(xs, cell_s, xf, start_f, order_f, ncell, periodic, split, row_off
         slot = p * cap
         end = slot + cap
         n = 0
+        ws = 0.0
         xp0, xp1, xp2 = position(xs, p)
         q0, q1, ql = cell_coords(cell_s[p], ncell)
         for s in range(row_offsets.shape[0] * parts):
@@ -78,7 +82,13 @@ def fill_pairs(xs, cell_s, xf, start_f, order_f, ncell, periodic, split, row_off
                         pair_w[slot] = kf(math.sqrt(r2) * inv_h)
                         slot += 1
                     n += 1
+            for k in range(start_w[c], start_w[c1]):
+                j = order_w[k]
+                d0, d1, d2, r2 = separation_from(xp0, xp1, xp2, xw, j, p0, p1, p2)
+                if r2 < support2:
+                    ws += vol_w[j] * kf(math.sqrt(r2) * inv_h)
         counts[p] = n
+        wall_s[p] = ws
 
 
 @serial
@@ -291,6 +301,18 @@ def spread_from_pairs(order_s, counts, pair_f, pair_w, m_f, vol_f, J_s, wet_s, w
 
 
 @serial
+def wet_fraction_of_open_support(wet_s, wall_s, out):
+    """out[p] = S_p / max(1 − S^w_p, 0.25): the fluid's share of the part of the kernel support
+    that walls do not fill (S_p = Σ_f V_f W the fluid's, S^w_p = Σ_w V_w W the walls'; both
+    dimensionless).  1 for an immersed solid also where the wall cuts its kernel (a bead on the
+    floor has S_p ≈ 0.8), S_p away from walls, and small for a solid with few fluid neighbours
+    next to a wall.  The forces scale with min(out, 1); the spreading keeps S_p (it must sum to
+    1 over the fluid).  The floor 0.25 keeps a solid pressed into a corner from dividing by ~0."""
+    for p in range(wet_s.size):
+        out[p] = wet_s[p] / max(1.0 - wall_s[p], 0.25)
+
+
+@serial
 def apply_velocity_change(v_f, dv_f, m_f, J_s, to_dem, from_fluid):
     """v_f += dv_f, and the momentum bookkeeping of the exchange [N s]: to_dem += Σ_p J_p,
     from_fluid += Σ_f m_f dv_f.  Returns the step's residual |Σ J + Σ m dv|_max / Σ|J| (0 without
@@ -338,6 +360,8 @@ class Averaging:
         self.cap = 0                             # pair slots per solid (grown to the largest count)
         self.counts = np.zeros(0, dtype=np.int64)
         self._order_s = np.zeros(0, dtype=np.int32)
+        self.wall_support = np.zeros(0)
+        self._no_walls = np.zeros(g.ncells + 1, dtype=np.int32)     # an empty wall cell list
         self._pair_f = np.zeros(0, dtype=np.int64)
         self._pair_w = np.zeros(0)
 
@@ -349,25 +373,35 @@ class Averaging:
         """The pair arrays as ns rows of `cap` slots (views of the kept buffers)."""
         return self._pair_f[:ns * self.cap], self._pair_w[:ns * self.cap]
 
-    def find_pairs(self, xs, cells_s, xf, cells_f):
+    def find_pairs(self, xs, cells_s, xf, cells_f, walls=None):
         """The pair list of solids xs and fluid xf (module docstring): row p holds the fluid
         neighbours of solid p.  Rows have a fixed number of slots, grown by a quarter beyond
         the largest count whenever a solid has more neighbours (then the pass is repeated), so
-        memory is about N_s × the most neighbours a solid has × 16 bytes."""
+        memory is about N_s × the most neighbours a solid has × 16 bytes.  walls = (x_w, V_w,
+        cells_w) of the boundary particles, or None: `wall_support` is then Σ_w V_w W_pw (0
+        without walls)."""
         ns = xs.shape[0]
         if self.counts.size != ns:
             self.counts = np.zeros(ns, dtype=np.int64)
+            self.wall_support = np.zeros(ns)
         self._order_s = cells_s.order.copy()        # the fluid-side sums take the solids in cell order
         if ns == 0 or xf.shape[0] == 0:
             self.counts[:] = 0
+            self.wall_support[:] = 0.0
             return
         k = self.kernel
+        if walls is None:
+            xw, vol_w, start_w, order_w = xf[:0], np.zeros(0), self._no_walls, self._no_walls[:0]
+        else:
+            xw, vol_w, cells_w = walls
+            start_w, order_w = cells_w.start, cells_w.order
         while True:
             pf, pw = self._rows(ns)
-            self._fill(xs, cells_s.cell, xf, cells_f.start, cells_f.order, *self._grid_args, k.h, k.f,
-                       self.counts, pf, pw)
+            self._fill(xs, cells_s.cell, xf, cells_f.start, cells_f.order, xw, vol_w, start_w, order_w,
+                       *self._grid_args, k.h, k.f, self.counts, pf, pw, self.wall_support)
             most = int(self.counts.max())
             if most <= self.cap:
+                self.wall_support *= k.w_scale
                 return
             self.cap = int(1.25 * most) + 4
             if self._pair_f.size < ns * self.cap:

@@ -57,8 +57,8 @@ def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
     bs, bw = breaks(ds), breaks(dw)
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
     t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
-    assert t_w < t_s, (t_w, t_s)                       # measured 0.0175 s vs 0.0416 s
-    assert len(bw) > len(bs), (len(bw), len(bs))       # measured 37 vs 24 at 0.2 s
+    assert t_w < t_s, (t_w, t_s)                       # measured 0.0179 s vs 0.0417 s
+    assert len(bw) > len(bs), (len(bw), len(bs))       # measured 33 vs 22 at 0.2 s
     assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
     # the crack starts at the base, where the bending moment of the water load is largest
     for s in (ss, sw):

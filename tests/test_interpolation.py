@@ -278,3 +278,40 @@ def test_spread_conserves_momentum(rng, dim, periodic_axis):
     assert np.all(np.isfinite(dv))
     total = (m_f[:, None] * dv).sum(axis=0) + J_s.sum(axis=0)
     assert np.all(np.abs(total) <= 1e-13 * np.abs(J_s).sum(axis=0)), total
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_walls_complete_the_wet_fraction_next_to_a_floor(dim):
+    """A solid resting on a floor below still fluid: the fluid fills only part of its kernel
+    support (S_p ≈ 0.8 for a bead on the floor), the wall particles the rest, so the fluid's share
+    of the open support S_p / (1 − S^w_p), which scales the forces, is 1 to the lattice's
+    partition of unity (1%); away from walls and at the free surface it is S_p itself, and a
+    solid above the water next to a wall stays dry (0)."""
+    from coupler.interpolation import wet_fraction_of_open_support
+    dx = 0.004
+    lo, hi, periodic, xf, vol_f = fluid_block(dim, dx, 0.08)
+    lo = lo.copy()
+    lo[-1] = -0.03
+    grid, kern, avg = make(dim, lo, hi, periodic)
+    wlo, whi = np.zeros(dim), np.full(dim, 0.16)
+    wlo[-1], whi[-1] = -8 * dx, 0.0                     # 8 layers on the fluid lattice: thicker than 2 h_c
+    xw = lattice_points(wlo, whi, dx)
+    vol_w = np.full(xw.shape[0], dx**dim)
+    r = 0.002
+    pts = [[0.08] * (dim - 1) + [r], [0.08] * (dim - 1) + [0.5 * r], [0.08] * (dim - 1) + [0.04],
+           [0.08] * (dim - 1) + [0.08], [0.08] * (dim - 1) + [0.2]]
+    xs = np.array(pts)
+    cw = cells(grid, xw)
+    avg.find_pairs(xs, cells(grid, xs), xf, cells(grid, xf), (xw, vol_w, cw))
+    ns = xs.shape[0]
+    wet, eps_s, u_s, gp = np.empty(ns), np.empty(ns), np.empty((ns, dim)), np.empty((ns, dim))
+    avg.sample(xs, xf, np.zeros_like(xf), vol_f, np.ones(xf.shape[0]), np.zeros(xf.shape[0]), wet, eps_s, u_s, gp)
+    _, w_ref, _ = pair_geometry(xs, xw, kern, grid.period)
+    np.testing.assert_allclose(avg.wall_support, w_ref @ vol_w, rtol=1e-12, atol=1e-15)
+    out = np.empty(ns)
+    wet_fraction_of_open_support(wet, avg.wall_support, out)
+    print("S_p", wet, "S_w", avg.wall_support, "open", out)
+    assert wet[0] < 0.9 and wet[1] < 0.9                       # the floor cuts the kernel
+    np.testing.assert_allclose(out[:3], 1.0, atol=0.01)       # on the floor and in the bulk
+    assert avg.wall_support[2] == 0.0 and out[3] == wet[3] and 0.3 < wet[3] < 0.7   # free surface
+    assert wet[4] == 0.0 and out[4] == 0.0                      # dry

@@ -211,9 +211,11 @@ def test_pressure_gradient_buoyancy_bias_is_the_sph_gradient_normalisation(neutr
     assert ratio > 1.015                                     # not 1: the bias is there
 
 
-@pytest.mark.xfail(strict=True, reason="pressure_gradient buoyancy lifts a neutral particle by 0.2 d in 0.2 s: "
+@pytest.mark.xfail(strict=True, reason="pressure_gradient buoyancy lifts a neutral particle by 0.26 d in 0.2 s: "
                    "the fluid's equilibrium gradient is rho_f g / M, M = 0.974 the SPH gradient factor at "
-                   "h/dx = 1.3 (test above); needs the buoyancy from the SPH's own pressure force")
+                   "h/dx = 1.3 (test above), plus the pressure field of the particle's own buoyancy reaction; "
+                   "taking grad p from the fluid's own acceleration, rho_f (g - a_f), was tried and is worse "
+                   "(1.059 rho_f g, 0.9 d): a_f holds up that reaction too. Needs the self-field removed")
 def test_neutrally_buoyant_particle_stays_put_pressure_gradient(neutral_pressure_gradient):
     scene, r = neutral_pressure_gradient
     d = 2 * scene["dem_particles"][0]["radius"]
