@@ -174,6 +174,11 @@ class CoupledRun(DEMRun):
         arrays.update(self.adapter.checkpoint())
         if c.struct_v_prev is not None:
             arrays["coupling/struct_v_prev"] = c.struct_v_prev
+        if getattr(c, "lub_pairs", None) is not None:
+            # the lubrication pair list as it stands: rebuilt later it could list the pairs in
+            # another order, and the resumed run would differ at round-off
+            arrays["coupling/lub_pairs"] = c.lub_pairs
+            arrays["coupling/lub_x0"] = c.lub_x0
         from coupler import VERSION
         output.write_checkpoint(path, arrays, scalars, self.scene_yaml, {"sphdem_version": VERSION})
         output.write_text_atomic(self._path("checkpoints", "latest"), os.path.basename(path) + "\n")
@@ -186,6 +191,12 @@ class CoupledRun(DEMRun):
         s.restore_arrays({k: v for k, v in arrays.items() if k.startswith(("fluid/", "boundary/", "structure/"))},
                          sc["solver_t"], sc["solver_step"], sc["solver_dt"])
         c.struct_v_prev = arrays.get("coupling/struct_v_prev")
+        if c.has_free:
+            c.lub_pairs = arrays.get("coupling/lub_pairs")
+            c.lub_x0 = arrays.get("coupling/lub_x0")
+            if c.lub_pairs is not None:
+                c.lub_pairs = np.asarray(c.lub_pairs, dtype=np.int64).reshape(-1, 2)
+                c.lub_x0 = np.asarray(c.lub_x0, dtype=float)
         c.momentum_to_dem = np.array(sc["momentum_to_dem"])
         c.momentum_from_fluid = np.array(sc["momentum_from_fluid"])
         c.structure_impulse = np.array(sc["structure_impulse"])

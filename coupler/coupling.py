@@ -160,6 +160,7 @@ class CouplingStep:
         self.struct_v_prev = None
         self.breaks = []
         self._row_cache = None
+        self._periodic_axes = None
 
     # ------------------------------------------------------------------ pieces
     def _walls(self):
@@ -220,13 +221,15 @@ class CouplingStep:
         return out
 
     def _wrap(self, x):
-        """Positions wrapped into the domain on periodic axes (the cell list clamps, it does not wrap)."""
+        """Positions wrapped into the domain on periodic axes (the cell list clamps, it does not wrap);
+        x itself when no axis is periodic."""
         g = self.solver.grid
-        per = g.period[:self.dim]
-        if np.any(per > 0):
+        if self._periodic_axes is None:
+            self._periodic_axes = np.flatnonzero(g.period[:self.dim] > 0).tolist()
+        if self._periodic_axes:
             x = x.copy()
-            for k in np.flatnonzero(per > 0):
-                x[:, k] = g.lo[k] + np.mod(x[:, k] - g.lo[k], per[k])
+            for k in self._periodic_axes:
+                x[:, k] = g.lo[k] + np.mod(x[:, k] - g.lo[k], g.period[k])
         return x
 
     def refresh_voidage(self):

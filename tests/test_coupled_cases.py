@@ -159,7 +159,8 @@ def test_two_phase_dam_break_front_and_solids(tmp_path):
 
 def test_coupled_resume_is_bit_for_bit(tmp_path):
     """A coupled run (beads + a bonded structure + fluid) resumed from a mid-run checkpoint ends
-    in the same state, with the same CSV rows, as the uninterrupted run."""
+    in the same state, with the same CSV rows, as the uninterrupted run; the lubrication pair
+    list is part of the checkpoint."""
     over = ["time.end=0.012", "output.checkpoint_every=0.006", "output.every=0.006", "output.snapshots=[]",
             "dem_structures[0].tensile_strength=5.0e3", "dem_structures[0].shear_strength=1.0e4"]
     full, _ = run("fpsi_failure_2d.yaml", tmp_path / "full", over)
@@ -170,6 +171,8 @@ def test_coupled_resume_is_bit_for_bit(tmp_path):
     shutil.copytree(tmp_path / "full", tmp_path / "resumed")
     res = make_run(scene, str(tmp_path / "resumed"), quiet=True)
     res.restore(mid.replace(str(tmp_path / "full"), str(tmp_path / "resumed")))
+    # the lubrication pair list comes back as it was, not rebuilt (its order enters the sums)
+    assert res.coupling.lub_pairs is not None and res.coupling.lub_pairs.shape[0] > 0
     res.execute(fresh=False)
     a, b = full.solver.fluid, res.solver.fluid
     order_a, order_b = np.argsort(a.id), np.argsort(b.id)

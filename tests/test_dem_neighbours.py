@@ -184,6 +184,7 @@ def granular_flow(dim, n, seed, steps):
     dt = 0.2 * dem.critical_dt()
     for _ in range(steps):
         dem.step(dt)
+    dem.flow_dt = dt                # the step the flow was run with
     return dem
 
 
@@ -228,7 +229,7 @@ def test_resume_between_rebuilds_is_bit_for_bit(dim):
     uninterrupted run."""
     from dem_adapters.reference.adapter import ReferenceAdapter
     dem = granular_flow(dim, 600, 3, 450)
-    dt = dem._dt_checked
+    dt = dem.flow_dt
     while np.all(dem.p.x == dem.p.x_list):          # not right after a build
         dem.step(dt)
     a = ReferenceAdapter()

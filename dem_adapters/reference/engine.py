@@ -171,7 +171,7 @@ class ReferenceDEM:
         self.moment_factor = moment_factor
         self.touch_tolerance = 1e-6      # bonds: gap / radius allowed between "touching" particles
         self.overlap_tolerance = 0.01    # start state: overlap / radius allowed
-        self._dt_checked = None
+        self._dt_limit = None            # the critical step at the last check [s]
         self.local_damping = local_damping
         self.resort_every = resort_every
         self.threads = None              # set while a caller holds the thread count fixed (adapter.advance)
@@ -298,8 +298,10 @@ class ReferenceDEM:
                 f"{self.overlap_tolerance:g}. Space the particles out or reduce their radius.")
 
     def check_dt(self, dt, key="dem.dt"):
-        """Raise DEMInputError if dt [s] exceeds the critical step (names the key and the limit)."""
+        """Raise DEMInputError if dt [s] exceeds the critical step (names the key and the limit);
+        the limit is kept (step() checks a larger dt against it until the next re-sort)."""
         limit = self.critical_dt()
+        self._dt_limit = limit
         if not (0.0 < dt <= limit):
             raise DEMInputError(f"scene key '{key}': {dt:g} s exceeds the DEM critical step {limit:.3g} s "
                                 f"(2/ω_max from stiffness and mass); allowed: 0 < dt <= {limit:.3g} s, or 'auto'.")
@@ -403,11 +405,10 @@ class ReferenceDEM:
         """One leapfrog step of dt [s] (KDK, module docstring)."""
         if not self._ready:
             self._prepare()
-        if self._dt_checked is None or dt > self._dt_checked or self.step_count % self.resort_every == 0:
-            # the critical step changes with the contacts: checked at the start, for a larger
-            # dt, and at every re-sort
+        if self._dt_limit is None or dt > self._dt_limit or self.step_count % self.resort_every == 0:
+            # the critical step changes with the contacts: computed at the start, at every
+            # re-sort, and again for a dt above the last limit
             self.check_dt(dt)
-            self._dt_checked = dt
         p = self.p
         moved = loops.kick_drift(p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd,
                                  p.f_fluid, p.f_applied, p.beta, p.u_fluid, 0.5 * dt, p.impulse, self.dim == 2,
@@ -447,7 +448,7 @@ class ReferenceDEM:
         p, w = self.p, self.walls
         done = 0
         while done < n:
-            if self._dt_checked is None or dt > self._dt_checked:
+            if self._dt_limit is None or dt > self._dt_limit:
                 self.step(dt)
                 done += 1
                 continue
