@@ -19,8 +19,9 @@
 # velocity 0.04185 m/s, slip |u_f - v_p| 0.04306 m/s, at eps_p = 0.946 the drag law predicts
 # 0.04245 m/s (velocity 0.986, slip 1.014 of it; the slip is the drag law's statement, the disc
 # velocity also holds the fluid's motion at the disc); 0.04694 m/s at eps = 1.  Before, with
-# pressure_gradient: 0.033 m/s.  The disc speeds up to ~0.07 m/s in the last 2 d above the floor
-# (an artefact of the unresolved coupling next to a wall) and rests on the floor at 0.92 s.
+# pressure_gradient: 0.033 m/s.  The disc keeps that speed down to the floor and rests on it at 0.945 s
+# (15 s wall on one quiet thread).  It used to speed up to ~0.07 m/s in the last 2 d: the floor cut its kernel,
+# S_p fell and the forces with it; they now use the fluid's share of the support the wall leaves open.
 name: sedimentation_2d
 dim: 2
 domain: {min: [-0.006, -0.006], max: [0.026, 0.07]}
