@@ -32,6 +32,7 @@ from coupler import forces
 from coupler.interpolation import Averaging, apply_velocity_change, wet_fraction_of_open_support
 from dem_adapters.base import FREE, STRUCTURE, FluidCoupling
 from sph.cell_list import CellList, Grid
+from sph.jit import specialise
 from sph.kernels import Kernel
 from sph.stability import InstabilityError
 
@@ -133,6 +134,8 @@ class CouplingStep:
             self.cell_s = CellList(self.grid, self.free_ids.size)
             self.particle_forces = forces.make_particle_forces(cp["drag"], cp["buoyancy"])
             self.lub = forces.LUBRICATION[cp["lubrication"]] if cp["lubrication"] != "none" else None
+            # the driver with the law compiled in (a function argument costs a slow dispatch per call)
+            self.lub_forces = specialise(forces.lubrication_forces, lub=self.lub) if self.lub is not None else None
             # eq. 24's gap cut-off and regularisation as fractions of the diameter [m]
             self.lub_cutoff = cp["lubrication_cutoff"] * float(self.d.max())
             self.lub_min_gap = cp["lubrication_min_gap"] * float(self.d.min())
@@ -195,7 +198,7 @@ class CouplingStep:
         (the engine's current order).  Kept until the engine re-orders its particles (checked
         by comparing the ids: cheaper than building the map at every call)."""
         cache = self._row_cache
-        if cache is None or not np.array_equal(cache[0], engine_ids):
+        if cache is None or not forces.same_ids(cache[0], engine_ids):
             pos = np.empty(engine_ids.max() + 1, dtype=np.int64)
             pos[engine_ids] = np.arange(engine_ids.size)
             cache = self._row_cache = (engine_ids.copy(), pos[self.free_ids], pos[self.struct_ids])
@@ -295,8 +298,8 @@ class CouplingStep:
                     self.lub_x0 = xs.copy()
                 pairs = self.lub_pairs
                 if pairs.shape[0]:
-                    forces.lubrication_forces(pairs, xs, vs, self.d, self.wet_force, self.mu, self.lub_cutoff,
-                                              self.lub_min_gap, self.lub, self.f_lub, self.period)
+                    self.lub_forces(pairs, xs, vs, self.d, self.wet_force, self.mu, self.lub_cutoff,
+                                    self.lub_min_gap, self.lub, self.f_lub, self.period)
             np.subtract(self.u_s, vs, out=self.slip)
             nf = self.free_ids.size
             self.c_force[:nf] = self.f_explicit + self.f_lub

@@ -230,6 +230,18 @@ def lubrication_forces(pairs, x, v, d, wet, mu, gap_cutoff, gap_min, lub, out_fo
 
 # ----------------------------------------------------------------------------- Python helpers
 @serial
+def same_ids(a, b):
+    """a and b hold the same ids in the same order (np.array_equal without its Python overhead:
+    the coupling asks twice per step)."""
+    if a.size != b.size:
+        return False
+    for i in range(a.size):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@serial
 def max_displacement(x, x0):
     """max_i |x_i − x0_i| [m] (the lubrication pair list's rebuild test)."""
     worst = 0.0

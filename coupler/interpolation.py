@@ -50,14 +50,14 @@ def gradient_normalisation(s):
 
 @driver
 def fill_pairs(xs, cell_s, xf, start_f, order_f, xw, vol_w, start_w, order_w, ncell, periodic, split, row_offsets,
-               parts, period, h, kf, counts, pair_f, pair_w, wall_s):
+               parts, period, h, w_scale, kf, counts, pair_f, pair_w, wall_s):
     """Row p of the pair list, slots p·cap .. p·cap + counts[p] (cap = pair_f.size / N_s): the
     fluid neighbours j of solid p within 2 h (pair_f) and the kernel shape f(q), q = |x_p − x_j|/h
     (pair_w, dimensionless: W = w_scale f), in cell order.  counts[p] is the number of neighbours
     even where it exceeds cap (then only cap are stored and the caller must grow the rows).
-    In the same pass over the neighbour cells: wall_s[p] = Σ_w V_w f(q_pw) over the boundary
+    In the same pass over the neighbour cells: wall_s[p] = Σ_w V_w W_pw over the boundary
     particles w (volumes vol_w [m^d], cell list start_w, order_w on the same grid): the share of
-    the kernel support walls fill, w_scale · wall_s (wet_fraction_of_open_support)."""
+    the kernel support walls fill (wet_fraction_of_open_support).  Returns max_p counts[p]."""
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
@@ -88,7 +88,11 @@ def fill_pairs(xs, cell_s, xf, start_f, order_f, xw, vol_w, start_w, order_w, nc
                 if r2 < support2:
                     ws += vol_w[j] * kf(math.sqrt(r2) * inv_h)
         counts[p] = n
-        wall_s[p] = ws
+        wall_s[p] = w_scale * ws
+    most = 0
+    for p in range(xs.shape[0]):
+        most = max(most, counts[p])
+    return most
 
 
 @serial
@@ -397,11 +401,9 @@ class Averaging:
             start_w, order_w = cells_w.start, cells_w.order
         while True:
             pf, pw = self._rows(ns)
-            self._fill(xs, cells_s.cell, xf, cells_f.start, cells_f.order, xw, vol_w, start_w, order_w,
-                       *self._grid_args, k.h, k.f, self.counts, pf, pw, self.wall_support)
-            most = int(self.counts.max())
+            most = self._fill(xs, cells_s.cell, xf, cells_f.start, cells_f.order, xw, vol_w, start_w, order_w,
+                              *self._grid_args, k.h, k.w_scale, k.f, self.counts, pf, pw, self.wall_support)
             if most <= self.cap:
-                self.wall_support *= k.w_scale
                 return
             self.cap = int(1.25 * most) + 4
             if self._pair_f.size < ns * self.cap:
