@@ -7,11 +7,13 @@ fluid-only scene never builds one (coupler/driver.Run runs the SPH step alone).
 
 Time levels of one call `advance(dt)` (n -> n+1):
  1. `state = dem.state()`: solids at x^n, v^n.
- 2. locate the solids on the coupling grid (cell list of h_c);
+ 2. locate the solids on the coupling grid (cell list of h_c) and find the solid–fluid pairs
+    within 2 h_c (and each solid's wall share S^w_p of its kernel support);
  3. voidage ε_f^n at fluid particles (eq. 18) and, by the Shepard filter, ε_p, the wet
     fraction S_p, the fluid velocity ū_f (eq. 21) and ∇p at each solid;
  4. drag coefficient γ_p = β V_p / (1 − ε_p) (eqs. 19–23), buoyancy (coupling.buoyancy) and
-    lubrication (eq. 24) from those; the SPH force on each structure particle (from the SPH
+    lubrication (eq. 24) from those, on the fluid's share of the open support
+    min(S_p / (1 − S^w_p), 1); the SPH force on each structure particle (from the SPH
     evaluation at t^n, Newton's third law of the fluid–structure pair terms);
  5. `dem.apply_fluid_coupling`, `J = dem.advance(dt, n_sub)`: the engine re-evaluates the drag
     γ (ū_f − v) at each sub-step (implicitly) and returns the impulse J_p each solid received;
