@@ -369,10 +369,6 @@ class Averaging:
         self._pair_f = np.zeros(0, dtype=np.int64)
         self._pair_w = np.zeros(0)
 
-    @property
-    def n_pairs(self):
-        return int(self.counts.sum())
-
     def _rows(self, ns):
         """The pair arrays as ns rows of `cap` slots (views of the kept buffers)."""
         return self._pair_f[:ns * self.cap], self._pair_w[:ns * self.cap]
