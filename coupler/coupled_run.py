@@ -26,13 +26,12 @@ import time
 import numpy as np
 import yaml
 
-from coupler import run_meta
+from coupler import finish_run, run_meta
 from coupler.coupling import CouplingStep, structure_volume
 from coupler.dem_run import DEMRun
 from coupler.dem_scene import walls_from_sph
 from coupler.driver import Run, describe as describe_fluid
 from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
-from coupler.schema import SceneError
 from dem_adapters.base import DEMInputError, STRUCTURE
 from sph import output
 from sph.solver import FluidSolver, WallBlock
@@ -286,15 +285,8 @@ class CoupledRun(DEMRun):
         if self.last_row_t < self.t:
             self.record_coupling(st)
         self.write_checkpoint()
-        summary = self.write_summary("completed")
         from coupler import coupled_report
-        rep = coupled_report.make_report(self.scene, self.out_dir)
-        if rep:
-            summary["report"] = rep
-            output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
-        if not self.quiet:
-            self.print_summary(summary)
-        return summary
+        return finish_run(self, coupled_report.make_report)
 
     def _coupling_row_due(self):
         if self.fluid_series_every == 0.0:

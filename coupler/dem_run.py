@@ -25,7 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 import yaml
 
-from coupler import VERSION, run_meta
+from coupler import VERSION, finish_run, run_meta
 from coupler import dem_report
 from coupler.dem_scene import build_dem_section, group_members, wall_geometry
 from coupler.scene import gravity
@@ -359,14 +359,7 @@ class DEMRun:
         if not self.frames or self.frames[-1][0] < self.t - 1e-12:
             self.write_frame(st)
         self.write_checkpoint()
-        summary = self.write_summary("completed")
-        rep = dem_report.make_report(self.scene, self.out_dir)
-        if rep:
-            summary["report"] = rep
-            output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
-        if not self.quiet:
-            self.print_summary(summary)
-        return summary
+        return finish_run(self, dem_report.make_report)
 
     def _events(self, st, first=False):
         """Breaks, series rows, frames, snapshots and checkpoints that are due at self.t."""

@@ -13,7 +13,7 @@ import time
 
 import yaml
 
-from coupler import VERSION, run_meta
+from coupler import VERSION, finish_run, run_meta
 from coupler import report as reports
 from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
 from coupler.schema import SceneError
@@ -157,14 +157,7 @@ class Run:
         if self.last_front_t < s.t:
             self.record_front()
         self.write_checkpoint()
-        summary = self.write_summary(status="completed")
-        rep = reports.make_report(self.scene, self.out_dir)
-        if rep:
-            summary["report"] = rep
-            output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
-        if not self.quiet:
-            self.print_summary(summary)
-        return summary
+        return finish_run(self, reports.make_report)
 
     # ------------------------------------------------------------------ printing
     def print_setup(self):

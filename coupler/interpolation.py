@@ -29,7 +29,7 @@ import numba
 import numpy as np
 
 from sph.cell_list import cell_coords, neighbour_row
-from sph.jit import cached_driver, driver, kernel, serial, specialise
+from sph.jit import driver, kernel, serial, specialise
 from sph.pair_loops import position, separation_from
 
 
