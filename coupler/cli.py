@@ -27,12 +27,59 @@ def make_run(scene, out, quiet=False):
     return Run(scene, out, quiet=quiet)
 
 
+RUN_OUTPUTS = ("frames", "checkpoints", "snapshots")
+
+
+def prepare_out(out, scene, overwrite):
+    """Refuse an output folder that holds another scene's run unless --overwrite (then its run
+    files are removed; nothing else in the folder is touched)."""
+    import glob
+    import shutil
+    resolved = os.path.join(out, "scene.resolved.yaml")
+    if not os.path.exists(resolved):
+        return
+    import yaml
+    try:
+        with open(resolved) as fh:
+            other = (yaml.safe_load(fh) or {}).get("name")
+    except (OSError, yaml.YAMLError, UnicodeDecodeError, AttributeError):
+        other = "?"
+    if other == scene["name"] and not overwrite:
+        return                          # the same scene again: a fresh run replaces its files
+    if not overwrite:
+        raise SceneError(f"--out {out!r} holds a run of scene {other!r}, not {scene['name']!r}; give another --out "
+                         "or --overwrite to replace it.")
+    for d in RUN_OUTPUTS:
+        shutil.rmtree(os.path.join(out, d), ignore_errors=True)
+    for pattern in ("*.csv", "*.xdmf", "*.png", "summary.json", "failure.json", "front_errors.json",
+                    "scene.resolved.yaml"):
+        for path in glob.glob(os.path.join(out, pattern)):
+            os.remove(path)
+
+
 def cmd_run(args):
     from coupler.scene import load_scene
     scene = load_scene(args.scene, args.set)
     out = args.out or os.path.join("out", scene["name"])
+    prepare_out(out, scene, args.overwrite)
     make_run(scene, out, quiet=args.quiet).execute()
     return 0
+
+
+def cmd_ensemble(args):
+    from coupler import ensemble
+    from coupler.scene import load_scene
+    scene = load_scene(args.scene, args.set)
+    if args.members < 1:
+        raise SceneError(f"--members: got {args.members}; need at least 1.")
+    out = args.out or os.path.join("out", f"ensemble_{scene['name']}")
+    os.makedirs(out, exist_ok=True)
+    jobs = args.jobs or max(1, os.cpu_count() or 1)
+    rows = ensemble.run_members(args.scene, scene, args.set, args.members, out, jobs)
+    spread = ensemble.spread_of(rows)
+    ensemble.write_tables(out, scene["name"], rows, spread)
+    print(ensemble.describe(rows, spread))
+    return 0 if all(r["status"] == "completed" for r in rows) else 3
 
 
 def cmd_check(args):
@@ -101,7 +148,15 @@ def parser():
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
     r.add_argument("--out", help="output folder (default out/<scene name>)")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--overwrite", action="store_true", help="replace a run of another scene in --out")
     r.set_defaults(fn=cmd_run)
+    e = sub.add_parser("ensemble", help="run a scene as N perturbed members and print the spread of its outcome")
+    e.add_argument("scene")
+    e.add_argument("--members", type=int, default=8)
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
+    e.add_argument("--out", help="output folder (default out/ensemble_<scene name>)")
+    e.add_argument("--jobs", type=int, default=0, help="compute threads busy at once over the members (default: the number of cores)")
+    e.set_defaults(fn=cmd_ensemble)
     c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -26,7 +26,7 @@ import time
 import numpy as np
 import yaml
 
-from coupler import finish_run, run_meta
+from coupler import excluded_line, finish_run, run_meta, write_exclusions
 from coupler.coupling import CouplingStep, structure_volume
 from coupler.dem_run import DEMRun
 from coupler.dem_scene import walls_from_sph
@@ -85,6 +85,7 @@ class CoupledRun(DEMRun):
         self.residual_since_row = 0.0
         self.fluid_inside_max = 0
         self.last_row_t = -math.inf
+        self.fluid_counts = []     # fluid particles per frame (fewer after exclusions)
 
     # ------------------------------------------------------------------ output
     def write_frame(self, st, name=None):
@@ -95,9 +96,10 @@ class CoupledRun(DEMRun):
         output.write_frame(self._path(rel), sets, self.t, self.step, self.dim, self.meta, lines)
         if name is None:
             self.frames.append((self.t, rel))
+            self.fluid_counts.append(s.fluid.n)
             self.bond_counts.append(0 if lines is None else int(lines["bonds"].pairs.shape[0]))
             output.write_xdmf(self._path(f"{self.scene['name']}.xdmf"), self.frames,
-                              {"fluid": s.fluid.n, "boundary": s.walls.n, "dem": st.id.size},
+                              {"fluid": list(self.fluid_counts), "boundary": s.walls.n, "dem": st.id.size},
                               {"bonds": self.bond_counts} if lines is not None else None)
         return rel
 
@@ -113,7 +115,7 @@ class CoupledRun(DEMRun):
                                     s.walls.x, st, self.t, self.wall_segments(self.t), self.scene)
 
     def _csv_paths(self):
-        return super()._csv_paths() + [self._path("coupling_series.csv")]
+        return super()._csv_paths() + [self._path("coupling_series.csv"), self._path("excluded.csv")]
 
     def coupling_header(self):
         axes = "xyz"[:self.dim]
@@ -168,7 +170,8 @@ class CoupledRun(DEMRun):
                    "structure_impulse": c.structure_impulse.tolist(), "max_residual": c.max_residual,
                    "n_sub": c.n_sub, "residual_since_row": self.residual_since_row,
                    "fluid_inside_max": self.fluid_inside_max, "last_row_t": self.last_row_t,
-                   "csv_bytes": output.file_sizes(self._csv_paths())}
+                   "csv_bytes": output.file_sizes(self._csv_paths()), "extremes": s.extremes,
+                   "excluded": s.excluded, "fluid_counts": self.fluid_counts}
         arrays = dict(s.state_arrays())
         arrays.update(self.adapter.checkpoint())
         if c.struct_v_prev is not None:
@@ -202,6 +205,9 @@ class CoupledRun(DEMRun):
         c.max_residual, c.n_sub = sc["max_residual"], sc["n_sub"]
         self.residual_since_row, self.fluid_inside_max = sc["residual_since_row"], sc["fluid_inside_max"]
         self.last_row_t = sc["last_row_t"]
+        s.extremes = dict(sc.get("extremes", s.extremes))
+        s.excluded = dict(sc.get("excluded", s.excluded))
+        self.fluid_counts = list(sc.get("fluid_counts", [s.fluid.n] * len(sc["frames"])))
         self.t, self.step = sc["t"], sc["step"]
         self.frames = [tuple(f) for f in sc["frames"]]
         self.bond_counts = list(sc["bond_counts"])
@@ -216,7 +222,7 @@ class CoupledRun(DEMRun):
         s, c = self.solver, self.coupling
         self.prepare_dirs()
         if fresh:
-            for name in ("dem_series.csv", "breaks.csv", "coupling_series.csv", "failure.json"):
+            for name in ("dem_series.csv", "breaks.csv", "coupling_series.csv", "excluded.csv", "failure.json"):
                 if os.path.exists(self._path(name)):
                     os.remove(self._path(name))
             self.print_setup()
@@ -252,6 +258,7 @@ class CoupledRun(DEMRun):
                 self.particle_steps += n_particles
                 self.residual_since_row = max(self.residual_since_row, c.last_residual)
                 s.check()
+                write_exclusions(self._path("excluded.csv"), s)
                 due = self._due()
                 if due or self.step % DEM_CHECK_EVERY == 0:
                     st = self.adapter.state()
@@ -269,6 +276,7 @@ class CoupledRun(DEMRun):
                     last_print = now
         except InstabilityError as exc:
             self.wall_seconds += time.perf_counter() - t_wall0
+            write_exclusions(self._path("excluded.csv"), s)
             st = self.adapter.state()
             self.record_breaks(st)
             rel = self.write_frame(st, name=f"failure_step{self.step:08d}.h5")
@@ -365,6 +373,7 @@ class CoupledRun(DEMRun):
                    "coupling_share": coupling_share,
                    "momentum_to_dem": c.momentum_to_dem.tolist(), "momentum_from_fluid": c.momentum_from_fluid.tolist(),
                    "max_exchange_residual": c.max_residual, "fluid_inside_structure_max": self.fluid_inside_max,
+                   "fluid_extremes": s.extremes, "excluded": s.excluded,
                    "frames": len(self.frames), "git_revision": self.meta["git_revision"]}
         output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
         return summary
@@ -377,6 +386,8 @@ class CoupledRun(DEMRun):
               + (f"; coupling + DEM {100 * share:.0f}% of the step" if share is not None else "")
               + f"; bond breaks: {sm['bond_breaks']['tension']} tension, {sm['bond_breaks']['shear']} shear; "
               f"largest momentum-exchange residual {sm['max_exchange_residual']:.2g}", file=sys.stderr)
+        if excluded_line(sm["excluded"]):
+            print(excluded_line(sm["excluded"]), file=sys.stderr)
         if sm.get("report"):
             from coupler import coupled_report
             print(coupled_report.describe(sm["report"]), file=sys.stderr)

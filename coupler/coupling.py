@@ -320,6 +320,8 @@ class CouplingStep:
         ids, impulse = self.dem.advance(dt, self.n_sub)
         tic = self.timers.add("dem", tic)
         if self.has_free:                                                        # 6
+            if self.dv.shape[0] != f.n:            # fluid particles were excluded (stability.on_violation)
+                self.dv = np.zeros((f.n, self.dim))
             j_free = impulse[self._rows_of(ids, self.free_ids)] - dt * self.f_lub
             self.avg.spread(f.m, f.vol, j_free, self.wet, self.dv)
             self.last_residual = apply_velocity_change(f.v, self.dv, f.m, j_free, self.momentum_to_dem,

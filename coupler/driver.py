@@ -13,7 +13,7 @@ import time
 
 import yaml
 
-from coupler import VERSION, finish_run, run_meta
+from coupler import VERSION, excluded_line, finish_run, run_meta, write_exclusions
 from coupler import report as reports
 from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
 from coupler.schema import SceneError
@@ -39,6 +39,7 @@ class Run:
         self.frame_every, self.ckpt_every = out["every"], out["checkpoint_every"]
         self.front_every = out["front_every"]
         self.frames = []           # (time, relative path)
+        self.fluid_counts = []     # fluid particles per frame (fewer after exclusions)
         self.next_frame = 0.0
         self.next_ckpt = self.ckpt_every
         self.next_front = 0.0
@@ -73,8 +74,9 @@ class Run:
                            s.cfg.dim, self.meta)
         if name is None:
             self.frames.append((s.t, rel))
+            self.fluid_counts.append(s.fluid.n)
             output.write_xdmf(self._path(f"{self.scene['name']}.xdmf"), self.frames,
-                              {"fluid": s.fluid.n, "boundary": s.walls.n})
+                              {"fluid": list(self.fluid_counts), "boundary": s.walls.n})
         return rel
 
     def write_checkpoint(self):
@@ -82,7 +84,8 @@ class Run:
         path = self._path("checkpoints", f"checkpoint_{s.step_count:08d}.h5")
         scalars = {"t": s.t, "step": s.step_count, "dt": s.dt, "frames": self.frames, "next_frame": self.next_frame,
                    "next_ckpt": self.next_ckpt, "next_front": self.next_front,
-                   "csv_bytes": output.file_sizes([self._path("front.csv")])}
+                   "csv_bytes": output.file_sizes(self._csv_paths()), "extremes": s.extremes,
+                   "excluded": s.excluded, "fluid_counts": self.fluid_counts}
         output.write_checkpoint(path, s.state_arrays(), scalars, self.scene_yaml, {"sphdem_version": VERSION})
         output.write_text_atomic(self._path("checkpoints", "latest"), os.path.basename(path) + "\n")
         return path
@@ -92,7 +95,13 @@ class Run:
         self.solver.restore_arrays(arrays, sc["t"], sc["step"], sc["dt"])
         self.frames = [tuple(f) for f in sc["frames"]]
         self.next_frame, self.next_ckpt, self.next_front = sc["next_frame"], sc["next_ckpt"], sc["next_front"]
-        output.truncate_to(sc["csv_bytes"], [self._path("front.csv")])   # samples after it are redone
+        self.solver.extremes = dict(sc.get("extremes", self.solver.extremes))
+        self.solver.excluded = dict(sc.get("excluded", self.solver.excluded))
+        self.fluid_counts = list(sc.get("fluid_counts", [self.solver.fluid.n] * len(self.frames)))
+        output.truncate_to(sc["csv_bytes"], self._csv_paths())   # samples after it are redone
+
+    def _csv_paths(self):
+        return [self._path("front.csv"), self._path("excluded.csv")]
 
     def record_front(self):
         s = self.solver
@@ -110,7 +119,7 @@ class Run:
         s, end = self.solver, self.scene["time"]["end"]
         self.prepare_dirs()
         if fresh:
-            for name in ("front.csv", "failure.json"):   # a fresh run starts new files
+            for name in ("front.csv", "excluded.csv", "failure.json"):   # a fresh run starts new files
                 if os.path.exists(self._path(name)):
                     os.remove(self._path(name))
             self.print_setup()
@@ -129,6 +138,7 @@ class Run:
                 s.step(dt)
                 self.particle_steps += s.fluid.n + s.walls.n
                 s.check()
+                write_exclusions(self._path("excluded.csv"), s)
                 if (self.front_every == 0.0 and s.step_count % 10 == 0) or \
                         (self.front_every > 0.0 and s.t >= self.next_front - 1e-12):
                     self.record_front()
@@ -146,6 +156,7 @@ class Run:
                     last_print = now
         except InstabilityError as exc:
             self.wall_seconds += time.perf_counter() - t_wall0
+            write_exclusions(self._path("excluded.csv"), s)
             rel = self.write_frame(name=f"failure_step{s.step_count:08d}.h5")
             diag = dict(exc.diagnosis, failed_state_frame=rel, last_good_frame=self.frames[-1][1] if self.frames else None)
             output.write_text_atomic(self._path("failure.json"), json.dumps(diag, indent=2))
@@ -181,7 +192,9 @@ class Run:
                    "wall_seconds": self.wall_seconds, "setup_seconds": self.setup_seconds,
                    "ns_per_particle_step": 1e9 * self.wall_seconds / self.particle_steps if self.particle_steps else None,
                    "pair_interactions_per_second": s.pair_count / self.wall_seconds if self.wall_seconds > 0 else None,
-                   "stage_seconds": stages, "frames": len(self.frames), "git_revision": self.meta["git_revision"]}
+                   "stage_seconds": stages, "fluid_extremes": s.extremes, "excluded": s.excluded,
+                   "frames": len(self.frames),
+                   "git_revision": self.meta["git_revision"]}
         output.write_text_atomic(self._path("summary.json"), json.dumps(summary, indent=2))
         return summary
 
@@ -192,6 +205,8 @@ class Run:
         print(f"\ndone: t = {sm['time']:.4g} s in {sm['steps']} steps, wall {sm['wall_seconds']:.1f} s "
               f"(+{sm['setup_seconds']:.1f} s setup/compile); "
               f"{nsps:.0f} ns per particle-step; stages: {stages}" if nsps else "done", file=sys.stderr)
+        if excluded_line(sm["excluded"]):
+            print(excluded_line(sm["excluded"]), file=sys.stderr)
         if sm.get("report"):
             print(reports.describe(sm["report"]), file=sys.stderr)
         print(f"output: {self.out_dir}", file=sys.stderr)

@@ -256,7 +256,9 @@ def build_fluid_problem(scene):
                     diffusion=sph["density_diffusion"], diffusion_delta=sph["delta"], cfl=tm["cfl"],
                     viscous_factor=tm["viscous_factor"], force_factor=tm["force_factor"],
                     fixed_dt=0.0 if tm["dt"] == "auto" else tm["dt"], resort_every=sph["resort_every"],
-                    density_band=tuple(scene["stability"]["density_band"]))
+                    density_band=tuple(scene["stability"]["density_band"]), tension=sph["tension"],
+                    tension_limit=sph["tension_limit"], on_violation=scene["stability"]["on_violation"],
+                    exclude_cap=scene["stability"]["exclude_cap"])
     gabs = float(np.linalg.norm(g))
     up = -g / gabs if gabs > 0 else np.eye(dim)[-1]
     xs, rhos, vs, owner = [], [], [], []
@@ -280,6 +282,10 @@ def build_fluid_problem(scene):
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
     x = joined(xs)
     del xs
+    jitter = scene["perturbation"]["jitter"]
+    if jitter > 0.0:
+        rng = np.random.default_rng(scene["perturbation"]["seed"])
+        x = x + rng.uniform(-jitter * dx, jitter * dx, size=x.shape)
     _check_placement(scene, x, joined(owner), walls, cfg)
     return cfg, x, joined(rhos), joined(vs), walls
 

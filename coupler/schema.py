@@ -114,6 +114,12 @@ SCHEMA = {
         "anticlump_positive": F(0.0, "float", doc="factor of eq. 45 for positive pressure "
                                 "(Monaghan 2000 uses 0.01)", nonneg=True),
         "anticlump_n": F(4, "int", doc="exponent n of eq. 45", positive=True),
+        "tension": F("clip", "choice", doc="negative fluid pressure: clip (the fluid density is held at or above "
+                     "the density of zero pressure, so free-surface fragments carry no tension and cannot clump: the "
+                     "tensile instability) or keep (the plain Tait law, eq. 46, with tension)", choices=["clip", "keep"]),
+        "tension_limit": F(0.01, "float", doc="tension: clip keeps pressures down to -tension_limit x B (B = c_s^2 "
+                           "rho0 / gamma, eq. 46; 0.01 B holds rho >= 0.9986 rho0), below which the density is "
+                           "floored", nonneg=True),
         "density_diffusion": F("none", "choice", doc="delta-SPH density diffusion (option beyond the paper)",
                                choices=["none", "molteni", "fourtakas"]),
         "delta": F(0.1, "float", doc="delta coefficient of the density diffusion", nonneg=True),
@@ -271,7 +277,20 @@ SCHEMA = {
         "max": F(REQUIRED, "vector", "m", "upper corner of the box"),
     }, doc="groups of DEM particles whose mean displacement is written to the series (a gate's free end)"),
     "stability": {
-        "density_band": F([0.8, 1.2], "pair", doc="allowed rho/rho0 range; outside it the run stops"),
+        "density_band": F([0.8, 1.2], "pair", doc="allowed rho/rho0 range for fluid particles"),
+        "on_violation": F("exclude", "choice", doc="a fluid particle outside the density band, outside the "
+                          "domain or inside a wall: exclude (it leaves the fluid, logged in excluded.csv and counted "
+                          "in the summary; the run stops once the excluded mass passes exclude_cap) or stop (the "
+                          "run stops at once with a diagnosis); a non-finite value always stops",
+                          choices=["exclude", "stop"]),
+        "exclude_cap": F(1e-3, "float", doc="on_violation exclude: the largest excluded share of the fluid mass "
+                         "before the run stops", positive=True),
+    },
+    "perturbation": {
+        "jitter": F(0.0, "float", doc="random displacement of every initial fluid particle, uniform in +-jitter x "
+                    "sph.dx per axis (sphdem ensemble sets 1e-6: a perturbation that must not change the physics)",
+                    nonneg=True),
+        "seed": F(0, "int", doc="seed of the jitter's random numbers", nonneg=True),
     },
     "output": {
         "every": F(0.01, "float", "s", "simulated time between frames", positive=True),

@@ -119,7 +119,8 @@ def read_frame(path):
 def write_xdmf(path, frames, counts, line_counts=None):
     """XDMF 3 sidecar: one temporal collection per particle set over the frame files.
 
-    frames: list of (time, frame file path relative to the xdmf); counts: {set: n particles};
+    frames: list of (time, frame file path relative to the xdmf); counts: {set: n particles, or a
+    list of n per frame};
     line_counts: {line set: [M per frame]} for line cells over the 'dem' points (bonds)."""
     lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "  <Domain>"]
     for name, per_frame in (line_counts or {}).items():
@@ -140,9 +141,10 @@ def write_xdmf(path, frames, counts, line_counts=None):
                              '</DataItem></Attribute>')
             lines.append("      </Grid>")
         lines.append("    </Grid>")
-    for name, n in counts.items():
+    for name, count in counts.items():
         lines.append(f'    <Grid Name="{name}" GridType="Collection" CollectionType="Temporal">')
-        for t, rel in frames:
+        for k, (t, rel) in enumerate(frames):
+            n = count[k] if isinstance(count, list) else count     # per frame when particles were excluded
             item = lambda d, dims: (f'<DataItem Dimensions="{dims}" NumberType="{"Int" if d in ("id", "kind") else "Float"}" '
                                     f'Precision="{1 if d == "kind" else 8}" Format="HDF">{rel}:/{name}/{d}</DataItem>')
             lines += [f'      <Grid Name="{name}" GridType="Uniform">', f'        <Time Value="{t:.9g}"/>',

@@ -391,14 +391,20 @@ def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
 
 # ---------------------------------------------------------------- per-particle drivers
 @cached_driver
-def particle_state(rhat, drho, dt, eps, m, rho0, b, gamma, p, rho, pr, vol, p_back=0.0):
+def particle_state(rhat, drho, dt, eps, m, rho0, b, gamma, p, rho, pr, vol, p_back=0.0, rho_floor=0.0):
     """Advance the density, ρ̂ += dt dρ̂/dt (dt = 0: leave it), then the per-particle quantities
     of the step: p = Tait(ρ̂/ε) + p_back (eq. 46 with an optional background pressure [Pa] for
-    flows without a free surface), ρ = ρ̂/ε, pr = p/ρ̂², vol = m/ρ̂ [m^d]."""
+    flows without a free surface), ρ = ρ̂/ε, pr = p/ρ̂², vol = m/ρ̂ [m^d].
+    rho_floor [kg/m^d] > 0 (sph.tension: clip): the fluid density ρ is held at or above it, and ρ̂
+    with it (ρ̂ = ε ρ_floor), so the pressure never falls below p(ρ_floor) = 0 — a free-surface
+    fluid carries no tension (sph.terms.tension_floor)."""
     for i in numba.prange(rhat.size):
         if dt != 0.0:
             rhat[i] += dt * drho[i]
         rho[i] = rhat[i] / eps[i]
+        if rho[i] < rho_floor:
+            rho[i] = rho_floor
+            rhat[i] = eps[i] * rho_floor
         p[i] = tait_pressure(rho[i], rho0, b, gamma) + p_back
         pr[i] = pressure_over_rho2(p[i], rhat[i])
         vol[i] = m[i] / rhat[i]

@@ -72,6 +72,11 @@ class ParticleSet:
             a = getattr(self, name)
             permute_rows(a.reshape(a.shape[0], int(np.prod(a.shape[1:]))), order, done)
 
+    def take(self, keep):
+        """Keep the rows where the boolean mask `keep` is true, in order, in every array."""
+        for name in self.specs:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
+
     def nbytes(self):
         return sum(a.nbytes for a in self.arrays().values())
 

@@ -58,6 +58,10 @@ class SPHConfig:
     resort_every: int = 50         # steps between re-sorts of the fluid arrays by cell
     cell_split: int = 2            # cells of size 2h / cell_split (see sph/cell_list.Grid)
     density_band: tuple = (0.8, 1.2)
+    on_violation: str = "exclude"  # a particle out of the band, the domain or into a wall: exclude | stop
+    exclude_cap: float = 1e-3      # exclude: the run stops once the excluded mass passes this fraction
+    tension: str = "clip"          # clip: fluid pressure >= -tension_limit B (sph.terms.tension_floor) | keep
+    tension_limit: float = 0.01    # the largest tension kept by clip, as a fraction of B
 
     @property
     def b(self):
@@ -127,12 +131,20 @@ class FluidSolver:
         self.eta2 = 0.01 * cfg.h**2
         self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h
         self.diff_coef = cfg.diffusion_delta * cfg.h * cfg.sound_speed
+        self.rho_floor = terms.tension_floor(cfg.tension, cfg.rho0, cfg.b, cfg.gamma, cfg.background_pressure,
+                                             cfg.tension_limit)
         self.t = 0.0
         self.step_count = 0
         self.dt = 0.0
         self.timers = Timers()
         self.pair_count = 0          # pair interactions summed over all steps (throughput figures)
         self._flags = np.zeros(self.fluid.n, dtype=np.int8)
+        # the run's extremes seen by check(): ρ/ρ0 and |v|/c_s (ensemble rows, the summary)
+        self.extremes = {"rho_min": math.inf, "rho_max": -math.inf, "speed_over_c_max": 0.0}
+        # particles taken out of the fluid (on_violation: exclude): totals, and the records the
+        # driver has not yet written (take_exclusions)
+        self.excluded = {"particles": 0, "mass": 0.0, "mass_start": 0.0}
+        self._exclusions = []
         self.cell_w.update(self.walls.x)
         self.evaluate()
 
@@ -274,7 +286,7 @@ class FluidSolver:
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         pair_loops.particle_state(f.rhat, f.drho, dt, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr,
-                                  f.vol, cfg.background_pressure)
+                                  f.vol, cfg.background_pressure, self.rho_floor)
         self.timers.add("eos", time.perf_counter() - tic)
         tic = time.perf_counter()
         if w.n:
@@ -384,12 +396,16 @@ class FluidSolver:
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
             self._flags = np.zeros(f.n, dtype=np.int8)
+        self._track_extremes()
         n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
                                           cfg.density_band[1], self.grid.lo, self.grid.hi,
                                           self.grid.period, self.box_lo, self.box_hi, self._flags)
         if n_bad == 0:
             return
         bad = np.flatnonzero(self._flags)
+        if cfg.on_violation == "exclude" and not np.any(self._flags[bad] == stability.NONFINITE):
+            self._exclude(bad)
+            return
         code = int(self._flags[bad[0]])
         sel = bad[self._flags[bad] == code][:10]
         rho = f.rhat[sel] / f.eps[sel]
@@ -409,6 +425,52 @@ class FluidSolver:
                f"First: id {first['id']} at x = {np.round(first['x'], 6).tolist()}, "
                f"v = {np.round(first['v'], 4).tolist()} m/s, rho/rho0 = {first['rho_over_rho0']:.4f}.")
         raise stability.InstabilityError(msg, diag)
+
+    def _exclude(self, bad):
+        """Take the fluid particles `bad` (rows) out of the fluid (DualSPHysics' excluded particles):
+        log each (id, time, position, ρ/ρ0, momentum, the violated check); stop the run once the
+        excluded mass passes cfg.exclude_cap of the fluid mass at the first check."""
+        cfg, f, ex = self.cfg, self.fluid, self.excluded
+        if ex["mass_start"] == 0.0:
+            ex["mass_start"] = float(f.m.sum()) + ex["mass"]
+        for i in bad:
+            self._exclusions.append({"time": self.t, "step": self.step_count, "id": int(f.id[i]),
+                                     "reason": stability.REASONS[int(self._flags[i])], "x": f.x[i].tolist(),
+                                     "rho_over_rho0": float(f.rhat[i] / f.eps[i] / cfg.rho0), "mass": float(f.m[i]),
+                                     "momentum": (f.m[i] * f.v[i]).tolist()})
+        ex["particles"] += int(bad.size)
+        ex["mass"] += float(f.m[bad].sum())
+        keep = np.ones(f.n, dtype=np.bool_)
+        keep[bad] = False
+        f.take(keep)
+        self._flags = np.zeros(f.n, dtype=np.int8)
+        self.cell_f.update(f.x)
+        share = ex["mass"] / ex["mass_start"]
+        if share > cfg.exclude_cap:
+            last = self._exclusions[-1]
+            raise stability.InstabilityError(
+                f"run stopped at t = {self.t:.6g} s (step {self.step_count}): {ex['particles']} fluid particle(s) "
+                f"excluded, {100 * share:.3g}% of the fluid mass, above the cap of {100 * cfg.exclude_cap:g}% "
+                f"(scene key stability.exclude_cap). Last: id {last['id']} ({last['reason']}) at x = "
+                f"{np.round(last['x'], 6).tolist()}, rho/rho0 = {last['rho_over_rho0']:.4f}.",
+                {"reason": "excluded mass above the cap", "limit": f"excluded mass <= {cfg.exclude_cap:g} of the fluid",
+                 "time": self.t, "step": self.step_count, "excluded": dict(ex),
+                 "particles": self._exclusions[-10:]})
+
+    def take_exclusions(self):
+        """The exclusion records since the last call (the driver writes them to excluded.csv)."""
+        out, self._exclusions = self._exclusions, []
+        return out
+
+    def _track_extremes(self):
+        """Fold this step's smallest and largest ρ/ρ0 (ρ = ρ̂/ε) and largest |v|/c_s into extremes."""
+        f, ex = self.fluid, self.extremes
+        if not f.n:
+            return
+        rho0 = self.cfg.rho0
+        ex["rho_min"] = min(ex["rho_min"], float(f.rho.min()) / rho0)
+        ex["rho_max"] = max(ex["rho_max"], float(f.rho.max()) / rho0)
+        ex["speed_over_c_max"] = max(ex["speed_over_c_max"], integrator.max_norm(f.v) / self.cfg.sound_speed)
 
     # ------------------------------------------------------------------ state for output/restart
     def state_arrays(self):

@@ -28,6 +28,21 @@ def tait_density(p, rho0, b, inv_gamma):
     return rho0 * s**inv_gamma
 
 
+def tension_floor(mode, rho0, b, gamma, p_back, limit=0.0):
+    """The density floor of particle_state [kg/m^d] for `sph.tension`:
+    clip: the density at which the total pressure Tait(ρ) + p_back is zero, ρ0 (1 - p_back/B)^(1/γ)
+    (ρ0 without a background pressure), so no fluid particle is in tension; keep: 0 (no floor).
+    Why clip is the default: at a free surface the gauge pressure of real water is >= 0, but a
+    splash fragment's continuity density falls as its few neighbours separate, and the Tait law
+    then pulls them together (the tensile instability): measured in the FPSI case, three
+    particles of a 10-particle droplet clumped to 0.55 Δx and one reached 3 m/s and 0.78 ρ0
+    within 20 steps.  The Adami wall pressure is clipped at 0 for the same reason."""
+    if mode == "keep":
+        return 0.0
+    s = 1.0 - p_back / b - limit
+    return rho0 * max(s, 0.0) ** (1.0 / gamma)
+
+
 # ---------------------------------------------------------------- continuity (eq. 42)
 @kernel
 def continuity_pair(m_j, vij_dot_dw):

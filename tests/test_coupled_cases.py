@@ -256,3 +256,41 @@ def test_settling_disc_keeps_its_speed_down_to_the_floor(tmp_path):
     assert near.sum() > 5
     print("plateau", plateau, "largest speed near the floor", v[near].max())
     assert v[near].max() < 1.05 * plateau
+
+
+@pytest.fixture(scope="module")
+def fpsi_ensembles(tmp_path_factory):
+    """Both strengths as ensembles of 4 perturbed members (sphdem ensemble: lattice jitter 1e-6 dx,
+    1 and 2 threads, time.cfl and dem.dt_factor within 2%), to 0.06 s: past the first breaks of
+    both (measured 0.0177 s weak, 0.042 s strong)."""
+    from coupler import ensemble
+    root = tmp_path_factory.mktemp("fpsi_ensemble")
+    quick = ["time.end=0.06", "output.snapshots=[]", "output.every=0.02", "output.progress=false"]
+    out = {}
+    for which, extra in (("strong", []), ("weak", WEAK)):
+        scene = load_scene(case("fpsi_failure_2d.yaml"), quick + extra)
+        rows = ensemble.run_members(case("fpsi_failure_2d.yaml"), scene, quick + extra, 4, str(root / which),
+                                    jobs=2, quiet=True)
+        out[which] = rows
+    return out
+
+
+def test_fpsi_ensemble_weaker_structure_breaks_first_in_every_member(fpsi_ensembles):
+    """A chaotic outcome asserted over an ensemble: in every member both runs complete inside the
+    density band with a margin of 0.05, the weaker structure breaks first, and the first breaks
+    are in the bottom rows (the base, where the water's bending moment is largest)."""
+    from coupler import ensemble
+    strong, weak = fpsi_ensembles["strong"], fpsi_ensembles["weak"]
+    for rows in (strong, weak):
+        text = ensemble.describe(rows, ensemble.spread_of(rows))
+        assert text.splitlines()[-1] == "completed 4 of 4", text
+        for r in rows:
+            assert 0.85 <= r["extremes"]["rho_min"] and r["extremes"]["rho_max"] <= 1.15, r
+            assert r["outcome"]["first_breaks_height_fraction_mean"] < 0.1, r
+    for s, w in zip(strong, weak):
+        assert w["outcome"]["first_break_s"] < s["outcome"]["first_break_s"], (w, s)
+    # every member of a strength reports the same first-break time to within 10%: the crack
+    # initiation is not a round-off accident
+    for rows in (strong, weak):
+        t = [r["outcome"]["first_break_s"] for r in rows]
+        assert max(t) < 1.1 * min(t), t

@@ -1,0 +1,106 @@
+"""The tension floor (sph.tension), the violation policy (stability.on_violation) and the output
+folder guard.  Physics asserted: the floor holds p >= -limit B exactly and changes nothing above
+it; excluded particles take exactly their mass and momentum out of the fluid (fluid + excluded
+mass = the start mass), every one logged once; the cap stops the run with a diagnosis."""
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+from coupler.cli import prepare_out
+from coupler.driver import Run
+from coupler.scene import load_scene
+from coupler.schema import SceneError
+from sph import pair_loops, terms
+from sph.output import read_frame
+from sph.stability import InstabilityError
+from tests.conftest import case
+
+
+def test_tension_floor_holds_pressure_at_minus_limit_b():
+    rho0, b, gamma, limit = 1000.0, 5.0e4, 7.0, 0.01
+    floor = terms.tension_floor("clip", rho0, b, gamma, 0.0, limit)
+    assert floor == pytest.approx(rho0 * (1 - limit) ** (1 / gamma), rel=1e-15)
+    assert terms.tension_floor("keep", rho0, b, gamma, 0.0, limit) == 0.0
+    # with a background pressure the floor is where the total pressure is -limit B
+    fb = terms.tension_floor("clip", rho0, b, gamma, 0.2 * b, limit)
+    assert terms.tait_pressure(fb, rho0, b, gamma) + 0.2 * b == pytest.approx(-limit * b, rel=1e-9)
+    rhat = np.array([900.0, 0.5 * 900.0, 1010.0, 999.0])
+    eps = np.array([1.0, 0.5, 1.0, 1.0])
+    n = rhat.size
+    p, rho, pr, vol = (np.zeros(n) for _ in range(4))
+    pair_loops.particle_state(rhat, np.zeros(n), 0.0, eps, np.ones(n), rho0, b, gamma, p, rho, pr, vol, 0.0, floor)
+    assert np.allclose(p[:2], -limit * b, rtol=1e-9)                 # tension clipped, also inside a bed (ε = 0.5)
+    assert rhat[1] == pytest.approx(0.5 * floor)                       # ρ̂ = ε ρ_floor
+    assert p[2] == pytest.approx(terms.tait_pressure(1010.0, rho0, b, gamma))   # compression untouched
+    assert p[3] == pytest.approx(terms.tait_pressure(999.0, rho0, b, gamma))    # tension above the limit kept
+
+
+def _narrow_band_run(tmp_path, extra=()):
+    """The dam break with a density band whose low edge (0.9995) lies above the tension floor
+    (0.9986 rho0), so free-surface particles leave the band within the first steps."""
+    scene = load_scene(case("dam_break_2d.yaml"), ["time.end=0.03", "output.every=0.01", "output.progress=false",
+                                                   "stability.density_band=[0.9995, 1.2]", *extra])
+    return Run(scene, str(tmp_path), quiet=True)
+
+
+def test_excluded_particles_leave_with_their_mass_and_are_logged(tmp_path):
+    run = _narrow_band_run(tmp_path, ["stability.exclude_cap=0.5"])
+    m0 = run.solver.fluid.m.sum()
+    n0 = run.solver.fluid.n
+    summary = run.execute()
+    ex = summary["excluded"]
+    assert ex["particles"] > 0
+    f = run.solver.fluid
+    assert f.n == n0 - ex["particles"]
+    assert f.m.sum() + ex["mass"] == pytest.approx(m0, rel=1e-12)
+    assert ex["mass_start"] == pytest.approx(m0, rel=1e-12)
+    with open(os.path.join(tmp_path, "excluded.csv")) as fh:
+        rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
+    assert len(rows) == ex["particles"]
+    ids = [int(r["id"]) for r in rows]
+    assert len(set(ids)) == len(ids) and not set(ids) & set(f.id.tolist())
+    assert sum(float(r["mass_kg"]) for r in rows) == pytest.approx(ex["mass"], rel=1e-5)
+    dens = [r for r in rows if r["reason"] == "density outside the allowed band"]
+    assert dens and all(float(r["rho_over_rho0"]) <= 0.9995 for r in dens)   # 6 digits in the csv
+    # each frame holds the particles of its time; the XDMF sidecar names each frame's count
+    xdmf = open(os.path.join(tmp_path, "dam_break_2d.xdmf")).read()
+    for t, rel in run.frames:
+        n = read_frame(os.path.join(tmp_path, rel))["fluid"]["x"].shape[0]
+        assert f'NumberOfElements="{n}"' in xdmf
+    assert read_frame(os.path.join(tmp_path, run.frames[-1][1]))["fluid"]["x"].shape[0] == f.n
+
+
+def test_exclusion_cap_stops_the_run_with_a_diagnosis(tmp_path):
+    run = _narrow_band_run(tmp_path, ["stability.exclude_cap=1e-4"])
+    with pytest.raises(InstabilityError, match="above the cap"):
+        run.execute()
+    diag = json.load(open(os.path.join(tmp_path, "failure.json")))
+    assert diag["reason"] == "excluded mass above the cap"
+    assert diag["excluded"]["mass"] / diag["excluded"]["mass_start"] > 1e-4
+    assert json.load(open(os.path.join(tmp_path, "summary.json")))["status"] == "unstable"
+
+
+def test_stop_policy_stops_at_the_first_violation(tmp_path):
+    run = _narrow_band_run(tmp_path, ["stability.on_violation=stop"])
+    with pytest.raises(InstabilityError, match="density outside the allowed band"):
+        run.execute()
+    assert not os.path.exists(os.path.join(tmp_path, "excluded.csv"))
+
+
+def test_output_folder_of_another_scene_needs_overwrite(tmp_path):
+    tank = load_scene(case("static_tank_2d.yaml"))
+    dam = load_scene(case("dam_break_2d.yaml"))
+    with open(tmp_path / "scene.resolved.yaml", "w") as fh:
+        fh.write("name: static_tank_2d\n")
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "frame_00000.h5").write_text("x")
+    (tmp_path / "notes.txt").write_text("the user's own file")
+    prepare_out(str(tmp_path), tank, overwrite=False)          # the same scene again: allowed
+    with pytest.raises(SceneError, match="--overwrite"):
+        prepare_out(str(tmp_path), dam, overwrite=False)
+    prepare_out(str(tmp_path), dam, overwrite=True)
+    assert not (tmp_path / "frames").exists() and not (tmp_path / "scene.resolved.yaml").exists()
+    assert (tmp_path / "notes.txt").exists()                   # nothing but run files is removed
