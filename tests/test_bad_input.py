@@ -99,7 +99,7 @@ def test_unstable_run_stops_with_diagnosis_and_keeps_output(tmp_path):
     """A sound speed far too low for the flow: density leaves the band; the run stops naming
     the particles and the limit, and the frames already written stay readable."""
     scene = load_scene(DB, ["fluid.sound_speed=1.5", "output.every=0.005", "output.progress=false",
-                            "time.end=0.2", "report.type=none"])
+                            "time.end=0.2", "report.type=none", "stability.on_violation=stop"])
     run = Run(scene, str(tmp_path), quiet=True)
     with pytest.raises(InstabilityError) as exc:
         run.execute()
@@ -151,7 +151,7 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
 @pytest.mark.parametrize("what, reason", [("nan", "non-finite"), ("escape", "left the domain"),
                                           ("wall", "crossed into a wall"), ("density", "density outside")])
 def test_each_instability_is_diagnosed(tmp_path, what, reason):
-    scene = load_scene(DB, ["output.progress=false"])
+    scene = load_scene(DB, ["output.progress=false", "stability.on_violation=stop"])
     s = Run(scene, str(tmp_path), quiet=True).solver
     i = 17
     if what == "nan":
