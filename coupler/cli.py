@@ -11,7 +11,23 @@ def _threads(n):
         import numba
 
         import sph.jit  # noqa: F401  (sets the threading-layer priority before the pool starts)
+        if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
+            raise SceneError(f"--threads: got {n}; allowed 1..{numba.config.NUMBA_NUM_THREADS} (this machine's "
+                             "cores; 0 or no option = all).")
         numba.set_num_threads(n)
+
+
+def check_writable(out):
+    """The output folder can be made and written, checked before anything compiles."""
+    try:
+        os.makedirs(out, exist_ok=True)
+        probe = os.path.join(out, f".sphdem-write-test-{os.getpid()}")
+        with open(probe, "w") as fh:
+            fh.write("ok")
+        os.remove(probe)
+    except OSError as exc:
+        raise SceneError(f"--out {out!r}: cannot write there ({exc.strerror or exc}); give a folder you can "
+                         "write to.") from None
 
 
 def make_run(scene, out, quiet=False):
@@ -61,6 +77,7 @@ def cmd_run(args):
     from coupler.scene import load_scene
     scene = load_scene(args.scene, args.set)
     out = args.out or os.path.join("out", scene["name"])
+    check_writable(out)
     prepare_out(out, scene, args.overwrite)
     make_run(scene, out, quiet=args.quiet).execute()
     return 0
@@ -105,16 +122,45 @@ def cmd_check(args):
     return 0
 
 
+def read_checkpoint_checked(path):
+    """(arrays, scalars, scene YAML) of a checkpoint, or a SceneError naming what is wrong."""
+    from sph.output import read_checkpoint
+    if not os.path.exists(path):
+        raise SceneError(f"checkpoint {path!r} does not exist (checkpoints are in <run>/checkpoints/, the newest "
+                         "named in checkpoints/latest).")
+    if os.path.isdir(path):
+        raise SceneError(f"checkpoint {path!r} is a folder; give a checkpoint_*.h5 file (the newest is named in "
+                         "checkpoints/latest).")
+    try:
+        arrays, scalars, scene_yaml = read_checkpoint(path)
+    except (OSError, KeyError, ValueError) as exc:
+        raise SceneError(f"checkpoint {path!r} cannot be read as a sphdem checkpoint ({exc}); it may be truncated, "
+                         "or a frame rather than a checkpoint. Use an earlier checkpoint_*.h5.") from None
+    if "t" not in scalars or not any(k.startswith(("fluid/", "dem/")) for k in arrays):
+        raise SceneError(f"checkpoint {path!r} holds no run state (a frame rather than a checkpoint?).")
+    return arrays, scalars, scene_yaml
+
+
 def cmd_resume(args):
+    import math
+
     import yaml
 
     from coupler.schema import resolve
-    from sph.output import read_checkpoint
-    _, _, scene_yaml = read_checkpoint(args.checkpoint)
+    _, scalars, scene_yaml = read_checkpoint_checked(args.checkpoint)
     scene = resolve(yaml.safe_load(scene_yaml))
     if args.end is not None:
+        if not math.isfinite(args.end) or args.end <= scalars["t"]:
+            raise SceneError(f"--end: got {args.end}; it must be a finite time after the checkpoint's "
+                             f"t = {scalars['t']:.6g} s.")
         scene["time"]["end"] = args.end
-    out = args.out or os.path.dirname(os.path.dirname(os.path.abspath(args.checkpoint)))
+    run_dir = os.path.dirname(os.path.dirname(os.path.abspath(args.checkpoint)))
+    out = args.out or run_dir
+    missing = [rel for _, rel in scalars.get("frames", []) if not os.path.exists(os.path.join(out, rel))]
+    if missing:
+        raise SceneError(f"--out {out!r}: the checkpoint's run wrote {len(missing)} frame(s) there that are "
+                         f"missing (first {missing[0]}); resume into the run's own folder {run_dir!r}, or copy it.")
+    check_writable(out)
     run = make_run(scene, out, quiet=args.quiet)
     run.restore(args.checkpoint)
     run.execute(fresh=False)
@@ -123,6 +169,11 @@ def cmd_resume(args):
 
 def cmd_compare(args):
     from coupler.compare import compare_runs, describe
+    for d in args.runs:
+        if not os.path.exists(os.path.join(d, "coupling_series.csv")) or \
+                not os.path.exists(os.path.join(d, "summary.json")):
+            raise SceneError(f"compare: {d!r} is not the folder of a finished coupled run (it needs coupling_series.csv "
+                             "and summary.json; fluid-only and DEM-only runs have no bonds to compare).")
     png = args.out or os.path.join(os.path.dirname(os.path.normpath(args.runs[0])) or ".", "comparison.png")
     print(describe(compare_runs(args.runs, png), png))
     return 0
@@ -178,11 +229,17 @@ def parser():
 
 
 def main(argv=None):
+    from coupler import interrupt
     args = parser().parse_args(argv)
-    _threads(args.threads)
     from sph.stability import InstabilityError
     try:
-        return args.fn(args)
+        _threads(args.threads)
+        with interrupt.catching():
+            return args.fn(args)
+    except interrupt.Interrupted as exc:
+        print(f"\nsphdem: {exc}; checkpoint {exc.checkpoint} and summary.json (status interrupted) written.\n"
+              f"sphdem: resume with: sphdem resume {exc.checkpoint}", file=sys.stderr)
+        return 130 if exc.signal_name == "SIGINT" else 143
     except SceneError as exc:
         print(f"sphdem: scene error: {exc}", file=sys.stderr)
         return 2

@@ -26,6 +26,7 @@ import time
 import numpy as np
 import yaml
 
+from coupler import interrupt
 from coupler import excluded_line, finish_run, run_meta, write_exclusions
 from coupler.coupling import CouplingStep, structure_volume
 from coupler.dem_run import DEMRun
@@ -237,6 +238,9 @@ class CoupledRun(DEMRun):
         n_particles = s.fluid.n + s.walls.n + self.start.id.size
         try:
             while self.t < end - 1e-12 * max(end, 1.0):
+                if interrupt.pending():
+                    self.wall_seconds += time.perf_counter() - t_wall0
+                    interrupt.stop(self)
                 dt, binding, _ = s.next_dt()
                 dt = min(dt, end - s.t)
                 try:

@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from coupler import VERSION, finish_run, run_meta
-from coupler import dem_report
+from coupler import dem_report, interrupt
 from coupler.dem_scene import build_dem_section, group_members, wall_geometry
 from coupler.scene import gravity
 from coupler.schema import SceneError, motion_params
@@ -313,6 +313,9 @@ class DEMRun:
         n_particles = self.start.id.size
         try:
             while self.t < end - 1e-9 * self.dt:
+                if interrupt.pending():
+                    self.wall_seconds += time.perf_counter() - t_wall0
+                    interrupt.stop(self)
                 horizon = [self._steps_to(end), CHECK_EVERY, self._steps_to(self.next_frame),
                            self._steps_to(self.next_ckpt)]
                 horizon.append(self._steps_to(self.next_series) if self.series_every > 0

@@ -14,6 +14,7 @@ import time
 import yaml
 
 from coupler import VERSION, excluded_line, finish_run, run_meta, write_exclusions
+from coupler import interrupt
 from coupler import report as reports
 from coupler.scene import build_fluid_problem, expected_velocity, initial_dt_limits
 from coupler.schema import SceneError
@@ -133,6 +134,9 @@ class Run:
         steps0 = s.step_count
         try:
             while s.t < end - 1e-12 * max(end, 1.0):
+                if interrupt.pending():
+                    self.wall_seconds += time.perf_counter() - t_wall0
+                    interrupt.stop(self)
                 dt, binding, _ = s.next_dt()
                 dt = min(dt, end - s.t)
                 s.step(dt)

@@ -89,6 +89,9 @@ def run_members(scene_path, scene, overrides, members, out, jobs, python=sys.exe
     rows = [None] * members
     logs = {}
     while todo or running:
+        from coupler import interrupt
+        if interrupt.pending():
+            todo = []                  # the members running stop on the same signal; start no more
         while todo:
             threads, sets = member_overrides(scene, todo[0])
             # `jobs` threads at most in flight: an oversubscribed numba pool runs far slower

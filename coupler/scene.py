@@ -20,14 +20,42 @@ from sph.solver import SPHConfig, WallBlock
 from sph.terms import dt_limits
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """YAML's safe loader that refuses a key given twice in one mapping (plain YAML keeps the last)."""
+
+
+def _mapping_without_duplicates(loader, node, deep=False):
+    seen = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"key {key!r} is given twice (lines "
+                                                    f"{seen[key] + 1} and {key_node.start_mark.line + 1})",
+                                                    key_node.start_mark)
+        seen[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates)
+
+
 def _read_yaml(path):
     try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.load(fh, Loader=_StrictLoader)
     except FileNotFoundError:
         raise SceneError(f"scene file {path!r} does not exist.") from None
+    except IsADirectoryError:
+        raise SceneError(f"scene file {path!r} is a folder, not a YAML file.") from None
+    except PermissionError:
+        raise SceneError(f"scene file {path!r} cannot be read (permission denied).") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"scene file {path!r} is not UTF-8 text (byte {exc.start}: {exc.reason}); a scene is a "
+                         "YAML text file.") from None
     except yaml.YAMLError as exc:
         raise SceneError(f"scene file {path!r} is not valid YAML: {exc}") from None
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"scene file {path!r} cannot be read: {exc}") from None
     return {} if data is None else data
 
 
@@ -108,11 +136,23 @@ def apply_overrides(raw, overrides):
 
 
 def load_scene(path, overrides=()):
-    raw = apply_overrides(read_raw(path), overrides)
-    scene = resolve(raw)
+    raw = read_raw(path)
+    for item in overrides or ():
+        if item.split("=", 1)[0].strip() == "extends":
+            raise SceneError(f"--set {item!r}: 'extends' cannot be overridden (it is read with the scene file); "
+                             "write a scene file that extends the other one instead.")
+    scene = resolve(apply_overrides(raw, overrides))
+    check_loaded(scene)
+    return scene
+
+
+def check_loaded(scene):
+    """The whole-scene checks of a resolved scene (check_scene), then its size budget
+    (coupler.budget: particle counts and memory before anything is allocated)."""
+    from coupler import budget
     scene["extends"] = None
     check_scene(scene)
-    return scene
+    budget.check_budget(scene)
 
 
 # ---------------------------------------------------------------------------------- derived
@@ -154,9 +194,89 @@ def wall_layers(scene, block):
     return int(math.ceil(2.0 * scene["sph"]["h_over_dx"] - 1e-9))
 
 
+REPORT_KINDS = {"dam_break_front": "fluid", "granular_collapse": "dem", "tension_test": "dem", "cantilever": "dem",
+                "sedimentation": "coupled", "packed_bed": "coupled", "two_phase_dam_break": "coupled",
+                "elastic_gate": "coupled", "structure_failure": "coupled"}
+# report type -> (index key, the scene list it indexes)
+REPORT_INDICES = {"tension_test": (("structure", "dem_structures"), ("grip", "dem_constraints")),
+                  "cantilever": (("structure", "dem_structures"), ("load", "dem_loads")),
+                  "structure_failure": (("structure", "dem_structures"),),
+                  "elastic_gate": (("probe", "dem_probes"),), "packed_bed": (("bed", "dem_particles"),)}
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+
+
+def scene_kind(scene):
+    """fluid | dem | coupled: which run the scene makes (coupler.cli.make_run)."""
+    if has_dem(scene):
+        return "coupled" if scene["fluid_blocks"] else "dem"
+    return "fluid"
+
+
+def _check_report(scene):
+    rep = scene["report"]
+    kind = REPORT_KINDS.get(rep["type"])
+    if kind is None:
+        return
+    if kind != scene_kind(scene):
+        allowed = sorted(k for k, v in REPORT_KINDS.items() if v == scene_kind(scene))
+        raise SceneError(f"scene key 'report.type': got {rep['type']!r}, a report of {kind} scenes; this is a "
+                         f"{scene_kind(scene)} scene, whose reports are: none, {', '.join(allowed)}.")
+    if rep["type"] == "dam_break_front" and rep["column_width"] is None:
+        raise SceneError("scene key 'report.column_width' is required by report.type dam_break_front: the initial "
+                         "column width a [m] of the surge-front scaling Z* = z/a, T* = t sqrt(2g/a).")
+    if rep["type"] == "two_phase_dam_break" and rep["reference_run"] is not None and \
+            not os.path.isdir(rep["reference_run"]):
+        raise SceneError(f"scene key 'report.reference_run': got {rep['reference_run']!r}; it must be the output "
+                         "folder of a finished fluid-only dam break (run it first), or left out.")
+    for key, where in REPORT_INDICES.get(rep["type"], ()):
+        n = len(scene[where])
+        if not 0 <= rep[key] < n:
+            raise SceneError(f"scene key 'report.{key}': got {rep[key]}; report.type {rep['type']} needs an index "
+                             f"into {where}, which has {n} entr{'y' if n == 1 else 'ies'} (allowed 0..{n - 1}).")
+
+
+MAX_FRAMES = 100000
+
+
+def _check_time_and_output(scene):
+    tm, out = scene["time"], scene["output"]
+    if tm["cfl"] > 1.0:
+        raise SceneError(f"scene key 'time.cfl': got {tm['cfl']:g}; allowed 0 < cfl <= 1 (explicit SPH is unstable "
+                         "above 1; 0.2-0.3 is usual).")
+    for key in ("force_factor", "viscous_factor"):
+        if tm[key] > 1.0:
+            raise SceneError(f"scene key 'time.{key}': got {tm[key]:g}; allowed 0 < {key} <= 1.")
+    for key in ("every", "checkpoint_every"):
+        n = tm["end"] / out[key]
+        if n > MAX_FRAMES:
+            raise SceneError(f"scene key 'output.{key}': got {out[key]:g} s, {n:.3g} files to time.end = "
+                             f"{tm['end']:g} s; at most {MAX_FRAMES} are allowed (use a larger interval).")
+    late = [t for t in out["snapshots"] if t > tm["end"] * (1 + 1e-12)]
+    if late:
+        raise SceneError(f"scene key 'output.snapshots': {late} lie after time.end = {tm['end']:g} s and would never "
+                         "be written; allowed 0 <= t <= time.end.")
+    for k, per in enumerate(scene["domain"]["periodic"] or []):
+        axis = "xyz"[k]
+        for i, w in enumerate(scene["walls"]):
+            closed = [f for f in (f"{axis}-", f"{axis}+") if f not in w["open"]]
+            if per and w["type"] == "tank" and closed:
+                raise SceneError(f"scene key 'walls[{i}].open' ({w['name']}): axis {axis} is periodic "
+                                 f"(domain.periodic), but the tank closes its faces {closed}; add them to open.")
+
+
 def check_scene(scene):
     """Checks that need the whole scene (after types and ranges are known to be right)."""
     dim = scene["dim"]
+    if not NAME_RE.fullmatch(scene["name"]):
+        raise SceneError(f"scene key 'name': got {scene['name'][:60]!r}{'...' if len(scene['name']) > 60 else ''}; "
+                         "a name is 1-100 letters, digits, '_', '.' or '-', starting with a letter or digit (it "
+                         "names the run's files inside the output folder).")
+    _check_report(scene)
+    _check_time_and_output(scene)
+    hdx = scene["sph"]["h_over_dx"]
+    if not 1.0 <= hdx <= 3.0:
+        raise SceneError(f"scene key 'sph.h_over_dx': got {hdx:g}; allowed 1 <= h/dx <= 3 (the kernel support 2h "
+                         "must hold several spacings; above 3 the neighbour count and cost explode).")
     lo = np.asarray(scene["domain"]["min"], float)
     hi = np.asarray(scene["domain"]["max"], float)
     if np.any(hi <= lo):

@@ -346,6 +346,11 @@ def _number(path, v, spec, integer=False):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise _err(path, v, f"expected {'an integer' if integer else 'a number'}"
                             f"{' or auto' if spec.auto else ''} [{spec.unit}]")
+    try:
+        float(v)
+    except OverflowError:
+        raise SceneError(f"scene key '{path}': got an integer of {len(str(abs(v)))} digits; expected a number "
+                         f"below 1e308 [{spec.unit}].") from None
     if integer and not float(v).is_integer():
         raise _err(path, v, "expected an integer")
     if not math.isfinite(v) and not (v == math.inf and path.endswith("stop")):
@@ -429,6 +434,11 @@ def _section(path, raw, fields, dim):
             out[key] = [_section(f"{p}[{i}].", it, spec.fields, dim) for i, it in enumerate(items)]
         else:
             if key in raw:
+                if raw[key] is None and spec.default is not None:
+                    if spec.default is REQUIRED:
+                        raise SceneError(f"scene key '{p}' is required and got no value: {spec.doc} [{spec.unit}].")
+                    raise _err(p, None, f"it needs a value ({spec.kind}, default {spec.default!r}); remove the key "
+                                        "to use the default")
                 out[key] = _value(p, raw[key], spec, dim)
             elif spec.default is REQUIRED:
                 raise SceneError(f"scene key '{p}' is required: {spec.doc} [{spec.unit}].")
@@ -445,7 +455,7 @@ def resolve(raw):
         raise SceneError("the scene is empty: it needs at least domain, time, sph and one fluid "
                          "block or wall (see docs/scene_reference.md).")
     dim = raw.get("dim", 2)
-    if dim not in (2, 3):
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim not in (2, 3):
         raise _err("dim", dim, "allowed: 2, 3")
     return _section("", raw, SCHEMA, dim)
 

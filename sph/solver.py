@@ -468,9 +468,21 @@ class FluidSolver:
         if not f.n:
             return
         rho0 = self.cfg.rho0
-        ex["rho_min"] = min(ex["rho_min"], float(f.rho.min()) / rho0)
-        ex["rho_max"] = max(ex["rho_max"], float(f.rho.max()) / rho0)
-        ex["speed_over_c_max"] = max(ex["speed_over_c_max"], integrator.max_norm(f.v) / self.cfg.sound_speed)
+        lo, hi = float(f.rho.min()) / rho0, float(f.rho.max()) / rho0
+        speed = integrator.max_norm(f.v) / self.cfg.sound_speed
+        # where and when each extreme was reached (located only when it is a new extreme)
+        if lo < ex["rho_min"]:
+            ex["rho_min"], ex["rho_min_at"] = lo, self._where(int(np.argmin(f.rho)))
+        if hi > ex["rho_max"]:
+            ex["rho_max"], ex["rho_max_at"] = hi, self._where(int(np.argmax(f.rho)))
+        if speed > ex["speed_over_c_max"]:
+            ex["speed_over_c_max"] = speed
+            ex["speed_max_at"] = self._where(int(np.argmax((f.v * f.v).sum(axis=1))))
+
+    def _where(self, i):
+        """{time, id, x} of fluid particle row i now (for the extremes)."""
+        f = self.fluid
+        return {"time": self.t, "id": int(f.id[i]), "x": [round(float(c), 6) for c in f.x[i]]}
 
     # ------------------------------------------------------------------ state for output/restart
     def state_arrays(self):

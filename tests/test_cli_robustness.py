@@ -1,0 +1,85 @@
+"""The command line under bad arguments, broken checkpoints and signals: a clear message and exit
+2 (never a traceback), or for SIGINT / SIGTERM a checkpoint, summary.json (status interrupted) and
+the resume command, and a resume that finishes the run."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import pytest
+
+from coupler.cli import main
+from tests.conftest import ROOT, case
+
+DB = case("dam_break_2d.yaml")
+
+
+def test_threads_out_of_range_is_a_clear_error(tmp_path, capsys):
+    for n in ("-1", "1000"):
+        assert main(["--threads", n, "check", DB]) == 2
+        assert "--threads" in capsys.readouterr().err
+
+
+def test_unwritable_out_fails_before_compiling(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    t0 = time.perf_counter()
+    assert main(["run", DB, "--out", str(blocker / "run"), "--quiet"]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 10.0       # refused before the solver is built and compiled
+
+
+def test_resume_refuses_what_is_not_a_checkpoint(tmp_path, capsys):
+    assert main(["run", DB, "--out", str(tmp_path / "r"), "--quiet", "--set", "time.end=0.002",
+                 "--set", "output.every=0.001"]) == 0
+    ckpt = tmp_path / "r" / "checkpoints" / (tmp_path / "r" / "checkpoints" / "latest").read_text().strip()
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(ckpt.read_bytes()[:200])
+    zeroed = tmp_path / "zeroed.h5"
+    zeroed.write_bytes(b"\0" * 4096)
+    frame = tmp_path / "r" / "frames" / "frame_00000.h5"
+    for bad in (tmp_path / "missing.h5", tmp_path / "r" / "checkpoints", truncated, zeroed, frame):
+        assert main(["resume", str(bad)]) == 2, bad
+        err = capsys.readouterr().err
+        assert "checkpoint" in err and "Traceback" not in err, err
+    for end in ("-1", "nan", "inf", "0.001"):
+        assert main(["resume", str(ckpt), "--end", end]) == 2
+        assert "--end" in capsys.readouterr().err
+    # a fresh --out lacks the run's frames
+    assert main(["resume", str(ckpt), "--out", str(tmp_path / "fresh"), "--end", "0.004"]) == 2
+    assert "missing" in capsys.readouterr().err
+
+
+def test_compare_on_a_fluid_run_is_a_clear_error(tmp_path, capsys):
+    assert main(["run", DB, "--out", str(tmp_path / "r"), "--quiet", "--set", "time.end=0.001"]) == 0
+    assert main(["compare", str(tmp_path / "r")]) == 2
+    assert "coupled run" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_stops_at_a_step_writes_checkpoint_and_resumes(tmp_path, sig, code):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "coupler.cli", "--threads", "1", "run", DB, "--out", str(out),
+           "--set", "time.end=0.05", "--set", "output.progress=false"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    # wait until the loop runs (the first frame and checkpoint are written before step 1)
+    deadline = time.time() + 300
+    while not (out / "checkpoints" / "latest").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and "sphdem resume" in err, err
+    summary = json.load(open(out / "summary.json"))
+    assert summary["status"] == "interrupted" and 0 < summary["time"] < 0.05
+    ckpt = err.split("sphdem resume ")[-1].strip().split()[0]
+    with h5py.File(ckpt, "r") as f:
+        assert json.loads(f.attrs["scalars"])["t"] == pytest.approx(summary["time"])
+    res = subprocess.run([sys.executable, "-m", "coupler.cli", "--threads", "1", "resume", ckpt, "--quiet"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert json.load(open(out / "summary.json"))["status"] == "completed"
