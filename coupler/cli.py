@@ -73,13 +73,41 @@ def prepare_out(out, scene, overwrite):
             os.remove(path)
 
 
+def output_failure(out, exc):
+    """The message for a run whose output could not be written: what failed, and the last complete
+    frame and checkpoint (everything written before is valid)."""
+    import glob
+    latest = os.path.join(out, "checkpoints", "latest")
+    try:
+        ckpt = os.path.join(out, "checkpoints", open(latest).read().strip())
+    except OSError:
+        ckpt = None
+    frames = sorted(glob.glob(os.path.join(out, "frames", "frame_*.h5")))
+    return (f"sphdem: output failed: {exc}. The run stopped; every file written before is complete: last frame "
+            f"{frames[-1] if frames else 'none'}, last checkpoint {ckpt or 'none'}"
+            + (f" (resume with: sphdem resume {ckpt} once there is space)" if ckpt else "") + ".")
+
+
+def execute_run(run, out):
+    """run.execute() (or a prepared resume), turning a failed write into OutputFailed."""
+    from sph.output import OutputError
+    try:
+        return run.execute()
+    except (OutputError, OSError) as exc:
+        raise OutputFailed(output_failure(out, exc)) from None
+
+
+class OutputFailed(Exception):
+    """A run stopped because its output could not be written (exit 4)."""
+
+
 def cmd_run(args):
     from coupler.scene import load_scene
     scene = load_scene(args.scene, args.set)
     out = args.out or os.path.join("out", scene["name"])
     check_writable(out)
     prepare_out(out, scene, args.overwrite)
-    make_run(scene, out, quiet=args.quiet).execute()
+    execute_run(make_run(scene, out, quiet=args.quiet), out)
     return 0
 
 
@@ -163,7 +191,11 @@ def cmd_resume(args):
     check_writable(out)
     run = make_run(scene, out, quiet=args.quiet)
     run.restore(args.checkpoint)
-    run.execute(fresh=False)
+    from sph.output import OutputError
+    try:
+        run.execute(fresh=False)
+    except (OutputError, OSError) as exc:
+        raise OutputFailed(output_failure(out, exc)) from None
     return 0
 
 
@@ -240,6 +272,9 @@ def main(argv=None):
         print(f"\nsphdem: {exc}; checkpoint {exc.checkpoint} and summary.json (status interrupted) written.\n"
               f"sphdem: resume with: sphdem resume {exc.checkpoint}", file=sys.stderr)
         return 130 if exc.signal_name == "SIGINT" else 143
+    except OutputFailed as exc:
+        print(str(exc), file=sys.stderr)
+        return 4
     except SceneError as exc:
         print(f"sphdem: scene error: {exc}", file=sys.stderr)
         return 2

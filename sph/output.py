@@ -8,6 +8,8 @@ vectors; the run's dimension is the `dim` attribute.
 """
 import json
 import os
+import re
+import shutil
 import subprocess
 
 import h5py
@@ -37,14 +39,40 @@ def git_revision():
     return "unknown"
 
 
+class OutputError(RuntimeError):
+    """A file of the run could not be written (disk full, read-only, I/O error); every file
+    written before it is complete (writes go to a temporary name, then are renamed)."""
+
+
+MIN_FREE = 1 << 20          # [B] always left free on the output disk
+_last_size = {}             # file kind (name without digits) -> bytes of the last one written
+
+
 def _atomic(path, write):
+    """Write through a temporary file renamed into place, so a failed write never leaves a partial
+    file under the final name.  Refuses (OutputError) when the disk has less free space than
+    twice the last file of the same kind plus MIN_FREE, before writing anything."""
+    kind = re.sub(r"\d+", "#", os.path.basename(path))
+    need = 2 * _last_size.get(kind, 0) + MIN_FREE
+    try:
+        free = shutil.disk_usage(os.path.dirname(os.path.abspath(path))).free
+    except OSError:
+        free = None
+    if free is not None and free < need:
+        raise OutputError(f"cannot write {path}: {free} bytes free on its disk, about {need} needed")
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         write(tmp)
         os.replace(tmp, path)
+        _last_size[kind] = os.path.getsize(path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
     finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        try:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        except OSError:
+            pass
 
 
 def write_text_atomic(path, text):

@@ -83,3 +83,32 @@ def test_signal_stops_at_a_step_writes_checkpoint_and_resumes(tmp_path, sig, cod
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert json.load(open(out / "summary.json"))["status"] == "completed"
+
+
+def test_full_disk_stops_cleanly_and_keeps_earlier_files(tmp_path, monkeypatch, capsys):
+    """The disk fills after a few files: the run stops with one message naming what could not be
+    written and the last complete frame and checkpoint, exit 4, no partial or temporary file."""
+    import collections
+    import glob
+    import shutil as _shutil
+
+    from sph import output
+    real = _shutil.disk_usage
+    calls = {"n": 0}
+
+    def filling(path):
+        calls["n"] += 1
+        u = real(path)
+        return collections.namedtuple("usage", "total used free")(u.total, u.used, 0 if calls["n"] > 8 else u.free)
+
+    monkeypatch.setattr(output.shutil, "disk_usage", filling)
+    out = tmp_path / "run"
+    code = main(["run", DB, "--out", str(out), "--quiet", "--set", "time.end=0.01", "--set", "output.every=0.001"])
+    err = capsys.readouterr().err
+    assert code == 4, err
+    assert "output failed" in err and "bytes free" in err and "last frame" in err and "Traceback" not in err
+    assert not glob.glob(str(out / "**" / "*.tmp-*"), recursive=True)
+    for path in glob.glob(str(out / "frames" / "*.h5")):
+        assert output.read_frame(path)["fluid"]["x"].shape[0] == 3200
+    latest = (out / "checkpoints" / "latest").read_text().strip()
+    output.read_checkpoint(str(out / "checkpoints" / latest))
