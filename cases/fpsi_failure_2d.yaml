@@ -10,8 +10,9 @@
 # impact, so dem.overlap_limit is raised to 0.9 of the radius.
 # Artificial viscosity 0.1 (as two_phase_dam_break_2d): at 0.05 the water jetting through the moving bead bed
 # after the wall toppled (about 3 m/s at 0.158 s) took a fluid particle in the bed to rho = 0.68 rho0 within a
-# few steps; at 0.1 both strengths run to 0.2 s, also with dem.dt_factor 0.45.  Measured at 0.2 s: 2.0e4 Pa first
-# break 0.0179 s, 33 breaks; 4.0e4 Pa first break 0.0417 s, 22 breaks; first breaks in the bottom rows.
+# few steps; at 0.1 both strengths run to 0.2 s, also with dem.dt_factor 0.45.  Measured at 0.2 s with the tension
+# floor (sph.tension clip, docs/validation.md "Robustness"), 8-member ensembles: 2.0e4 Pa first break 0.0177 s,
+# 38-39 breaks; 4.0e4 Pa first break 0.0416 s, 10 breaks (8 of 8 members alike); first breaks in the bottom rows.
 # Reported: broken bonds vs time, time and height of the first breaks (crack initiation near the base), the
 # debris and bead motion (snapshots), fluid particles entering the structure.
 name: fpsi_failure_2d
