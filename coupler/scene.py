@@ -238,6 +238,10 @@ def _check_report(scene):
 MAX_FRAMES = 100000
 
 
+class SceneWarning(UserWarning):
+    """A scene that runs, but not as its author may expect (printed by the command line)."""
+
+
 def _check_time_and_output(scene):
     tm, out = scene["time"], scene["output"]
     if tm["cfl"] > 1.0:
@@ -253,8 +257,10 @@ def _check_time_and_output(scene):
                              f"{tm['end']:g} s; at most {MAX_FRAMES} are allowed (use a larger interval).")
     late = [t for t in out["snapshots"] if t > tm["end"] * (1 + 1e-12)]
     if late:
-        raise SceneError(f"scene key 'output.snapshots': {late} lie after time.end = {tm['end']:g} s and would never "
-                         "be written; allowed 0 <= t <= time.end.")
+        # a warning, not an error: shortening a run with --set time.end=... is common
+        import warnings
+        warnings.warn(f"scene key 'output.snapshots': {late} lie after time.end = {tm['end']:g} s and will not be "
+                      "written.", SceneWarning, stacklevel=2)
     for k, per in enumerate(scene["domain"]["periodic"] or []):
         axis = "xyz"[k]
         for i, w in enumerate(scene["walls"]):

@@ -109,3 +109,11 @@ def test_binary_and_directory_scene_files_are_scene_errors(tmp_path):
     dot.write_text("extends: .\n")
     with pytest.raises(SceneError, match="scene file"):
         load_scene(str(dot))
+
+
+def test_snapshot_after_the_end_is_announced():
+    import pytest
+
+    from coupler.scene import SceneWarning, load_scene
+    with pytest.warns(SceneWarning, match="output.snapshots"):
+        load_scene(os.path.join(CASES, "dry_collapse_2d.yaml"), ["time.end=0.05"])
