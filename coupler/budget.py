@@ -34,6 +34,7 @@ def fluid_count(scene):
 def wall_count(scene):
     """Boundary particles: a tank's outer box less its wetted interior, a slab's box."""
     from coupler.scene import wall_layers
+    from sph.geometry import tank_outer_box
     dx = scene["sph"]["dx"]
     if not dx:
         return 0
@@ -42,15 +43,8 @@ def wall_count(scene):
         if w["type"] == "slab":
             n += _box_count(w["min"], w["max"], dx)
             continue
-        thick = wall_layers(scene, w) * dx
-        lo, hi = list(w["min"]), list(w["max"])
-        olo, ohi = list(lo), list(hi)
-        for k, axis in enumerate("xyz"[:scene["dim"]]):
-            if f"{axis}-" not in w["open"]:
-                olo[k] -= thick
-            if f"{axis}+" not in w["open"]:
-                ohi[k] += thick
-        n += max(0, _box_count(olo, ohi, dx) - _box_count(lo, hi, dx))
+        olo, ohi = tank_outer_box(w["min"], w["max"], min(wall_layers(scene, w) * dx, 1e300), tuple(w["open"]))
+        n += max(0.0, _box_count(olo, ohi, dx) - _box_count(w["min"], w["max"], dx))
     return n
 
 

@@ -32,11 +32,12 @@ def check_writable(out):
 
 def make_run(scene, out, quiet=False):
     """The run a scene needs: DEM-only scenes never touch the SPH solver."""
-    from coupler.dem_scene import has_dem
-    if has_dem(scene) and scene["fluid_blocks"]:
+    from coupler.scene import scene_kind
+    kind = scene_kind(scene)
+    if kind == "coupled":
         from coupler.coupled_run import CoupledRun
         return CoupledRun(scene, out, quiet=quiet)
-    if has_dem(scene):
+    if kind == "dem":
         from coupler.dem_run import DEMRun
         return DEMRun(scene, out, quiet=quiet)
     from coupler.driver import Run
@@ -88,11 +89,11 @@ def output_failure(out, exc):
             + (f" (resume with: sphdem resume {ckpt} once there is space)" if ckpt else "") + ".")
 
 
-def execute_run(run, out):
-    """run.execute() (or a prepared resume), turning a failed write into OutputFailed."""
+def execute_run(run, out, fresh=True):
+    """run.execute(fresh) (fresh=False: a restored run resumes), a failed write turned into OutputFailed."""
     from sph.output import OutputError
     try:
-        return run.execute()
+        return run.execute(fresh)
     except (OutputError, OSError) as exc:
         raise OutputFailed(output_failure(out, exc)) from None
 
@@ -191,11 +192,7 @@ def cmd_resume(args):
     check_writable(out)
     run = make_run(scene, out, quiet=args.quiet)
     run.restore(args.checkpoint)
-    from sph.output import OutputError
-    try:
-        run.execute(fresh=False)
-    except (OutputError, OSError) as exc:
-        raise OutputFailed(output_failure(out, exc)) from None
+    execute_run(run, out, fresh=False)
     return 0
 
 

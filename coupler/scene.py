@@ -194,9 +194,15 @@ def wall_layers(scene, block):
     return int(math.ceil(2.0 * scene["sph"]["h_over_dx"] - 1e-9))
 
 
-REPORT_KINDS = {"dam_break_front": "fluid", "granular_collapse": "dem", "tension_test": "dem", "cantilever": "dem",
-                "sedimentation": "coupled", "packed_bed": "coupled", "two_phase_dam_break": "coupled",
-                "elastic_gate": "coupled", "structure_failure": "coupled"}
+def report_kinds():
+    """report type -> the scene kind whose driver writes it, read from the three report registries."""
+    from coupler import coupled_report, dem_report, report
+    kinds = {}
+    for kind, registry in (("fluid", report.REPORTS), ("dem", dem_report.REPORTS), ("coupled", coupled_report.REPORTS)):
+        kinds.update({name: kind for name, fn in registry.items() if fn is not None})
+    return kinds
+
+
 # report type -> (index key, the scene list it indexes)
 REPORT_INDICES = {"tension_test": (("structure", "dem_structures"), ("grip", "dem_constraints")),
                   "cantilever": (("structure", "dem_structures"), ("load", "dem_loads")),
@@ -214,11 +220,12 @@ def scene_kind(scene):
 
 def _check_report(scene):
     rep = scene["report"]
-    kind = REPORT_KINDS.get(rep["type"])
+    kinds = report_kinds()
+    kind = kinds.get(rep["type"])
     if kind is None:
         return
     if kind != scene_kind(scene):
-        allowed = sorted(k for k, v in REPORT_KINDS.items() if v == scene_kind(scene))
+        allowed = sorted(k for k, v in kinds.items() if v == scene_kind(scene))
         raise SceneError(f"scene key 'report.type': got {rep['type']!r}, a report of {kind} scenes; this is a "
                          f"{scene_kind(scene)} scene, whose reports are: none, {', '.join(allowed)}.")
     if rep["type"] == "dam_break_front" and rep["column_width"] is None:

@@ -115,8 +115,8 @@ SCHEMA = {
                                 "(Monaghan 2000 uses 0.01)", nonneg=True),
         "anticlump_n": F(4, "int", doc="exponent n of eq. 45", positive=True),
         "tension": F("clip", "choice", doc="negative fluid pressure: clip (the fluid density is held at or above "
-                     "the density of zero pressure, so free-surface fragments carry no tension and cannot clump: the "
-                     "tensile instability) or keep (the plain Tait law, eq. 46, with tension)", choices=["clip", "keep"]),
+                     "the density of pressure -tension_limit x B, so free-surface fragments carry almost no tension and "
+                     "cannot clump: the tensile instability) or keep (the plain Tait law, eq. 46, with tension)", choices=["clip", "keep"]),
         "tension_limit": F(0.01, "float", doc="tension: clip keeps pressures down to -tension_limit x B (B = c_s^2 "
                            "rho0 / gamma, eq. 46; 0.01 B holds rho >= 0.9986 rho0), below which the density is "
                            "floored", nonneg=True),

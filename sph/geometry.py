@@ -29,6 +29,18 @@ def _product(axes):
     return np.stack([g.ravel() for g in grids], axis=1)
 
 
+def tank_outer_box(lo, hi, thick, open_faces=()):
+    """(outer_lo, outer_hi) [m]: the inner box [lo, hi] grown by the wall thickness on every
+    closed face (the box whose lattice, less the interior, is the tank's boundary particles)."""
+    outer_lo, outer_hi = np.array(lo, float), np.array(hi, float)
+    for k in range(outer_lo.size):
+        if f"{'xyz'[k]}-" not in open_faces:
+            outer_lo[k] -= thick
+        if f"{'xyz'[k]}+" not in open_faces:
+            outer_hi[k] += thick
+    return outer_lo, outer_hi
+
+
 def tank(lo, hi, dx, layers, open_faces=()):
     """Boundary particles of a container whose inner (wetted) box is [lo, hi].
 
@@ -39,15 +51,9 @@ def tank(lo, hi, dx, layers, open_faces=()):
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
     dim = lo.size
-    thick = layers * dx
-    outer_lo, outer_hi = lo.copy(), hi.copy()
+    outer_lo, outer_hi = tank_outer_box(lo, hi, layers * dx, open_faces)
     boxes = []
     names = "xyz"
-    for k in range(dim):
-        if f"{names[k]}-" not in open_faces:
-            outer_lo[k] -= thick
-        if f"{names[k]}+" not in open_faces:
-            outer_hi[k] += thick
     for k in range(dim):
         for sign in "-+":
             if f"{names[k]}{sign}" in open_faces:

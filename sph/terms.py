@@ -30,8 +30,11 @@ def tait_density(p, rho0, b, inv_gamma):
 
 def tension_floor(mode, rho0, b, gamma, p_back, limit=0.0):
     """The density floor of particle_state [kg/m^d] for `sph.tension`:
-    clip: the density at which the total pressure Tait(ρ) + p_back is zero, ρ0 (1 - p_back/B)^(1/γ)
-    (ρ0 without a background pressure), so no fluid particle is in tension; keep: 0 (no floor).
+    clip: the density at which the total pressure Tait(ρ) + p_back is -limit B,
+    ρ0 (1 - p_back/B - limit)^(1/γ) (0.9986 ρ0 at limit 0.01 without a background pressure), so no
+    fluid particle carries more tension than limit B; keep: 0 (no floor).  The limit is 0.01, not
+    0: the dam-break front's own tension lies within 0.01 B (with p >= 0 the front ran 3 points
+    further from Martin & Moyce, docs/validation.md), the clumping droplet's reached -0.82 B.
     Why clip is the default: at a free surface the gauge pressure of real water is >= 0, but a
     splash fragment's continuity density falls as its few neighbours separate, and the Tait law
     then pulls them together (the tensile instability): measured in the FPSI case, three
