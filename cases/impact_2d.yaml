@@ -1,7 +1,11 @@
 # Low-velocity impact (PAPER.md §7): a free disc (R = 2 mm, 2000 kg/m^3) strikes a weakly bonded
-# hexagonal block (20 mm x 20 mm, R = 1 mm, E = 10 MPa, nu = 0.2, bond strengths 1 kPa) at 0.5 m/s,
+# hexagonal block (20 mm x 20 mm, R = 1 mm, E = 10 MPa, nu = 0.2, bond strengths 1 kPa) at 1 m/s,
 # with no gravity, walls or supports: momentum is conserved, the disc rebounds without passing
 # through, and the bonds near the impact break in tension and shear (breaks.csv, summary).
+# The speed was 0.5 m/s while broken pairs met with the paper's 1% contact share; with the
+# default unbonded_contact: material a broken pair no longer collapses into its neighbours and
+# 0.5 m/s breaks one bond (tests/test_dem_bonds.py measures both variants), so the case strikes
+# at 1 m/s, where the default breaks bonds in both modes (measured 109 tension, 52 shear).
 name: impact_2d
 dim: 2
 gravity: [0.0, 0.0]
@@ -27,5 +31,5 @@ dem_particles:
     kn: 142908.0         # the block particles' own contact stiffness (their 1% share of K, docs/theory.md)
     ks: 142908.0
     friction: 0.5
-    velocity: [0.5, 0.0]
+    velocity: [1.0, 0.0]
 output: {every: 0.0005, checkpoint_every: 0.005, series_every: 0.0001, snapshots: [0.0, 0.005, 0.01]}

@@ -17,6 +17,15 @@ def _threads(n):
         numba.set_num_threads(n)
 
 
+def remove_stale_temporaries(out):
+    """Temporary files a killed run left in --out are removed before a run starts (and said)."""
+    from sph.output import remove_stale_temporaries as remove
+    gone = remove(out)
+    if gone:
+        print(f"sphdem: removed {len(gone)} temporary file(s) a stopped run left in {out} "
+              f"(first {os.path.relpath(gone[0], out)})")
+
+
 def check_writable(out):
     """The output folder can be made and written, checked before anything compiles."""
     try:
@@ -108,6 +117,7 @@ def cmd_run(args):
     out = args.out or os.path.join("out", scene["name"])
     check_writable(out)
     prepare_out(out, scene, args.overwrite)
+    remove_stale_temporaries(out)
     execute_run(make_run(scene, out, quiet=args.quiet), out)
     return 0
 
@@ -153,7 +163,7 @@ def cmd_check(args):
 
 def read_checkpoint_checked(path):
     """(arrays, scalars, scene YAML) of a checkpoint, or a SceneError naming what is wrong."""
-    from sph.output import read_checkpoint
+    from sph.output import read_checkpoint, stored_scene_edited
     if not os.path.exists(path):
         raise SceneError(f"checkpoint {path!r} does not exist (checkpoints are in <run>/checkpoints/, the newest "
                          "named in checkpoints/latest).")
@@ -167,6 +177,10 @@ def read_checkpoint_checked(path):
                          "or a frame rather than a checkpoint. Use an earlier checkpoint_*.h5.") from None
     if "t" not in scalars or not any(k.startswith(("fluid/", "dem/")) for k in arrays):
         raise SceneError(f"checkpoint {path!r} holds no run state (a frame rather than a checkpoint?).")
+    if stored_scene_edited(path):
+        raise SceneError(f"checkpoint {path!r}: its stored scene was edited after the checkpoint was written (its "
+                         "SHA-256 no longer matches); a run resumes only with the scene its particles were made "
+                         "from. Change time.end with --end, or start a new run from the edited scene.")
     return arrays, scalars, scene_yaml
 
 
@@ -190,8 +204,13 @@ def cmd_resume(args):
         raise SceneError(f"--out {out!r}: the checkpoint's run wrote {len(missing)} frame(s) there that are "
                          f"missing (first {missing[0]}); resume into the run's own folder {run_dir!r}, or copy it.")
     check_writable(out)
+    remove_stale_temporaries(out)
     run = make_run(scene, out, quiet=args.quiet)
-    run.restore(args.checkpoint)
+    try:
+        run.restore(args.checkpoint)
+    except (KeyError, ValueError, IndexError) as exc:
+        raise SceneError(f"checkpoint {args.checkpoint!r}: its arrays do not fit its stored scene ({exc}); it was "
+                         "written by another version or its contents were changed.") from None
     execute_run(run, out, fresh=False)
     return 0
 

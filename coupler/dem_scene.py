@@ -197,7 +197,7 @@ def build_dem_section(scene):
                    "youngs_modulus": s["youngs_modulus"], "poisson": s["poisson"],
                    "tensile_strength": s["tensile_strength"], "shear_strength": s["shear_strength"],
                    "friction": s["friction"], "beta_n": s["damping_normal"], "beta_s": s["damping_shear"],
-                   "key": f"dem_structures[{i}]"} for i, s in enumerate(scene["dem_structures"])]
+                   "unbonded_contact": s["unbonded_contact"], "key": f"dem_structures[{i}]"} for i, s in enumerate(scene["dem_structures"])]
     constraints = [{"name": c["name"], "min": c["min"], "max": c["max"],
                     "fix": [f for f in c["fix"] if f in ("x", "y", "z")[:dim] or f == "spin"],
                     "velocity": c["velocity"]} for c in scene["dem_constraints"]]

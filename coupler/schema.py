@@ -8,6 +8,8 @@ from this module (`sphdem schema`).
 import difflib
 import math
 
+from dem_adapters.base import UNBONDED_CONTACTS
+
 REQUIRED = object()
 
 
@@ -232,6 +234,13 @@ SCHEMA = {
         "friction": F(0.5, "float", doc="friction of the contacts (after a bond breaks)", nonneg=True),
         "damping_normal": F(0.0, "float", doc="normal critical damping ratio of the contacts", nonneg=True),
         "damping_shear": F(0.0, "float", doc="shear critical damping ratio of the contacts", nonneg=True),
+        "unbonded_contact": F("material", "choice", doc="contact stiffness of the structure's particles against "
+                              "walls and between two structure particles that are not bonded (the pair of a broken "
+                              "bond, fragments, two structures meeting): material = the lattice's whole pair "
+                              "stiffness (broken pieces as stiff as the solid); bond_share = the paper's 1% share "
+                              "(soft fragments that can overlap ~100x the solid's strain). Bonded pairs and free "
+                              "solids always use the 1% share (PAPER.md §4)",
+                              choices=list(UNBONDED_CONTACTS)),
     }, doc="bonded structures that can crack (linear parallel bonds, PAPER.md §4)"),
     "dem_walls": Blocks({
         "name": F("wall", "str", doc="wall name"),

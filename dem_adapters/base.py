@@ -24,6 +24,10 @@ TENSION = 1
 SHEAR = 2
 MODE_NAMES = {TENSION: "tension", SHEAR: "shear"}
 
+# contact stiffness of two unbonded structure particles (dem_structures[].unbonded_contact):
+# 'material' = the material's whole pair stiffness, 'bond_share' = the paper's 1% contact share
+UNBONDED_CONTACTS = ("material", "bond_share")
+
 
 class DEMInputError(ValueError):
     """Bad DEM input: the message names the scene key (or argument), the value and what is

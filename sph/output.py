@@ -6,6 +6,7 @@ complete or does not exist.  One frame per file keeps frames already written out
 later write.  Vectors are stored with 3 components (z = 0 in 2D) so ParaView reads them as
 vectors; the run's dimension is the `dim` attribute.
 """
+import hashlib
 import json
 import os
 import re
@@ -195,10 +196,58 @@ def write_checkpoint(path, arrays, scalars, scene_yaml, meta):
         with h5py.File(tmp, "w") as f:
             f.attrs.update(meta)
             f.attrs["scene"] = scene_yaml
+            f.attrs["scene_sha256"] = scene_digest(scene_yaml)
             f.attrs["scalars"] = json.dumps(scalars)
             for key, a in arrays.items():
                 f.create_dataset(key, data=a)
     _atomic(path, w)
+
+
+def scene_digest(scene_yaml):
+    """SHA-256 of a checkpoint's stored scene text: an edit of the stored scene shows on resume."""
+    return hashlib.sha256(scene_yaml.encode("utf-8")).hexdigest()
+
+
+def stored_scene_edited(path):
+    """True if the checkpoint's stored scene no longer matches the digest written with it (False
+    for checkpoints written before the digest existed)."""
+    with h5py.File(path, "r") as f:
+        if "scene_sha256" not in f.attrs:
+            return False
+        return str(f.attrs["scene_sha256"]) != scene_digest(str(f.attrs["scene"]))
+
+
+TEMPORARY = re.compile(r"\.tmp-(\d+)$")
+
+
+def remove_stale_temporaries(folder):
+    """Remove the temporary files (<name>.tmp-PID, _atomic) that a killed run left in `folder`
+    and its sub-folders; a file of a process still alive is kept.  Returns the paths removed."""
+    removed = []
+    for root, _, names in os.walk(folder):
+        for name in names:
+            m = TEMPORARY.search(name)
+            if not m or _alive(int(m.group(1))):
+                continue
+            path = os.path.join(root, name)
+            try:
+                os.remove(path)
+                removed.append(path)
+            except OSError:
+                pass
+    return removed
+
+
+def _alive(pid):
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def read_checkpoint(path):

@@ -51,6 +51,29 @@ def test_resume_refuses_what_is_not_a_checkpoint(tmp_path, capsys):
     # a fresh --out lacks the run's frames
     assert main(["resume", str(ckpt), "--out", str(tmp_path / "fresh"), "--end", "0.004"]) == 2
     assert "missing" in capsys.readouterr().err
+    # the stored scene edited (dx changed) no longer matches its particles: refused, not run
+    edited = tmp_path / "edited.h5"
+    edited.write_bytes(ckpt.read_bytes())
+    with h5py.File(edited, "r+") as f:
+        f.attrs["scene"] = str(f.attrs["scene"]).replace("dx: 0.0", "dx: 0.00", 1)
+    assert main(["resume", str(edited)]) == 2
+    assert "stored scene was edited" in capsys.readouterr().err
+
+
+def test_stale_temporary_files_are_removed_at_start(tmp_path, capsys):
+    """A killed run's <file>.tmp-PID (PID no longer alive) is removed when the next run or resume
+    starts in that folder; a live process's temporary file is kept."""
+    out = tmp_path / "r"
+    (out / "frames").mkdir(parents=True)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = out / "frames" / f"frame_00003.h5.tmp-{dead.pid}"
+    stale.write_bytes(b"partial")
+    live = out / f"summary.json.tmp-{os.getpid()}"
+    live.write_text("{")
+    assert main(["run", DB, "--out", str(out), "--quiet", "--set", "time.end=0.001"]) == 0
+    assert not stale.exists() and live.exists()
+    assert "removed 1 temporary file" in capsys.readouterr().out
 
 
 def test_compare_on_a_fluid_run_is_a_clear_error(tmp_path, capsys):

@@ -118,31 +118,42 @@ def test_tension_block_fails_in_tension_at_the_predicted_stress():
 
 
 
-def test_impact_on_a_bonded_block_conserves_momentum_and_logs_breaks():
+@pytest.mark.parametrize("unbonded_contact, speed, fragment_limit", [("bond_share", 0.5, 0.25), ("material", 1.0, 0.01)])
+def test_impact_on_a_bonded_block_conserves_momentum_and_logs_breaks(unbonded_contact, speed, fragment_limit):
     """A free disc (twice the radius and density of the block's) strikes a weakly bonded block
-    at 0.5 m/s (no gravity, walls or supports): total momentum is constant to round-off, the
-    disc does not penetrate (largest overlap measured 0.21 R: the structure's contact springs
-    are only the 1% share of K, PAPER.md §4), it rebounds, bonds break in both modes
-    (measured 109 tension, 20 shear) and each is logged once, with the stress that exceeded
-    the strength, and never returns."""
+    (no gravity, walls or supports): total momentum is constant to round-off, the disc does not
+    penetrate (largest overlap measured 0.21 R at 0.5 m/s and 0.46 R at 1 m/s: the
+    structure–solid contact is the paper's 1% share of K, PAPER.md §4), it rebounds, bonds break
+    in both modes and each is logged once, with the stress that exceeded the strength, and never
+    returns.  The pairs of broken bonds meet with the paper's 1% share (bond_share: measured 109
+    tension and 20 shear breaks at 0.5 m/s, fragments overlapping up to 0.16 R) or with the
+    material's stiffness (material, the default: 1 break at 0.5 m/s, 109 tension and 52 shear at
+    1 m/s, fragments overlapping at most 0.0044 R, the intact solid's strain scale)."""
     strength = 1e3
     dem = ReferenceDEM(2, [-0.03, -0.03], [0.06, 0.05], gravity=None)
-    build_bonded_block_2d(dem, [0.0, 0.0], [0.02, 0.02], R, RHO, E, NU, strength, strength)
+    build_bonded_block_2d(dem, [0.0, 0.0], [0.02, 0.02], R, RHO, E, NU, strength, strength,
+                          unbonded_contact=unbonded_contact)
     n_block = dem.p.n
     kn = dem.p.kn[0]
-    ball = dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])[0]
+    ball = dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[speed, 0.0]])[0]
     mom = lambda: (dem.p.mass[:, None] * dem.p.v).sum(axis=0)
     p0 = mom()
     scale = np.abs(dem.p.mass[:, None] * dem.p.v).sum()
     dt = 0.3 * dem.critical_dt()
-    worst = 0.0
-    for _ in range(6000):
+    worst = fragments = 0.0
+    for k in range(6000):
         dem.step(dt)
         np.testing.assert_allclose(mom(), p0, rtol=0, atol=1e-12 * scale)
         x = dem.by_id("x")
         gap = np.linalg.norm(x[:n_block] - x[ball], axis=1) - (R + 2 * R)
         worst = max(worst, -gap.min())
+        if k % 20 == 0:
+            xb = x[:n_block]
+            d = np.linalg.norm(xb[:, None] - xb[None], axis=2)
+            np.fill_diagonal(d, np.inf)
+            fragments = max(fragments, (2 * R - d.min()) / R)
     assert worst < 0.5 * R, f"penetration {worst / R:.3f} R"
+    assert fragments < fragment_limit, f"block particles overlap {fragments:.4f} R"
     assert dem.by_id("v")[ball, 0] < 0                         # rebounded
     assert dem.break_counts["tension"] > 0 and dem.break_counts["shear"] > 0
     pairs = [(b.id_a, b.id_b) for b in dem.breaks]
@@ -166,7 +177,7 @@ def test_checkpoint_resume_is_bit_for_bit_with_contacts_and_bonds():
     a = ReferenceAdapter()
     a.initialize(section)
     kn = a.dem.p.kn[0]
-    a.dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])
+    a.dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[1.0, 0.0]])
     dt = 0.3 * a.critical_dt()
     for _ in range(40):
         a.advance(100 * dt, 100)       # 4000 steps: the disc hits, bonds break
@@ -196,7 +207,7 @@ def test_compiled_substeps_equal_single_steps_bit_for_bit():
         dem = ReferenceDEM(2, [-0.03, -0.03], [0.06, 0.05], gravity=[0.0, -9.81])
         build_bonded_block_2d(dem, [0.0, 0.0], [0.02, 0.02], R, RHO, E, NU, 1e3, 1e3)
         kn = dem.p.kn[0]
-        dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[0.5, 0.0]])
+        dem.add_particles([[-0.0035, 0.01]], 2 * R, 2 * RHO, kn, kn, 0.5, v=[[1.0, 0.0]])
         dem.walls.add("floor", [0.0, -R], [1.0, 0.0], math.inf)
         dem.walls.add("piston", [0.0225, 0.01], [0.0, 1.0], 0.02,
                       motion={"type": "linear", "velocity": [-0.05, 0.0], "start": 0.002})

@@ -88,7 +88,7 @@ def test_impact_case_output_and_momentum(tmp_path):
     run, summary = run_case("impact_2d.yaml", tmp_path)
     s = read_series(tmp_path)
     p = np.stack([s["momentum_x_Ns"], s["momentum_y_Ns"]], axis=1)
-    scale = 2 * 1000.0 * math.pi * 0.002**2 * 0.5
+    scale = 2 * 1000.0 * math.pi * 0.002**2 * 1.0
     assert np.abs(p - p[0]).max() <= 1e-12 * scale
     assert summary["bond_breaks"]["tension"] > 0 and summary["bond_breaks"]["shear"] > 0
     n_breaks = sum(summary["bond_breaks"].values())

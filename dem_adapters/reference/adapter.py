@@ -52,7 +52,8 @@ class ReferenceAdapter(DEMAdapter):
                                     "close-packed generator yet); allowed in scenes with dim: 2.")
             build(self.dem, blk["min"], blk["max"], blk["radius"], blk["density"], blk["youngs_modulus"],
                   blk["poisson"], blk["tensile_strength"], blk["shear_strength"], blk.get("friction", 0.5),
-                  blk.get("beta_n", 0.0), blk.get("beta_s", 0.0), key=key)
+                  blk.get("beta_n", 0.0), blk.get("beta_s", 0.0), key=key,
+                  unbonded_contact=blk.get("unbonded_contact", "material"))
         for w in section.get("walls", []):
             self.dem.walls.add(w["name"], w["centre"], w["axis"], w.get("half_length", math.inf), w.get("axis2"),
                                w.get("half_length2", 0.0), w.get("friction", math.inf), w.get("motion"))

@@ -62,8 +62,11 @@ def particle_specs(dim, contacts, bonds):
         s("inertia", "kg m^2", "moment of inertia (m R²/2 disc, 2 m R²/5 sphere)"),
         s("kind", "-", "0 free solid, 1 structure", dtype=np.int8),
         s("fixed", "-", "kinematic bits: 1 x, 2 y, 4 z velocity, 8 spin held (FIX_ALL = 15)", dtype=np.int8),
-        s("kn", "N/m", "normal contact stiffness of the particle (pairs: in series)"),
+        s("kn", "N/m", "normal contact stiffness of the particle (pairs: in series): bonded pairs, free solids"),
         s("ks", "N/m", "shear contact stiffness of the particle"),
+        s("kn_material", "N/m", "normal contact stiffness against walls and, for two structure particles, in an "
+          "unbonded pair (dem_structures[].unbonded_contact; free solids: kn)"),
+        s("ks_material", "N/m", "shear contact stiffness against walls and in unbonded structure pairs"),
         s("beta_n", "-", "normal critical damping ratio"),
         s("beta_s", "-", "shear critical damping ratio"),
         s("mu", "-", "friction coefficient"),
@@ -184,9 +187,12 @@ class ReferenceDEM:
         self._ready = False
 
     # ------------------------------------------------------------------ building
-    def add_particles(self, x, radius, density, kn, ks, mu, beta_n=0.0, beta_s=0.0, v=None, kind=0, fixed=None):
+    def add_particles(self, x, radius, density, kn, ks, mu, beta_n=0.0, beta_s=0.0, v=None, kind=0, fixed=None,
+                      kn_material=None, ks_material=None):
         """Append particles (positions (N, dim)); radius, density [kg/m³] and the contact
-        parameters are scalars or per particle.  Returns their ids."""
+        parameters are scalars or per particle.  kn, ks [N/m]: the contact stiffness with other
+        particles (bonded pairs, free solids); kn_material, ks_material: against walls and in an
+        unbonded pair of two structure particles (default kn, ks).  Returns their ids."""
         x = np.atleast_2d(np.asarray(x, float))
         if x.shape[1] != self.dim:
             raise DEMInputError(f"particle positions have {x.shape[1]} components; this is a {self.dim}D scene.")
@@ -215,6 +221,8 @@ class ReferenceDEM:
             new.mass[:] = density * 4.0 / 3.0 * math.pi * new.radius**3
             new.inertia[:] = 0.4 * new.mass * new.radius**2
         new.kn[:], new.ks[:], new.mu[:] = kn, ks, mu
+        new.kn_material[:] = kn if kn_material is None else kn_material
+        new.ks_material[:] = ks if ks_material is None else ks_material
         new.beta_n[:], new.beta_s[:] = beta_n, beta_s
         new.kind[:] = kind
         new.fixed[:] = 0 if fixed is None else fixed
@@ -372,7 +380,8 @@ class ReferenceDEM:
         bounds = self._bounds
         if bounds.size != nt + 1:                       # scratch of the per-thread slab groups
             bounds = self._bounds = np.empty(nt + 1, dtype=np.int64)
-        n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
+        n_full = loops.contact_forces(p.x, p.v, p.w, p.radius, p.mass, p.kn_material, p.ks_material, p.beta_n,
+                                      p.beta_s, p.mu,
                                       nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
                                       p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
                                       p.c_wall_shear, self._near_wall, dt, p.force, p.torque, p.c_n, self._full)
@@ -392,6 +401,7 @@ class ReferenceDEM:
         from both particles: it never comes back; the pair keeps only the linear contact."""
         p = self.p
         rows, slots = np.nonzero(self._broken)
+        self.nlist.unbond(p, rows, p.b_partner[rows, slots], self.index_of)
         for i, b in zip(rows, slots):
             partner = int(p.b_partner[i, b])
             if p.id[i] < partner:
@@ -462,7 +472,7 @@ class ReferenceDEM:
                 n - done, dt, clock, counter, self.resort_every, self.dim == 2, self.local_damping,
                 nl.half_skin(), self._bonded, self.moment_factor,
                 p.x, p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd, p.f_fluid, p.f_applied,
-                p.beta, p.u_fluid, p.impulse, p.x_list, p.radius, p.kn, p.ks, p.beta_n, p.beta_s, p.mu,
+                p.beta, p.u_fluid, p.impulse, p.x_list, p.radius, p.kn_material, p.ks_material, p.beta_n, p.beta_s, p.mu,
                 nl.cells.order, nl.cells.start, nl.grid.slabs, self._bounds, nl.rows, nl.params, p.c_slots,
                 p.c_shear, w.o0, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall, p.c_wall_shear,
                 self._near_wall, p.c_n, self._full, lin, u, start, stop,
@@ -500,15 +510,16 @@ class ReferenceDEM:
 
     def critical_dt(self):
         """Stable leapfrog step [s]: 2/ω_max with ω_max² bounded per particle by Gershgorin over
-        its contacts (at least two of its own stiffness) and bonds (loops.stiffness_bound)."""
+        its contacts (at least two) and bonds (loops.stiffness_bound)."""
         if not self._ready:
             self._prepare()
         p = self.p
         if p.n == 0:
             return math.inf
         omega2 = np.zeros(p.n)
-        loops.stiffness_bound(p.mass, p.inertia, p.radius, p.kn, p.ks, p.c_n, p.b_partner, p.bond_kn, p.bond_ks,
-                              p.bond_area, 2, omega2)
+        loops.stiffness_bound(p.x, p.mass, p.inertia, p.radius, p.id, p.kind, p.kn, p.ks, p.kn_material, p.ks_material,
+                              self.nlist.rows, p.c_slots, p.c_n, p.b_partner, p.bond_kn, p.bond_ks,
+                              p.bond_area, 2, self.dim, omega2)
         return 2.0 / math.sqrt(omega2.max())
 
     # ------------------------------------------------------------------ views

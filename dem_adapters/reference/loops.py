@@ -16,7 +16,9 @@ import math
 import numba
 import numpy as np
 
-from dem_adapters.reference.terms import bond_stresses, bond_update, cross, linear_contact, rotate_into_plane
+from dem_adapters.base import STRUCTURE
+from dem_adapters.reference.terms import (bond_stresses, bond_update, bonded_to, cross, linear_contact,
+                                          rotate_into_plane)
 from sph.cell_list import cell_coords, neighbour_row, slab_groups
 from sph.pair_loops import position        # row i of an (N, dim) array as 3 components
 from sph.jit import cached_driver, kernel, serial
@@ -494,22 +496,56 @@ def index_by_id(pid, index_of):
         index_of[pid[i]] = i
 
 
-@cached_driver
-def stiffness_bound(mass, inertia, radius, kn, ks, n_contacts, bond_partner, bond_kn, bond_ks, bond_area,
-                    min_contacts, omega2):
+@serial
+def stiffness_bound(x, mass, inertia, radius, pid, kind, kn, ks, kn_material, ks_material, rows, slots, n_contacts,
+                    bond_partner, bond_kn, bond_ks, bond_area, min_contacts, dim, omega2):
     """omega2[i] = Gershgorin bound on the squared angular frequencies of particle i's springs:
-    Σ 2 (k_n + k_s)/m + Σ 2 k_s R²/I over its contacts (at least min_contacts of its own
-    stiffness) and bonds [1/s²]; the stable leapfrog step is 2/√max(omega2)."""
+    Σ 2 (k_n + k_s)/m + Σ 2 k_s R²/I over its contacts and bonds [1/s²]; the stable leapfrog
+    step is 2/√max(omega2).  Each touching listed pair counts at the particle's own stiffness of
+    that pair's kind (kn_material for two unbonded structure particles, as
+    neighbours.slot_parameters, else kn), each wall contact (n_contacts less the touching pairs,
+    at the last evaluation) at kn_material, and at least min_contacts contacts at kn.  k_i per
+    contact is twice the Gershgorin row sum of a pair of equal particles (series(k, k) = k/2),
+    a margin the old form had too.  Serial: it adds to both ends of each pair, and runs only at
+    checks."""
     n, nb = bond_partner.shape
-    for i in numba.prange(n):
-        nc = max(n_contacts[i], min_contacts)
-        kt = nc * (kn[i] + ks[i])
-        kr = nc * ks[i]
+    kt = np.zeros(n)
+    kr = np.zeros(n)
+    pairs = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        for s in range(slots[i]):
+            j = rows[i, s]
+            rsum = radius[i] + radius[j]
+            dd = 0.0
+            for d in range(dim):
+                dd += (x[j, d] - x[i, d]) ** 2
+            if dd >= rsum * rsum:
+                continue
+            if kind[i] == STRUCTURE and kind[j] == STRUCTURE and not bonded_to(bond_partner, i, pid[j]):
+                kt[i] += kn_material[i] + ks_material[i]
+                kr[i] += ks_material[i]
+                kt[j] += kn_material[j] + ks_material[j]
+                kr[j] += ks_material[j]
+            else:
+                kt[i] += kn[i] + ks[i]
+                kr[i] += ks[i]
+                kt[j] += kn[j] + ks[j]
+                kr[j] += ks[j]
+            pairs[i] += 1
+            pairs[j] += 1
+    for i in range(n):
+        walls = max(n_contacts[i] - pairs[i], 0)
+        kt[i] += walls * (kn_material[i] + ks_material[i])
+        kr[i] += walls * ks_material[i]
+        short = min_contacts - pairs[i] - walls
+        if short > 0:
+            kt[i] += short * (kn[i] + ks[i])
+            kr[i] += short * ks[i]
         for b in range(nb):
             if bond_partner[i, b] >= 0:
-                kt += bond_area[i] * (bond_kn[i] + bond_ks[i])
-                kr += bond_area[i] * bond_ks[i]
-        omega2[i] = 2.0 * kt / mass[i] + 2.0 * kr * radius[i] * radius[i] / inertia[i]
+                kt[i] += bond_area[i] * (bond_kn[i] + bond_ks[i])
+                kr[i] += bond_area[i] * bond_ks[i]
+        omega2[i] = 2.0 * kt[i] / mass[i] + 2.0 * kr[i] * radius[i] * radius[i] / inertia[i]
 
 
 @cached_driver

@@ -34,8 +34,9 @@ since still write only rows of their build slabs.
 import numba
 import numpy as np
 
+from dem_adapters.base import STRUCTURE
 from dem_adapters.reference.loops import wall_point
-from dem_adapters.reference.terms import pair_parameters
+from dem_adapters.reference.terms import bonded_to, pair_parameters
 from sph.cell_list import CellList, Grid, cell_coords, half_segment
 from sph.jit import cached_driver, kernel
 from sph.pair_loops import position
@@ -54,14 +55,27 @@ def carried_shear(old_partner, old_shear, old_slots, i, j, id_i, id_j):
     return 0.0, 0.0, 0.0
 
 
+@kernel
+def slot_parameters(kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu, kind, bond_partner, pid, i, j):
+    """Contact parameters of pair (i, j) (terms.pair_parameters): two structure particles that
+    are not bonded (fragments after a break, two structures meeting) meet with kn_material,
+    ks_material; every other pair with kn, ks."""
+    if kind[i] == STRUCTURE and kind[j] == STRUCTURE and not bonded_to(bond_partner, i, pid[j]):
+        return pair_parameters(kn_material[i], kn_material[j], ks_material[i], ks_material[j], mass[i], mass[j],
+                               beta_n[i], beta_n[j], beta_s[i], beta_s[j], mu[i], mu[j])
+    return pair_parameters(kn[i], kn[j], ks[i], ks[j], mass[i], mass[j], beta_n[i], beta_n[j], beta_s[i], beta_s[j],
+                           mu[i], mu[j])
+
+
 @cached_driver
-def build_slots(x, radius, pid, kn, ks, mass, beta_n, beta_s, mu, skin, cell, start, order, ncell, periodic,
-                half_offsets, parts, old_partner, old_shear, old_slots, partner, shear, slots, rows, params):
+def build_slots(x, radius, pid, kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu, kind, bond_partner, skin, cell,
+                start, order, ncell, periodic, half_offsets, parts, old_partner, old_shear, old_slots, partner, shear,
+                slots, rows, params):
     """Fill the slots of every owner with its half-stencil pairs closer than r_i + r_j + skin [m]
     (in stencil order, deterministic), each with its carried shear and its contact parameters
-    (terms.pair_parameters: kn, ks [N/m], cn, cs [N s/m], μ; the particle properties are read
-    here, at the build).  slots[i] = the pairs found, also beyond the slot width (a pass with
-    zero-width slots counts them).  Each owner writes only its own row."""
+    (slot_parameters: kn, ks [N/m], cn, cs [N s/m], μ; the particle properties and bonds are
+    read here, at the build).  slots[i] = the pairs found, also beyond the slot width (a pass
+    with zero-width slots counts them).  Each owner writes only its own row."""
     n = x.shape[0]
     cap = partner.shape[1]
     n_seg = 2 + half_offsets.shape[0] * parts
@@ -90,8 +104,8 @@ def build_slots(x, radius, pid, kn, ks, mass, beta_n, beta_s, mu, skin, cell, st
                     shear[i, m, 0], shear[i, m, 1], shear[i, m, 2] = carried_shear(
                         old_partner, old_shear, old_slots, i, j, pid[i], pid[j])
                     (params[i, m, 0], params[i, m, 1], params[i, m, 2], params[i, m, 3],
-                     params[i, m, 4]) = pair_parameters(kn[i], kn[j], ks[i], ks[j], mass[i], mass[j], beta_n[i],
-                                                        beta_n[j], beta_s[i], beta_s[j], mu[i], mu[j])
+                     params[i, m, 4]) = slot_parameters(kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu,
+                                                        kind, bond_partner, pid, i, j)
                 m += 1
         slots[i] = m
 
@@ -143,8 +157,8 @@ class NeighbourList:
         width = max(p.c_partner.shape[1], 1)
         while True:
             partner, shear, slots = self._scratch(p, width)
-            build_slots(x_ref, p.radius, p.id, p.kn, p.ks, p.mass, p.beta_n, p.beta_s, p.mu, self.skin,
-                        self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic, g.half_row_offsets,
+            build_slots(x_ref, p.radius, p.id, p.kn, p.ks, p.kn_material, p.ks_material, p.mass, p.beta_n,
+                        p.beta_s, p.mu, p.kind, p.b_partner, self.skin, self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic, g.half_row_offsets,
                         g.parts, p.c_partner, p.c_shear, p.c_slots, partner, shear, slots, self.rows, self.params)
             need = max(int(slots.max()) if slots.size else 0, 1)
             if need <= width:
@@ -159,6 +173,18 @@ class NeighbourList:
             p.x_list[:] = x_ref
         self.builds += 1
         return need
+
+    def unbond(self, p, rows, partners, index_of):
+        """Bonds (row rows[k], partner id partners[k]) have just broken: the listed slot of each
+        such pair (two structure particles) takes its fragment contact parameters now, as
+        slot_parameters gives an unbonded structure pair.  A build would give
+        the same parameters, so a restored checkpoint continues identically."""
+        for i, pj in zip(rows, partners):
+            j = int(index_of[pj])
+            for owner, other in ((int(i), j), (j, int(i))):
+                s = np.flatnonzero(p.c_partner[owner, :p.c_slots[owner]] == p.id[other])
+                if s.size:
+                    self.params[owner, s[0]] = fragment_parameters(p, owner, other)
 
     def _scratch(self, p, width):
         """Slot arrays `width` wide for a build: the previous build's old slots when they fit
@@ -181,6 +207,12 @@ class NeighbourList:
 
     def half_skin(self):
         return 0.5 * self.skin
+
+
+def fragment_parameters(p, i, j):
+    """Contact parameters (kn, ks, cn, cs, μ) of structure rows i and j as an unbonded pair."""
+    return pair_parameters(p.kn_material[i], p.kn_material[j], p.ks_material[i], p.ks_material[j], p.mass[i],
+                           p.mass[j], p.beta_n[i], p.beta_n[j], p.beta_s[i], p.beta_s[j], p.mu[i], p.mu[j])
 
 
 def skin_for(r_max):

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from dem_adapters.base import UNBONDED_CONTACTS
 from dem_adapters.lattice import hex_packing
 
 # linear-contact share of the total pair stiffness: K = A k̄ + k with k = 0.01 A k̄ (PAPER.md §4)
@@ -80,6 +81,26 @@ def split_stiffness(kn_total, ks_total, area):
     return bond_n / area, bond_s / area, 2.0 * CONTACT_SHARE * bond_n, 2.0 * CONTACT_SHARE * bond_s
 
 
+def material_stiffness(kn_total, ks_total, kn_share, ks_share, unbonded_contact, key="structure"):
+    """Per-particle contact stiffness (kn, ks) [N/m] of a structure's particles against walls
+    and in an unbonded pair of two structure particles (a broken bond's pair, fragments or two
+    structures meeting); bonded pairs and free solids always use the paper's share
+    kn_share = 2·0.01 A k̄ (in series 0.01 A k̄):
+      'material'   — the lattice's whole pair stiffness K (per particle 2K, in series K): broken
+                     pieces are as stiff in compression as the intact material, and land on a
+                     wall as stiffly;
+      'bond_share' — the paper's share (PAPER.md §4 read literally): 1/101 of the material's
+                     stiffness, so fragments pressed together overlap ~100x more than the intact
+                     solid deforms (measured: 0.93 R in a weak FPSI ensemble member), and a
+                     falling fragment can sink through a floor."""
+    if unbonded_contact == "material":
+        return 2.0 * kn_total, 2.0 * ks_total
+    if unbonded_contact == "bond_share":
+        return kn_share, ks_share
+    raise StructureError(f"scene key '{key}.unbonded_contact': {unbonded_contact!r}; allowed: "
+                         f"{', '.join(UNBONDED_CONTACTS)}.")
+
+
 def tension_failure_stress_2d(sigma_c, poisson):
     """Macroscopic tensile stress [Pa] at which a 2D hexagonal block pulled along its rows first
     breaks a bond in tension (uniform strain, docs/theory.md): the bonds along the load carry
@@ -119,7 +140,7 @@ def beam_bending_stiffness_2d(rows, radius, youngs, poisson):
 
 
 def build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
-                          beta_n=0.0, beta_s=0.0, key="structure"):
+                          beta_n=0.0, beta_s=0.0, key="structure", unbonded_contact="material"):
     """Hexagonal bonded block in the box [lo, hi] added to a ReferenceDEM; returns its ids."""
     if radius <= 0:
         raise StructureError(f"scene key '{key}.radius': {radius:g} m; it must be > 0.")
@@ -130,14 +151,16 @@ def build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c
     kn_tot, ks_tot = lattice_stiffness_2d(youngs, poisson, key=key)
     area = 2.0 * radius
     kbn, kbs, kn, ks = split_stiffness(kn_tot, ks_tot, area)
-    ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1)
+    kn_f, ks_f = material_stiffness(kn_tot, ks_tot, kn, ks, unbonded_contact, key)
+    ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1, kn_material=kn_f,
+                            ks_material=ks_f)
     pairs = touching_pairs(x, radius)
     dem.add_bonds(ids[pairs], kbn, kbs, sigma_c, tau_c)
     return ids
 
 
 def build_bonded_beam_2d(dem, origin, length, rows, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
-                         beta_n=0.0, beta_s=0.0, key="structure"):
+                         beta_n=0.0, beta_s=0.0, key="structure", unbonded_contact="material"):
     """Hexagonal bonded beam of `rows` rows along x, its lower-left corner at `origin`, at most
     `length` [m] long (discs inside the box; the even rows start at origin + R, the odd ones at
     origin + 2R); returns its ids.  Its equivalent depth is block_depth_2d(rows, R, ν) and its
@@ -147,7 +170,7 @@ def build_bonded_beam_2d(dem, origin, length, rows, radius, density, youngs, poi
     lo = np.asarray(origin, float)
     hi = lo + np.array([length, 2.0 * radius + (rows - 1) * math.sqrt(3.0) * radius * (1 + 1e-12)])
     return build_bonded_block_2d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu, beta_n,
-                                 beta_s, key)
+                                 beta_s, key, unbonded_contact)
 
 
 # ---------------------------------------------------------------------------------------- 3D
@@ -269,7 +292,7 @@ def beam_bending_stiffness_3d(ny, nz, radius, youngs, poisson):
 
 
 def build_bonded_block_3d(dem, lo, hi, radius, density, youngs, poisson, sigma_c, tau_c, mu=0.5,
-                          beta_n=0.0, beta_s=0.0, key="structure"):
+                          beta_n=0.0, beta_s=0.0, key="structure", unbonded_contact="material"):
     """Face-centred cubic bonded block (cube axes along x, y, z) in the box [lo, hi] added to a 3D
     ReferenceDEM, with E and ν matched along the cube axes (lattice_stiffness_3d); bonds of
     radius R (A = π R², I = π R⁴/4, J = π R⁴/2); returns its ids."""
@@ -282,7 +305,9 @@ def build_bonded_block_3d(dem, lo, hi, radius, density, youngs, poisson, sigma_c
     kn_tot, ks_tot = lattice_stiffness_3d(youngs, poisson, radius, key=key)
     area = math.pi * radius**2
     kbn, kbs, kn, ks = split_stiffness(kn_tot, ks_tot, area)
-    ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1)
+    kn_f, ks_f = material_stiffness(kn_tot, ks_tot, kn, ks, unbonded_contact, key)
+    ids = dem.add_particles(x, radius, density, kn, ks, mu, beta_n, beta_s, kind=1, kn_material=kn_f,
+                            ks_material=ks_f)
     pairs = touching_pairs(x, radius)
     dem.add_bonds(ids[pairs], kbn, kbs, sigma_c, tau_c)
     return ids

@@ -37,6 +37,15 @@ def series(a, b):
 
 
 @kernel
+def bonded_to(bond_partner, i, id_j):
+    """True if row i holds an intact bond to particle id_j."""
+    for b in range(bond_partner.shape[1]):
+        if bond_partner[i, b] == id_j:
+            return True
+    return False
+
+
+@kernel
 def pair_parameters(kn_i, kn_j, ks_i, ks_j, m_i, m_j, bn_i, bn_j, bs_i, bs_j, mu_i, mu_j):
     """Contact parameters of a particle pair (PAPER.md §3): normal and shear stiffness in series
     [N/m], dashpot coefficients c = 2 β √(m_eff k) (eqs. 10, 14) with the mean damping ratios and
