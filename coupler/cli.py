@@ -138,6 +138,19 @@ def cmd_ensemble(args):
     return 0 if all(r["status"] == "completed" for r in rows) else 3
 
 
+def cmd_stress(args):
+    from coupler import stress
+    out = args.out or os.path.join("out", "stress")
+    check_writable(out)
+    names = [st.name for st in stress.scenes()]
+    unknown = [n for n in args.only if n not in names]
+    if unknown:
+        raise SceneError(f"--only: unknown stress scene {unknown[0]!r}; allowed: {', '.join(names)}.")
+    rows = stress.run_all(out, full=args.full, threads=args.threads or 1, only=args.only)
+    print(stress.markdown(rows))
+    return 0 if all(r["outcome"] != "FAILED" for r in rows) else 3
+
+
 def cmd_check(args):
     from coupler.dem_scene import has_dem
     from coupler.driver import Run, describe
@@ -256,6 +269,11 @@ def parser():
     e.add_argument("--out", help="output folder (default out/ensemble_<scene name>)")
     e.add_argument("--jobs", type=int, default=0, help="compute threads busy at once over the members (default: the number of cores)")
     e.set_defaults(fn=cmd_ensemble)
+    t = sub.add_parser("stress", help="run adversarial scenes: each must end bounded or with a diagnosis")
+    t.add_argument("--out", help="output folder (default out/stress)")
+    t.add_argument("--full", action="store_true", help="the long scenes at 10^6 / 10^5 steps (default 10^4)")
+    t.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this scene (repeatable)")
+    t.set_defaults(fn=cmd_stress)
     c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

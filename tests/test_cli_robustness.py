@@ -69,9 +69,13 @@ def test_stale_temporary_files_are_removed_at_start(tmp_path, capsys):
     dead.wait()
     stale = out / "frames" / f"frame_00003.h5.tmp-{dead.pid}"
     stale.write_bytes(b"partial")
-    live = out / f"summary.json.tmp-{os.getpid()}"
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+    live = out / f"summary.json.tmp-{alive.pid}"
     live.write_text("{")
-    assert main(["run", DB, "--out", str(out), "--quiet", "--set", "time.end=0.001"]) == 0
+    try:
+        assert main(["run", DB, "--out", str(out), "--quiet", "--set", "time.end=0.001"]) == 0
+    finally:
+        alive.kill()
     assert not stale.exists() and live.exists()
     assert "removed 1 temporary file" in capsys.readouterr().out
 
