@@ -616,10 +616,13 @@ def elastic_gate(scene, out_dir):
 
 # ------------------------------------------------------------------------------ structure failure
 def structure_failure(scene, out_dir):
-    """Bond failure of dem_structures[0] under the flow.  Heights of the first 10% of broken
-    bonds (at least one): bond midpoint from the particles' positions in the first frame, on the
-    last axis, as a fraction of the structure's box height ((z − min) / (max − min)); "crack
-    initiation near the base" is a small fraction."""
+    """Bond failure of dem_structures[0] under the flow.  Heights of the first breaks, those
+    within the first 10% of the time from the first break to the end of the run (at least one):
+    bond midpoint from the particles' positions in the first frame, on the last axis, as a
+    fraction of the structure's box height ((z − min) / (max − min)); "crack initiation near the
+    base" is a small fraction.  A time window, not a share of all breaks: how many bonds break
+    later, when the toppled structure lands and shatters, must not move the initiation figure
+    (the first 10% of the weak FPSI wall's ~230 breaks reach the second crack at mid-height)."""
     s = read_series(out_dir)
     dim = scene["dim"]
     ax_v = dim - 1
@@ -635,7 +638,9 @@ def structure_failure(scene, out_dir):
         ids, x = fr["dem"]["id"], fr["dem"]["x"][:, :dim]
         row = np.full(int(ids.max()) + 1, -1, dtype=np.int64)
         row[ids] = np.arange(ids.size)
-        n_first = max(1, int(math.ceil(0.1 * n)))
+        t_first = float(breaks[0]["time_s"])
+        window = t_first + 0.1 * (float(t[-1]) - t_first)
+        n_first = max(1, sum(float(b["time_s"]) <= window for b in breaks))
         first = breaks[:n_first]
         a = row[[b["id_a"] for b in first]]
         b_ = row[[b["id_b"] for b in first]]

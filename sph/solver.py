@@ -247,14 +247,20 @@ class FluidSolver:
         return int(self.structure.n_inside[self.external[k]].sum())
 
     def _wall_boxes_at(self, t):
+        """The boxes a fluid particle must not enter (stability CROSSED) at time t: each block's
+        wall material shrunk by Δx/2, to the centres of its outer particle layer.  Between the
+        wall's surface and those centres a fluid particle is touching the wall, not through it:
+        a particle sliding down a wall at the free-surface corner, where no pressure pushes it
+        back, reaches the surface (measured: 1.8 µm past it at 0.06 m/s, sphdem stress)."""
         dim = self.cfg.dim
         nb = len(self.block_boxes)
+        half = 0.5 * self.cfg.dx
         self.box_lo = np.zeros((nb, dim))
         self.box_hi = np.zeros((nb, dim))
         for k, ((lo, hi), owner) in enumerate(zip(self.block_boxes, self.box_owner)):
             d = self.motions[owner].displacement(t)
-            self.box_lo[k] = lo + d
-            self.box_hi[k] = hi + d
+            self.box_lo[k] = lo + d + half
+            self.box_hi[k] = hi + d - half
 
     def move_walls(self, t):
         """Place moving wall blocks at time t (x = x0 + d(t), v = v(t), a = a(t))."""

@@ -2,7 +2,8 @@
 
 Checked every step on the fluid: non-finite position, velocity or density; density ρ/ρ0 outside
 the allowed band; a particle outside the domain (non-periodic axes); a particle inside the wall
-material of a boundary block (it crossed a wall).
+material of a boundary block, past the centres of its outer particle layer (it crossed a wall;
+FluidSolver._wall_boxes_at).
 """
 import numpy as np
 

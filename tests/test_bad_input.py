@@ -168,6 +168,20 @@ def test_each_instability_is_diagnosed(tmp_path, what, reason):
     assert exc.value.diagnosis["particles"][0]["id"] == int(s.fluid.id[i])
 
 
+def test_a_particle_at_the_wall_surface_has_not_crossed_it(tmp_path):
+    """Between the wall's surface (y = 0) and the centres of its first particle layer (y = -Δx/2)
+    a fluid particle touches the wall; past those centres it is inside the wall material."""
+    scene = load_scene(DB, ["output.progress=false", "stability.on_violation=stop"])
+    s = Run(scene, str(tmp_path), quiet=True).solver
+    dx = scene["sph"]["dx"]
+    s.fluid.x[17] = [0.2, -0.25 * dx]
+    s.check()
+    s.fluid.x[17] = [0.2, -0.6 * dx]
+    with pytest.raises(InstabilityError) as exc:
+        s.check()
+    assert "crossed into a wall" in str(exc.value)
+
+
 def test_fixed_dt_that_the_flow_makes_unstable_stops_the_run(tmp_path):
     """A fixed dt accepted at the start stops the run once the flow's CFL limit drops below it."""
     scene = load_scene(DB, ["time.dt=1.5e-5", "output.progress=false"])

@@ -57,10 +57,11 @@ def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
     bs, bw = breaks(ds), breaks(dw)
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
     t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
-    assert t_w < t_s, (t_w, t_s)                       # measured 0.0179 s vs 0.0417 s
-    assert len(bw) > len(bs), (len(bw), len(bs))       # measured 33 vs 22 at 0.2 s
+    assert t_w < t_s, (t_w, t_s)                       # measured 0.0177 s vs 0.0416 s
+    assert len(bw) > len(bs), (len(bw), len(bs))       # 8-member ensembles: 197–250 vs 20–39 at 0.2 s
     assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
     # the crack starts at the base, where the bending moment of the water load is largest
+    # (the breaks in the first 10% of the time after the first one: 0.033 of the height)
     for s in (ss, sw):
         assert s["report"]["first_breaks_height_fraction_mean"] < 0.1, s["report"]
 
