@@ -13,8 +13,12 @@ demo: setup
 		--set dem_structures[0].tensile_strength=2.0e4 --set dem_structures[0].shear_strength=4.0e4
 	$(PY) -m coupler.cli compare out/demo_fpsi_strong out/demo_fpsi_weak --out out/demo_fpsi_comparison.png
 
+# two workers (pytest-xdist) share the cores and the compile work; tests that share a module
+# fixture stay on one worker (tests/conftest.py).  OpenMP threads wait passively, so a worker's
+# idle numba pool does not spin against the other worker's compute.
+TEST_WORKERS ?= 2
 test: setup
-	$(PY) -m pytest -q tests
+	OMP_WAIT_POLICY=PASSIVE $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15 tests
 
 validate: setup
 	$(PY) -m pytest -q -m validate tests

@@ -188,12 +188,26 @@ def mechanical_energy(fr, g):
 
 
 def disorder(x, dx):
-    """(smallest nearest-neighbour distance, coefficient of variation of the nearest-neighbour
-    distances) of the fluid particles, over dx (a square lattice: 1, 0)."""
+    """(smallest nearest-neighbour distance / dx, share of particles closer than 0.5 dx to
+    another (clumping), coefficient of variation of the nearest-neighbour distances of the
+    particles in the bulk, nn < 1.5 dx; a square lattice gives 1, 0, 0)."""
     from scipy.spatial import cKDTree
     d, _ = cKDTree(x).query(x, k=2)
     nn = d[:, 1] / dx
-    return float(nn.min()), float(nn.std() / nn.mean())
+    bulk = nn[nn < 1.5]
+    return float(nn.min()), float((nn < 0.5).mean()), float(bulk.std() / bulk.mean()) if bulk.size else math.nan
+
+
+def rest_energy(fr, scene, g):
+    """Potential energy [J/m in 2D] of the run's fluid at rest, flat in its tank (2D: depth
+    h = M / (ρ0 W), energy M |g| h / 2 above the floor); None without a tank."""
+    tanks = [w for w in scene["walls"] if w["type"] == "tank"]
+    if scene["dim"] != 2 or not tanks:
+        return None
+    width = tanks[0]["max"][0] - tanks[0]["min"][0]
+    mass = float(fr["fluid"]["mass"].sum())
+    h = mass / (scene["fluid"]["density"] * width)
+    return mass * abs(g[-1]) * (tanks[0]["min"][1] + 0.5 * h)
 
 
 def measure(st, scene, d, frames):
@@ -208,15 +222,17 @@ def measure(st, scene, d, frames):
     steps = int(last["step"])
     if st.measure == "slosh":
         energies = [mechanical_energy(read_frame(f), g) for f in frames]
-        e0 = energies[0] - min(energies)            # the energy above the lowest state reached
-        e_ref = energies[0]
-        growth = max(energies[1:]) - e_ref if len(energies) > 1 else 0.0
-        nn_min, cv = disorder(last["fluid"]["x"][:, :scene["dim"]], dx)
-        problems = [f"mechanical energy grew by {growth:.3g} J/m above its start"] if growth > 1e-3 * abs(e0) else []
-        return (f"{steps} steps to t = {last['time']:.3g} s; mechanical energy {energies[0]:.4g} -> {energies[-1]:.4g} "
-                f"J/m (lost {(energies[0] - energies[-1]) / max(e0, 1e-300):.1%} of its start above the lowest "
-                f"state; largest rise above the start {max(growth, 0.0):.2g} J/m); nearest neighbour "
-                f"min {nn_min:.2f} dx, CV {cv:.3f}"), problems
+        e_rest = rest_energy(first, scene, g)
+        available = energies[0] - e_rest if e_rest is not None else abs(energies[0])
+        growth = max(energies[1:]) - energies[0] if len(energies) > 1 else 0.0
+        nn_min, clumped, cv = disorder(last["fluid"]["x"][:, :scene["dim"]], dx)
+        problems = ([f"mechanical energy grew by {growth:.3g} J/m above its start"]
+                    if growth > 1e-3 * abs(available) else [])
+        return (f"{steps} steps to t = {last['time']:.3g} s; mechanical energy {energies[0]:.4g} -> "
+                f"{energies[-1]:.4g} J/m, {(energies[0] - energies[-1]) / available:.1%} of the sloshing energy "
+                f"({available:.3g} J/m above rest) dissipated, largest rise above the start {max(growth, 0.0):.2g} J/m; "
+                f"nearest neighbour min "
+                f"{nn_min:.2f} dx, {clumped:.2%} closer than 0.5 dx, bulk CV {cv:.3f}"), problems
     v = last["fluid"]["velocity"]
     speed = float(np.sqrt((v * v).sum(axis=1)).max())
     ref = math.sqrt(abs(g[-1]) * (scene["fluid_blocks"][0]["max"][1] - scene["fluid_blocks"][0]["min"][1]))

@@ -25,3 +25,16 @@ def run_scene(path, out_dir, overrides=()):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+# Module fixtures that run whole cases: under pytest-xdist (`make test` runs two workers,
+# --dist loadgroup) every test that uses one goes to the same worker, so the case runs once.
+SHARED_RUNS = ("fpsi_runs", "fpsi_ensembles", "neutral_pressure_gradient")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for name in SHARED_RUNS:
+            if name in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(name))
+                break
