@@ -139,3 +139,39 @@ def test_full_disk_stops_cleanly_and_keeps_earlier_files(tmp_path, monkeypatch, 
         assert output.read_frame(path)["fluid"]["x"].shape[0] == 3200
     latest = (out / "checkpoints" / "latest").read_text().strip()
     output.read_checkpoint(str(out / "checkpoints" / latest))
+
+
+def test_kill_9_leaves_valid_files_and_resumes_bit_for_bit(tmp_path):
+    """SIGKILL mid-run (no handler can run): every frame and checkpoint on disk is complete, and
+    a resume from the newest checkpoint ends with the same final frame, bit for bit, as a run
+    that was never killed (one thread both, so the summation order is the same)."""
+    import numpy as np
+
+    from sph import output
+    sets = ["--set", "time.end=0.03", "--set", "output.every=0.005", "--set", "output.checkpoint_every=0.01",
+            "--set", "output.progress=false", "--set", "report.type=none"]
+    ref, out = tmp_path / "ref", tmp_path / "killed"
+    base = [sys.executable, "-m", "coupler.cli", "--threads", "1", "run", DB]
+    subprocess.run(base + ["--out", str(ref), "--quiet"] + sets, cwd=ROOT, check=True, timeout=600)
+    proc = subprocess.Popen(base + ["--out", str(out), "--quiet"] + sets, cwd=ROOT)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        ck = sorted((out / "checkpoints").glob("checkpoint_*.h5")) if (out / "checkpoints").exists() else []
+        if len(ck) >= 2:                          # t = 0 and t = 0.01 written: kill mid-way to 0.02
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    for path in (out / "frames").glob("frame_*.h5"):
+        output.read_frame(str(path))
+    for path in (out / "checkpoints").glob("checkpoint_*.h5"):
+        output.read_checkpoint(str(path))
+    latest = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
+    subprocess.run([sys.executable, "-m", "coupler.cli", "--threads", "1", "resume", str(latest), "--quiet"],
+                   cwd=ROOT, check=True, timeout=600)
+    last = sorted((ref / "frames").glob("frame_*.h5"))[-1].name
+    a, b = output.read_frame(str(ref / "frames" / last)), output.read_frame(str(out / "frames" / last))
+    assert a["time"] == b["time"]
+    for name in ("x", "velocity", "density"):
+        np.testing.assert_array_equal(a["fluid"][name], b["fluid"][name], err_msg=name)
