@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 SETUP := bash scripts/setup.sh
 
-.PHONY: setup demo test validate bench docs clean
+.PHONY: setup demo test validate bench ensembles stress docs clean
 
 setup:
 	@$(SETUP)
@@ -25,6 +25,13 @@ validate: setup
 
 bench: setup
 	$(PY) benchmarks/run_all.py
+
+# every case as an 8-member ensemble (hours on 2 cores; rows kept as each case finishes)
+ensembles: setup
+	$(PY) benchmarks/ensembles.py --members 8
+
+stress: setup
+	$(PY) -m coupler.cli stress --full
 
 docs: setup
 	$(PY) -m coupler.cli schema --write docs/scene_reference.md

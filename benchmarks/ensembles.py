@@ -53,7 +53,8 @@ def run_case(path, members, jobs, out):
 
 
 def markdown(rows):
-    lines = ["| case | completed | ρ/ρ0 min..max (all members) | margin 0.05 | max \\|v\\|/c_s | excluded | failures | wall |",
+    lines = ["| case | completed | ρ/ρ0 min..max (all members) | margin 0.05 | max \\|v\\|/c_s | excluded | failures "
+             "| wall |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:

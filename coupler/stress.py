@@ -230,7 +230,8 @@ def measure(st, scene, d, frames):
                     if growth > 1e-3 * abs(available) else [])
         return (f"{steps} steps to t = {last['time']:.3g} s; mechanical energy {energies[0]:.4g} -> "
                 f"{energies[-1]:.4g} J/m, {(energies[0] - energies[-1]) / available:.1%} of the sloshing energy "
-                f"({available:.3g} J/m above rest) dissipated, largest rise above the start {max(growth, 0.0):.2g} J/m; "
+                f"({available:.3g} J/m above rest) dissipated, largest rise above the start "
+                f"{max(growth, 0.0):.2g} J/m; "
                 f"nearest neighbour min "
                 f"{nn_min:.2f} dx, {clumped:.2%} closer than 0.5 dx, bulk CV {cv:.3f}"), problems
     v = last["fluid"]["velocity"]

@@ -68,9 +68,9 @@ def slot_parameters(kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu, 
 
 
 @cached_driver
-def build_slots(x, radius, pid, kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu, kind, bond_partner, skin, cell,
-                start, order, ncell, periodic, half_offsets, parts, old_partner, old_shear, old_slots, partner, shear,
-                slots, rows, params):
+def build_slots(x, radius, pid, kn, ks, kn_material, ks_material, mass, beta_n, beta_s, mu, kind, bond_partner,
+                skin, cell, start, order, ncell, periodic, half_offsets, parts, old_partner, old_shear, old_slots,
+                partner, shear, slots, rows, params):
     """Fill the slots of every owner with its half-stencil pairs closer than r_i + r_j + skin [m]
     (in stencil order, deterministic), each with its carried shear and its contact parameters
     (slot_parameters: kn, ks [N/m], cn, cs [N s/m], μ; the particle properties and bonds are
@@ -158,8 +158,9 @@ class NeighbourList:
         while True:
             partner, shear, slots = self._scratch(p, width)
             build_slots(x_ref, p.radius, p.id, p.kn, p.ks, p.kn_material, p.ks_material, p.mass, p.beta_n,
-                        p.beta_s, p.mu, p.kind, p.b_partner, self.skin, self.cells.cell, self.cells.start, self.cells.order, g.ncell, g.periodic, g.half_row_offsets,
-                        g.parts, p.c_partner, p.c_shear, p.c_slots, partner, shear, slots, self.rows, self.params)
+                        p.beta_s, p.mu, p.kind, p.b_partner, self.skin, self.cells.cell, self.cells.start,
+                        self.cells.order, g.ncell, g.periodic, g.half_row_offsets, g.parts, p.c_partner, p.c_shear,
+                        p.c_slots, partner, shear, slots, self.rows, self.params)
             need = max(int(slots.max()) if slots.size else 0, 1)
             if need <= width:
                 break
@@ -176,9 +177,9 @@ class NeighbourList:
 
     def unbond(self, p, rows, partners, index_of):
         """Bonds (row rows[k], partner id partners[k]) have just broken: the listed slot of each
-        such pair (two structure particles) takes its fragment contact parameters now, as
-        slot_parameters gives an unbonded structure pair.  A build would give
-        the same parameters, so a restored checkpoint continues identically."""
+        such pair (two structure particles) takes its unbonded contact parameters now, those
+        slot_parameters gives an unbonded structure pair, so a list built later (a restored
+        checkpoint) holds the same parameters and the run continues identically."""
         for i, pj in zip(rows, partners):
             j = int(index_of[pj])
             for owner, other in ((int(i), j), (j, int(i))):
