@@ -5,7 +5,8 @@
 # The speed was 0.5 m/s while broken pairs met with the paper's 1% contact share; with the
 # default unbonded_contact: material a broken pair no longer collapses into its neighbours and
 # 0.5 m/s breaks one bond (tests/test_dem_bonds.py measures both variants), so the case strikes
-# at 1 m/s, where the default breaks bonds in both modes (measured 109 tension, 52 shear).
+# at 1 m/s, where the default breaks bonds in both modes: 97-129 tension and 48-57 shear breaks
+# over an 8-member ensemble (benchmarks/ensembles.py; member 0: 109 and 55).
 name: impact_2d
 dim: 2
 gravity: [0.0, 0.0]

@@ -69,6 +69,8 @@ def read_member(out_dir):
         row["status"] = sm.get("status", "?")
         row["extremes"] = sm.get("fluid_extremes") or {}
         row["outcome"] = outcome_figures(sm.get("report"))
+        for mode, count in (sm.get("bond_breaks") or {}).items():     # DEM scenes without a report too
+            row["outcome"].setdefault(f"breaks_{mode}", float(count))
         row["time"] = sm.get("time")
         row["excluded"] = (sm.get("excluded") or {}).get("particles", 0)
     fail = os.path.join(out_dir, "failure.json")

@@ -128,11 +128,20 @@ def test_elastic_gate_peaks_and_recovers(tmp_path):
 
 
 @pytest.mark.validate
-def test_gate_failure_starts_at_the_base(tmp_path):
-    r, summary = run("gate_failure_2d.yaml", tmp_path, ["output.snapshots=[]"])
-    rep = summary["report"]
-    assert rep["breaks"] > 0
-    assert rep["first_breaks_height_fraction_mean"] < 0.25, rep
+def test_gate_failure_starts_at_the_base_in_every_member(tmp_path):
+    """A chaotic outcome over an ensemble of 4 perturbed members (sphdem ensemble): each member
+    completes inside the density band with a margin of 0.05, the gate breaks, and its first
+    breaks are in the lower quarter of the gate (the base, where the surge's moment is largest)."""
+    from coupler import ensemble
+    sets = ["output.snapshots=[]", "output.progress=false"]
+    scene = load_scene(case("gate_failure_2d.yaml"), sets)
+    rows = ensemble.run_members(case("gate_failure_2d.yaml"), scene, sets, 4, str(tmp_path), jobs=2, quiet=True)
+    text = ensemble.describe(rows, ensemble.spread_of(rows))
+    assert text.splitlines()[-1] == "completed 4 of 4", text
+    for r in rows:
+        assert 0.85 <= r["extremes"]["rho_min"] and r["extremes"]["rho_max"] <= 1.15, r
+        assert r["outcome"]["breaks"] > 0, r
+        assert r["outcome"]["first_breaks_height_fraction_mean"] < 0.25, r
 
 
 def test_two_phase_dam_break_front_and_solids(tmp_path):
