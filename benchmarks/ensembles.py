@@ -77,10 +77,13 @@ def main():
     args = ap.parse_args()
     cases = args.cases or sorted(glob.glob(os.path.join(ROOT, "cases", "*.yaml")))
     os.makedirs(RESULTS, exist_ok=True)
-    rows = []
+    saved = os.path.join(RESULTS, "ensembles.json")
+    rows = json.load(open(saved)) if os.path.exists(saved) else []     # rows of earlier sweeps are kept
     for c in cases:
-        rows.append(run_case(os.path.abspath(c), args.members, args.jobs, args.out))
-        print(markdown(rows[-1:]).splitlines()[-1], flush=True)
+        row = run_case(os.path.abspath(c), args.members, args.jobs, args.out)
+        rows = [r for r in rows if r["case"] != row["case"]] + [row]
+        rows.sort(key=lambda r: r["case"])
+        print(markdown([row]).splitlines()[-1], flush=True)
         with open(os.path.join(RESULTS, "ensembles.json"), "w") as fh:
             json.dump(rows, fh, indent=2)
         with open(os.path.join(RESULTS, "ensembles.md"), "w") as fh:

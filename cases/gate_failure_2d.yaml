@@ -5,9 +5,13 @@
 # with 0.1 MPa nothing broke: the largest bond stress in the frames was 79 kPa, at t = 0.17 s).
 # The bottom row is held.  Reported: broken bonds vs time, time and height of the first breaks (the base,
 # where the bending moment is largest), snapshots.
+# The domain reaches 0.6 m (the tank's open top is at 0.15 m): the jet thrown up by the gate runs
+# up at up to ~3 m/s (v^2/2g = 0.46 m).  With 0.16 m it left the domain at t = 0.19-0.23 s in every
+# member of an 8-member ensemble and three particles (0.14% of the fluid) passed the exclusion cap;
+# with 0.3 m, 1-2 particles per member still left it at t = 0.25-0.29 s.
 name: gate_failure_2d
 dim: 2
-domain: {min: [-0.006, -0.006], max: [0.306, 0.16]}
+domain: {min: [-0.006, -0.006], max: [0.306, 0.6]}
 time: {end: 0.3}
 fluid: {density: 1000.0, viscosity: 1.0e-3}
 sph:
