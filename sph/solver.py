@@ -251,16 +251,19 @@ class FluidSolver:
         wall material shrunk by Δx/2, to the centres of its outer particle layer.  Between the
         wall's surface and those centres a fluid particle is touching the wall, not through it:
         a particle sliding down a wall at the free-surface corner, where no pressure pushes it
-        back, reaches the surface (measured: 1.8 µm past it at 0.06 m/s, sphdem stress)."""
+        back, reaches the surface (measured: 1.8 µm past it at 0.06 m/s, sphdem stress).  A box
+        thinner than 2 Δx shrinks by a quarter of its size instead, so it never vanishes."""
         dim = self.cfg.dim
         nb = len(self.block_boxes)
-        half = 0.5 * self.cfg.dx
         self.box_lo = np.zeros((nb, dim))
         self.box_hi = np.zeros((nb, dim))
         for k, ((lo, hi), owner) in enumerate(zip(self.block_boxes, self.box_owner)):
             d = self.motions[owner].displacement(t)
-            self.box_lo[k] = lo + d + half
-            self.box_hi[k] = hi + d - half
+            # Δx/2, but never more than a quarter of the box: a slab one or two layers thick
+            # keeps half its thickness as the check
+            shrink = np.minimum(0.5 * self.cfg.dx, 0.25 * (np.asarray(hi) - np.asarray(lo)))
+            self.box_lo[k] = lo + d + shrink
+            self.box_hi[k] = hi + d - shrink
 
     def move_walls(self, t):
         """Place moving wall blocks at time t (x = x0 + d(t), v = v(t), a = a(t))."""
