@@ -6,7 +6,8 @@ its own `sphdem run` process, and its ending is classified:
 - **bounded**: the run completed and its last frame passes the checks: every array finite, every
   fluid particle inside its tank, every DEM centre inside the domain;
 - **diagnosed**: the run stopped itself with failure.json (the reason, the particles, the limit)
-  and kept its last good frame, or the scene was refused at load with a message naming a key;
+  and kept its last good frame, or a scene meant to be refused was refused at load with a
+  message naming a key (any other refusal means the stress scene itself is broken: FAILED);
 - **FAILED**: anything else: a crash or traceback, a silent NaN, a particle through a wall, an
   energy that grew.
 
@@ -44,6 +45,8 @@ class Stress:
     measure: str = ""          # "slosh" | "rest" | ""
     steps: tuple = ()          # (default, full) step counts of a fixed-dt scene
     dt: float = 0.0
+    refusal_expected: bool = False   # a refusal at load is the right ending (else a stress scene that
+                                     # no longer loads is FAILED, not "diagnosed")
 
 
 def scenes():
@@ -53,7 +56,7 @@ def scenes():
                ["dem_particles[0].velocity=[10.0, 0.0]", "time.end=0.004"]),
         Stress("stiff_contacts_fixed_dt", "impact_2d.yaml",
                "structure 100x stiffer (E = 1 GPa) at the case's fixed dt of 2.55e-6 s",
-               ["dem_structures[0].youngs_modulus=1.0e9", "dem.dt=2.55e-6"]),
+               ["dem_structures[0].youngs_modulus=1.0e9", "dem.dt=2.55e-6"], refusal_expected=True),
         Stress("dense_solids_violent_flow", "two_phase_dam_break_2d.yaml",
                "solids packed over the whole column bottom (0.0495 x 0.04 m), gate lifted at 10x speed",
                ["dem_particles[0].max=[0.0495, 0.04]", "walls[1].motion.velocity=[0.0, 6.8]", "time.end=0.1"]),
@@ -110,7 +113,7 @@ def classify(st, d, proc, sets):
         return {"outcome": "FAILED", "detected": f"crash: {last}", "measured": ""}
     if proc.returncode == 2:
         msg = err.splitlines()[-1] if err else ""
-        ok = "scene key" in msg or "--" in msg
+        ok = st.refusal_expected and "scene key" in msg
         return {"outcome": "diagnosed" if ok else "FAILED", "detected": f"refused at load: {msg}", "measured": ""}
     if proc.returncode == 3:
         path = os.path.join(d, "failure.json")

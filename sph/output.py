@@ -217,19 +217,27 @@ def stored_scene_edited(path):
         return str(f.attrs["scene_sha256"]) != scene_digest(str(f.attrs["scene"]))
 
 
-TEMPORARY = re.compile(r"\.tmp-(\d+)$")
+TEMPORARY = re.compile(r"^(latest|[^/]+\.(h5|csv|json|xdmf|png|yaml))\.tmp-(\d+)$")
+RUN_FOLDERS = ("", "frames", "checkpoints", "snapshots")
 
 
 def remove_stale_temporaries(folder):
-    """Remove the temporary files (<name>.tmp-PID, _atomic) that a killed run left in `folder`
-    and its sub-folders; a file of a process still alive is kept.  Returns the paths removed."""
+    """Remove the temporary files (<name>.tmp-PID, _atomic) that a killed run left in the run
+    folder `folder` and its frames/, checkpoints/ and snapshots/: only names of the files a run
+    writes (.h5, .csv, .json, .xdmf, .png, .yaml, latest), and only when process PID is not
+    alive on this machine.  Returns the paths removed."""
     removed = []
-    for root, _, names in os.walk(folder):
+    for sub in RUN_FOLDERS:
+        d = os.path.join(folder, sub)
+        try:
+            names = os.listdir(d)
+        except OSError:
+            continue
         for name in names:
-            m = TEMPORARY.search(name)
-            if not m or _alive(int(m.group(1))):
+            m = TEMPORARY.match(name)
+            path = os.path.join(d, name)
+            if not m or _alive(int(m.group(3))) or not os.path.isfile(path):
                 continue
-            path = os.path.join(root, name)
             try:
                 os.remove(path)
                 removed.append(path)

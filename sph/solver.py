@@ -260,8 +260,9 @@ class FluidSolver:
         for k, ((lo, hi), owner) in enumerate(zip(self.block_boxes, self.box_owner)):
             d = self.motions[owner].displacement(t)
             # Δx/2, but never more than a quarter of the box: a slab one or two layers thick
-            # keeps half its thickness as the check
+            # keeps half its thickness as the check; none along a periodic axis (no surface there)
             shrink = np.minimum(0.5 * self.cfg.dx, 0.25 * (np.asarray(hi) - np.asarray(lo)))
+            shrink = np.where(np.asarray(self.grid.period)[:dim] > 0, 0.0, shrink)
             self.box_lo[k] = lo + d + shrink
             self.box_hi[k] = hi + d - shrink
 

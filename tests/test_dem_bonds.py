@@ -223,3 +223,50 @@ def test_compiled_substeps_equal_single_steps_bit_for_bit():
     assert a.breaks == b.breaks
     for name in a.p.specs:
         np.testing.assert_array_equal(getattr(a.p, name), getattr(b.p, name), err_msg=name)
+
+
+def test_broken_pair_wall_and_bound_use_the_material_stiffness():
+    """Two bonded structure discs: while bonded their listed pair has the 1% share in series; the
+    moment the bond breaks (NeighbourList.unbond) the slot holds series(kn_material) = K, the
+    same as a rebuilt list gives; a disc pressed on a wall feels kn_material x overlap; the
+    critical-step bound counts a touching unbonded structure pair at kn_material."""
+    from dem_adapters.reference import loops
+    from dem_adapters.reference.packing import lattice_stiffness_2d, split_stiffness
+    from dem_adapters.reference.terms import pair_parameters
+    dem = ReferenceDEM(2, [-0.01, -0.01], [0.01, 0.01], gravity=None)
+    build_bonded_block_2d(dem, [0.0, 0.0], [4 * R, 2 * R], R, RHO, E, NU, 1e9, 1e9)
+    p = dem.p
+    assert p.n == 2
+    k_total, _ = lattice_stiffness_2d(E, NU)
+    _, _, kn_share, _ = split_stiffness(k_total, 0.0, 2 * R)
+    assert p.kn[0] == pytest.approx(kn_share) and p.kn_material[0] == pytest.approx(2 * k_total)
+    dem.critical_dt()                                          # prepares the list
+    nl = dem.nlist
+    owner = 0 if p.c_slots[0] else 1
+    assert nl.params[owner, 0, 0] == pytest.approx(0.5 * kn_share)
+    rows, slots = np.nonzero(p.b_partner >= 0)
+    dem._broken[rows, slots] = 1                              # break it as bond_forces would
+    dem._log_breaks()
+    expected = pair_parameters(p.kn_material[0], p.kn_material[1], p.ks_material[0], p.ks_material[1], p.mass[0],
+                               p.mass[1], p.beta_n[0], p.beta_n[1], p.beta_s[0], p.beta_s[1], p.mu[0], p.mu[1])
+    assert nl.params[owner, 0, 0] == pytest.approx(k_total)
+    np.testing.assert_allclose(nl.params[owner, 0], expected, rtol=1e-15)
+    after_break = nl.params[owner, 0].copy()
+    nl.build(p, p.x.copy())                                    # a rebuild reads the bonds: the same
+    np.testing.assert_array_equal(nl.params[owner, 0], after_break)
+    # the bound: the two now touch unbonded (pressed together by 1e-6 R)
+    p.x[1, 0] = p.x[0, 0] + 2 * R * (1 - 1e-6)
+    dem.forces(1e-9)
+    om = np.zeros(p.n)
+    loops.stiffness_bound(p.x, p.mass, p.inertia, p.radius, p.id, p.kind, p.kn, p.ks, p.kn_material, p.ks_material,
+                          nl.rows, p.c_slots, p.c_n, p.b_partner, p.bond_kn, p.bond_ks, p.bond_area, 2, 2, om)
+    # one contact at kn_material, one more of the floor of two at kn (2 (k + k_s)/m + rotation)
+    kt = p.kn_material[0] + p.ks_material[0] + p.kn[0] + p.ks[0]
+    kr = p.ks_material[0] + p.ks[0]
+    assert om[0] == pytest.approx(2 * kt / p.mass[0] + 2 * kr * R**2 / p.inertia[0], rel=1e-12)
+    # a disc on a wall: normal force kn_material x overlap
+    wall = ReferenceDEM(2, [-0.01, -0.01], [0.01, 0.01], gravity=None)
+    build_bonded_block_2d(wall, [0.0, 0.0], [4 * R, 2 * R], R, RHO, E, NU, 1e9, 1e9)
+    wall.walls.add("floor", [0.0, 1e-3 * R], [1.0, 0.0], math.inf)   # overlap 1e-3 R
+    wall.critical_dt()                                         # prepares: list, wall flags, forces
+    assert wall.p.force[0, 1] == pytest.approx(wall.p.kn_material[0] * 1e-3 * R, rel=1e-9)
