@@ -140,12 +140,12 @@ def cmd_ensemble(args):
 
 def cmd_stress(args):
     from coupler import stress
-    out = args.out or os.path.join("out", "stress")
-    check_writable(out)
     names = [st.name for st in stress.scenes()]
     unknown = [n for n in args.only if n not in names]
     if unknown:
         raise SceneError(f"--only: unknown stress scene {unknown[0]!r}; allowed: {', '.join(names)}.")
+    out = args.out or os.path.join("out", "stress")
+    check_writable(out)
     rows = stress.run_all(out, full=args.full, threads=args.threads or 1, only=args.only)
     print(stress.markdown(rows))
     return 0 if all(r["outcome"] != "FAILED" for r in rows) else 3

@@ -48,6 +48,7 @@ def test_frame_checker_finds_nan_and_fluid_through_a_wall(tmp_path):
     assert read_frame(frame)["fluid"]["x"].shape[0] > 0
 
 
-def test_unknown_stress_scene_is_a_clear_error(capsys):
-    assert main(["stress", "--only", "nope"]) == 2
+def test_unknown_stress_scene_is_a_clear_error(tmp_path, capsys):
+    assert main(["stress", "--only", "nope", "--out", str(tmp_path / "s")]) == 2
     assert "--only" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()                  # refused before anything is written
