@@ -144,7 +144,6 @@ def child_fluid(args):
     load0 = _load()
     _threads(args.threads)
     from coupler.cli import make_run
-    from coupler.driver import Run
     from coupler.scene import build_fluid_problem, load_scene
     from sph.solver import FluidSolver
     path = os.path.join(ROOT, "cases", "dam_break_2d.yaml")
@@ -152,33 +151,23 @@ def child_fluid(args):
     scene = load_scene(path, overrides)
     with tempfile.TemporaryDirectory(prefix="sphdem-bench-") as out:
         run = make_run(scene, out, quiet=True)
-        assert type(run) is Run and not hasattr(run, "coupling"), "a fluid-only scene must run without coupling"
+        assert [p.name for p in run.parts] == ["fluid"], "a fluid-only scene must run without coupling"
+        run.prepare_dirs()
         cfg, x, rho, v, walls = build_fluid_problem(scene)
         bare = FluidSolver(cfg, x, rho, v, walls)
-        s, end = run.solver, scene["time"]["end"]
+        s = run.solver
 
         def driver_block(k):
-            # Run.execute's loop body (coupler/driver.py), output intervals beyond the run
+            # the run loop's own body (coupler/run/loop.py RunLoop.step_once), output beyond the run
             for _ in range(k):
-                dt, binding, _ = s.next_dt()
-                dt = min(dt, end - s.t)
-                s.step(dt)
-                run.particle_steps += s.fluid.n + s.walls.n
-                s.check()
-                if (run.front_every == 0.0 and s.step_count % 10 == 0) or \
-                        (run.front_every > 0.0 and s.t >= run.next_front - 1e-12):
-                    run.next_front += run.front_every
-                if s.t >= run.next_frame - 1e-12:
-                    run.next_frame += run.frame_every
-                if s.t >= run.next_ckpt - 1e-12:
-                    run.next_ckpt += run.ckpt_every
+                run.step_once()
 
         def bare_block(k):
             for _ in range(k):
                 dt, _, _ = bare.next_dt()
                 bare.step(dt)
 
-        run.next_frame = run.next_ckpt = run.next_front = 1e9
+        run.next_frame = run.next_ckpt = run.part("fluid").next_front = 1e9
         driver_block(args.warmup)
         bare_block(args.warmup)
         t_d, t_b = [], []

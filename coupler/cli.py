@@ -40,17 +40,9 @@ def check_writable(out):
 
 
 def make_run(scene, out, quiet=False):
-    """The run a scene needs: DEM-only scenes never touch the SPH solver."""
-    from coupler.scene import scene_kind
-    kind = scene_kind(scene)
-    if kind == "coupled":
-        from coupler.coupled_run import CoupledRun
-        return CoupledRun(scene, out, quiet=quiet)
-    if kind == "dem":
-        from coupler.dem_run import DEMRun
-        return DEMRun(scene, out, quiet=quiet)
-    from coupler.driver import Run
-    return Run(scene, out, quiet=quiet)
+    """The run a scene needs (coupler/run: one loop, the scene's parts)."""
+    from coupler.run import make_run as compose
+    return compose(scene, out, quiet=quiet)
 
 
 RUN_OUTPUTS = ("frames", "checkpoints", "snapshots")
@@ -152,24 +144,17 @@ def cmd_stress(args):
 
 
 def cmd_check(args):
-    from coupler.dem_scene import has_dem
-    from coupler.driver import Run, describe
-    from coupler.scene import build_fluid_problem, load_scene
-    from sph.solver import FluidSolver
+    from coupler.scene import load_scene
+    from dem_adapters import registry
+    if args.engines:
+        print("DEM engines (dem.engine):")
+        print("\n".join(registry.report()))
+        if args.scene is None:
+            return 0
+    if args.scene is None:
+        raise SceneError("check: give a scene file (or --engines to list the DEM engines).")
     scene = load_scene(args.scene, args.set)
-    if has_dem(scene) and scene["fluid_blocks"]:
-        from coupler.coupled_run import CoupledRun
-        print(CoupledRun(scene, os.devnull, quiet=True).describe())
-        print("scene OK")
-        return 0
-    if has_dem(scene):
-        from coupler.dem_run import DEMRun
-        print(DEMRun(scene, os.devnull, quiet=True).describe())
-        print("scene OK")
-        return 0
-    cfg, x, rho, v, walls = build_fluid_problem(scene)
-    Run.check_fixed_dt(cfg)
-    print(describe(scene, FluidSolver(cfg, x, rho, v, walls)))
+    print(make_run(scene, os.devnull, quiet=True).describe())
     print("scene OK")
     return 0
 
@@ -275,8 +260,9 @@ def parser():
     t.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this scene (repeatable)")
     t.set_defaults(fn=cmd_stress)
     c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
-    c.add_argument("scene")
+    c.add_argument("scene", nargs="?")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    c.add_argument("--engines", action="store_true", help="list the DEM engines, usable or not (and how to install)")
     c.set_defaults(fn=cmd_check)
     s = sub.add_parser("resume", help="continue a run from a checkpoint")
     s.add_argument("checkpoint")

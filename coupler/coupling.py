@@ -3,7 +3,7 @@ inside it, exchanging voidage, drag, buoyancy, lubrication and structure forces.
 
 `CouplingStep(scene, solver, adapter)` is assembled once from the scene: without free solids no
 voidage, sampling, drag or spreading runs; without structures no structure exchange; a
-fluid-only scene never builds one (coupler/driver.Run runs the SPH step alone).
+fluid-only scene never builds one (coupler/run: the loop with the fluid part alone).
 
 Time levels of one call `advance(dt)` (n -> n+1):
  1. `state = dem.state()`: solids at x^n, v^n.
@@ -219,6 +219,36 @@ class CouplingStep:
         st = self.dem.state()
         self.breaks.extend(st.breaks)
         return st
+
+    def checkpoint(self):
+        """The coupling's own restart state: ({name: array}, {name: scalar}).  The arrays: the
+        structure's velocities of the last step and the lubrication pair list as it stands
+        (rebuilt later it could list the pairs in another order, and a resumed run would differ
+        at round-off)."""
+        arrays = {}
+        if self.struct_v_prev is not None:
+            arrays["coupling/struct_v_prev"] = self.struct_v_prev
+        if getattr(self, "lub_pairs", None) is not None:
+            arrays["coupling/lub_pairs"] = self.lub_pairs
+            arrays["coupling/lub_x0"] = self.lub_x0
+        scalars = {"momentum_to_dem": self.momentum_to_dem.tolist(), "momentum_from_fluid": self.momentum_from_fluid.tolist(),
+                   "structure_impulse": self.structure_impulse.tolist(), "max_residual": self.max_residual,
+                   "n_sub": self.n_sub}
+        return arrays, scalars
+
+    def restore(self, arrays, scalars):
+        """Continue from checkpoint()'s arrays and scalars."""
+        self.struct_v_prev = arrays.get("coupling/struct_v_prev")
+        if self.has_free:
+            self.lub_pairs = arrays.get("coupling/lub_pairs")
+            self.lub_x0 = arrays.get("coupling/lub_x0")
+            if self.lub_pairs is not None:
+                self.lub_pairs = np.asarray(self.lub_pairs, dtype=np.int64).reshape(-1, 2)
+                self.lub_x0 = np.asarray(self.lub_x0, dtype=float)
+        self.momentum_to_dem = np.array(scalars["momentum_to_dem"])
+        self.momentum_from_fluid = np.array(scalars["momentum_from_fluid"])
+        self.structure_impulse = np.array(scalars["structure_impulse"])
+        self.max_residual, self.n_sub = scalars["max_residual"], scalars["n_sub"]
 
     def take_breaks(self):
         """The bond breaks seen since the last call (the driver logs them)."""

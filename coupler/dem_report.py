@@ -122,7 +122,7 @@ def tension_test(scene, out_dir):
     the opposite end held by the other constraint.  Stress = grip reaction / H_n with H_n the
     effective depth of an n-row hexagonal block (docs/theory.md, 'Finite block'); strain = grip
     separation change / initial separation."""
-    from dem_adapters.reference.packing import block_depth_2d, tension_failure_stress_2d
+    from dem_adapters.bonded_lattice import block_depth_2d, tension_failure_stress_2d
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     grip = scene["dem_constraints"][rep_cfg["grip"]]
@@ -169,7 +169,7 @@ def cantilever(scene, out_dir):
     from dem_adapters.lattice import in_box
     if scene["dim"] == 3:
         return cantilever_3d(scene, out_dir)
-    from dem_adapters.reference.packing import beam_bending_stiffness_2d, block_depth_2d
+    from dem_adapters.bonded_lattice import beam_bending_stiffness_2d, block_depth_2d
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     load = scene["dem_loads"][rep_cfg["load"]]
@@ -213,12 +213,12 @@ def cantilever(scene, out_dir):
 
 
 def cantilever_3d(scene, out_dir):
-    """As cantilever for an FCC beam along x (dem_adapters/reference/packing.py): equivalent
+    """As cantilever for an FCC beam along x (dem_adapters/bonded_lattice.py): equivalent
     section B x H = (n_z - 1/2) h x (n_y - 1/2) h with n node lines across (h = √2 R, the outer
     lines count half), loaded along y; L from the last held layer to the loaded one; the lattice
     theory is beam_bending_stiffness_3d plus the shear F L/(κ C44 A)."""
     from dem_adapters.lattice import in_box
-    from dem_adapters.reference.packing import beam_bending_stiffness_3d, block_section_3d, lattice_stiffness_3d
+    from dem_adapters.bonded_lattice import beam_bending_stiffness_3d, block_section_3d, lattice_stiffness_3d
     rep_cfg = scene["report"]
     st = scene["dem_structures"][rep_cfg["structure"]]
     load = scene["dem_loads"][rep_cfg["load"]]

@@ -3,7 +3,7 @@
 `load_scene(path, overrides)` returns the resolved scene dict (every key filled, see
 coupler/schema.py).  `check_scene` and `build_fluid_problem(scene)` (which turns it into the SPH
 solver's inputs) check what needs the whole scene: blocks inside the domain, fluid overlapping
-walls, an empty scene, periodic axes long enough; the fixed-dt check is driver.Run.check_fixed_dt.
+walls, an empty scene, periodic axes long enough; the fixed-dt check is coupler.run.fluid_part.check_fixed_dt.
 """
 import copy
 import math

@@ -23,7 +23,31 @@ class F:
 
     def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False, choices=None, auto=False):
         self.default, self.kind, self.unit, self.doc = default, kind, unit, doc
-        self.positive, self.nonneg, self.choices, self.auto = positive, nonneg, choices, auto
+        self.positive, self.nonneg, self._choices, self.auto = positive, nonneg, choices, auto
+
+    @property
+    def choices(self):
+        """The allowed values; a callable is read when asked, so a list that lives in a registry
+        (engines, drag laws, kernels, reports) is the registry's, including later additions."""
+        return list(self._choices()) if callable(self._choices) else self._choices
+
+
+def _registry(module, attr):
+    """choices= for a name list held by a registry dict `module.attr` (read when checked)."""
+    def names():
+        import importlib
+        return list(getattr(importlib.import_module(module), attr))
+    return names
+
+
+def _engines():
+    from dem_adapters import registry
+    return registry.names()
+
+
+def _reports():
+    from coupler.scene import report_kinds
+    return ["none", *report_kinds()]
 
 
 class Blocks:
@@ -102,7 +126,7 @@ SCHEMA = {
     "sph": {
         "dx": F(None, "float", "m", "particle spacing (required when the scene has fluid_blocks)", positive=True),
         "h_over_dx": F(1.3, "float", doc="smoothing length / particle spacing", positive=True),
-        "kernel": F("wendland_c2", "choice", doc="smoothing kernel (eq. 41)", choices=["wendland_c2", "cubic_spline"]),
+        "kernel": F("wendland_c2", "choice", doc="smoothing kernel (eq. 41)", choices=_registry("sph.kernels", "KERNELS")),
         "viscosity": F("morris", "choice", doc="laminar viscosity model (eq. 44)", choices=["morris", "none"]),
         "artificial_viscosity": F(0.0, "float", doc="alpha of Monaghan's artificial viscosity, added to "
                                   "the laminar term when > 0 (not in the paper; stabilises thin jets)", nonneg=True),
@@ -149,7 +173,7 @@ SCHEMA = {
     }, doc="fixed or moving boundary particles (no-slip, Adami et al. 2012)"),
     "dem": {
         "engine": F("reference", "choice", doc="DEM engine behind the adapter (dem_adapters/)",
-                    choices=["reference"]),
+                    choices=_engines),
         "dt": F("auto", "float", "s", "DEM time step; 'auto' = dt_factor x the critical step 2/omega_max "
                 "(stiffness and mass, checked again as contacts change)", positive=True, auto=True),
         "dt_factor": F(0.5, "float", doc="DEM step / critical step when dem.dt is auto (0 < f <= 1)", positive=True),
@@ -165,14 +189,14 @@ SCHEMA = {
     "coupling": {
         "drag": F("ergun_wen_yu", "choice", doc="fluid-particle drag law: ergun_wen_yu (Gidaspow: Ergun below "
                   "voidage 0.8, Wen-Yu above, PAPER.md eqs. 19-23), di_felice (Di Felice 1994), none",
-                  choices=["ergun_wen_yu", "di_felice", "none"]),
+                  choices=_registry("coupler.forces", "DRAG")),
         "buoyancy": F("pressure_gradient", "choice", doc="buoyancy on a solid: pressure_gradient (-V_p grad p "
                       "from the SPH pressure: Archimedes at rest, and the dynamic pressure drop through a bed); "
                       "archimedes (-rho_f V_p g times the wet fraction); paper_eq25 (eps_p rho_f V_p |g|, the "
                       "paper's eq. 25; a neutrally buoyant particle then sinks at (1 - eps_p) g); none",
-                      choices=["pressure_gradient", "archimedes", "paper_eq25", "none"]),
+                      choices=_registry("coupler.forces", "BUOYANCY")),
         "lubrication": F("reynolds", "choice", doc="lubrication between close wet solids: reynolds (eq. 24, "
-                         "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=["reynolds", "none"]),
+                         "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=_registry("coupler.forces", "LUBRICATION")),
         "lubrication_cutoff": F(0.1, "float", doc="lubrication acts below this gap, as a fraction of the largest "
                                 "solid diameter", positive=True),
         "lubrication_min_gap": F(0.01, "float", doc="the gap in eq. 24 is at least this fraction of the smallest "
@@ -317,8 +341,7 @@ SCHEMA = {
                   "front vs Martin & Moyce); granular_collapse (DEM pile front and centre of mass vs time); "
                   "tension_test (stress-strain of a gripped structure, E and failure stress); cantilever "
                   "(tip deflection vs F L^3 / (3 E I))",
-                  choices=["none", "dam_break_front", "granular_collapse", "tension_test", "cantilever", "sedimentation", "packed_bed",
-                           "two_phase_dam_break", "elastic_gate", "structure_failure"]),
+                  choices=_reports),
         "column_width": F(None, "float", "m", "dam_break_front: initial column width a", positive=True),
         "structure": F(0, "int", doc="tension_test/cantilever: index of the structure in dem_structures",
                        nonneg=True),

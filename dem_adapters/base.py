@@ -125,14 +125,21 @@ class DEMAdapter(abc.ABC):
 
     @abc.abstractmethod
     def checkpoint(self):
-        """Full engine state as a dict of arrays and scalars (contact histories, bonds)."""
+        """Full engine state as a dict of arrays and scalars (contact histories, bonds), keyed by
+        the engine's own names (the run stores them under 'dem/')."""
 
     @abc.abstractmethod
     def restore(self, data):
         """Continue from a checkpoint() dict exactly as the checkpointed run would have."""
 
+    def worst_overlap(self):
+        """(largest overlap / smaller radius, id_a, id_b) over the touching pairs now, or None if
+        the engine cannot say (the run's overlap check, dem.overlap_limit, is then skipped)."""
+        return None
+
     def finalize(self):
-        """Release the engine (nothing to do for in-process engines)."""
+        """Release the engine (nothing to do for in-process engines); called once when a run ends,
+        however it ends."""
 
 
 def require(capabilities, needed, engine, known_engines):

@@ -3,7 +3,7 @@ import os
 import numpy as np
 import pytest
 
-from coupler.driver import Run
+from coupler.run import make_run as Run
 from coupler.scene import load_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import case, run_scene
 from coupler.cli import main
-from coupler.driver import Run
+from coupler.run import make_run as Run
 from coupler.scene import load_scene
 from coupler.schema import SceneError
 from sph.stability import InstabilityError

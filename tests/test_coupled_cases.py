@@ -210,10 +210,9 @@ def test_the_step_runs_only_what_the_scene_needs(tmp_path):
     """Stages that run, by scene: fluid-only → the SPH solver alone (no coupling objects);
     fluid + structure without free solids → no voidage, sampling or spreading; fluid + free
     solids without a structure → no structure placement or SPH structure forces."""
-    from coupler.coupled_run import CoupledRun
-    from coupler.driver import Run
+    from coupler.run import make_run as CoupledRun
     fluid_only = make_run(load_scene(case("dam_break_2d.yaml")), str(tmp_path / "f"), quiet=True)
-    assert type(fluid_only) is Run and not hasattr(fluid_only, "coupling")
+    assert [p.name for p in fluid_only.parts] == ["fluid"] and not hasattr(fluid_only, "coupling")
 
     def one_step(name):
         r = CoupledRun(load_scene(case(name), ["output.progress=false"]), str(tmp_path / name), quiet=True)
@@ -233,7 +232,7 @@ def test_the_step_runs_only_what_the_scene_needs(tmp_path):
 def test_engine_without_implicit_drag_checks_the_response_time(tmp_path):
     """Where the engine cannot re-evaluate the drag per sub-step, a particle whose response time
     m/gamma is below the SPH step stops the run with a diagnosis naming it."""
-    from coupler.coupled_run import CoupledRun
+    from coupler.run import make_run as CoupledRun
     from sph.stability import InstabilityError
     r = CoupledRun(load_scene(case("sedimentation_2d.yaml"), ["output.progress=false"]), str(tmp_path), quiet=True)
     c = r.coupling

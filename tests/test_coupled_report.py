@@ -2,7 +2,7 @@
 content is known in closed form: the reports must recover the numbers put in (terminal
 velocity, pressure gradient, peak displacement and its time, first break and its height).
 
-The series are written with the coupled driver's own header (CoupledRun.coupling_header) and
+The series are written with the coupled driver's own header (CouplingPart.header) and
 the frames with sph.output.write_frame, so the files have exactly the run's format."""
 import json
 import math
@@ -14,7 +14,7 @@ import pytest
 
 from coupler import coupled_report as cr
 from coupler import forces
-from coupler.coupled_run import CoupledRun
+from coupler.run.coupling_part import CouplingPart
 from coupler.schema import resolve
 from dem_adapters.base import DEMState
 from sph import output
@@ -29,7 +29,7 @@ def scene_of(raw):
 def write_series(out, scene, columns, repeat_last=False):
     """coupling_series.csv with the run's header; columns not given are 0.  repeat_last: the
     final row twice (the driver records the end state again after the loop)."""
-    text = CoupledRun.coupling_header(SimpleNamespace(dim=scene["dim"], scene=scene))
+    text = CouplingPart.header(SimpleNamespace(dim=scene["dim"], scene=scene))
     names = text.splitlines()[1].split(",")
     n = len(next(iter(columns.values())))
     assert set(columns) <= set(names), set(columns) - set(names)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from dem_adapters.reference.engine import FIX_X, ReferenceDEM
-from dem_adapters.reference.packing import (StructureError, build_bonded_block_2d, hex_lattice_2d,
-                                            lattice_stiffness_2d, tension_failure_stress_2d, touching_pairs)
+from dem_adapters.bonded_lattice import StructureError, lattice_stiffness_2d, tension_failure_stress_2d
+from dem_adapters.reference.packing import build_bonded_block_2d, hex_lattice_2d, touching_pairs
 
 E, NU, RHO, R = 1.0e7, 0.2, 1000.0, 1.0e-3
 SIGMA_C, TAU_C = 1.0e5, 1.0e7          # shear strong: the block must fail in tension
@@ -231,7 +231,7 @@ def test_broken_pair_wall_and_bound_use_the_material_stiffness():
     same as a rebuilt list gives; a disc pressed on a wall feels kn_material x overlap; the
     critical-step bound counts a touching unbonded structure pair at kn_material."""
     from dem_adapters.reference import loops
-    from dem_adapters.reference.packing import lattice_stiffness_2d, split_stiffness
+    from dem_adapters.bonded_lattice import lattice_stiffness_2d, split_stiffness
     from dem_adapters.reference.terms import pair_parameters
     dem = ReferenceDEM(2, [-0.01, -0.01], [0.01, 0.01], gravity=None)
     build_bonded_block_2d(dem, [0.0, 0.0], [4 * R, 2 * R], R, RHO, E, NU, 1e9, 1e9)

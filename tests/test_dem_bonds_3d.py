@@ -11,9 +11,9 @@ import pytest
 
 from dem_adapters.reference import loading
 from dem_adapters.reference.engine import FIX_X, FIX_Y, FIX_Z, ReferenceDEM
-from dem_adapters.reference.packing import (StructureError, beam_bending_stiffness_3d, block_section_3d,
-                                            build_bonded_block_3d, fcc_lattice_3d, lattice_stiffness_3d,
-                                            tension_constants_3d, tension_failure_stress_3d, touching_pairs)
+from dem_adapters.bonded_lattice import (StructureError, beam_bending_stiffness_3d, block_section_3d,
+                                         lattice_stiffness_3d, tension_constants_3d, tension_failure_stress_3d)
+from dem_adapters.reference.packing import build_bonded_block_3d, fcc_lattice_3d, touching_pairs
 
 E, RHO, R = 1.0e7, 1000.0, 1.0e-3
 H = math.sqrt(2.0) * R                 # node spacing (half the cube edge)

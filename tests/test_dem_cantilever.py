@@ -22,7 +22,8 @@ import pytest
 
 from dem_adapters.reference import loading
 from dem_adapters.reference.engine import ReferenceDEM
-from dem_adapters.reference.packing import beam_bending_stiffness_2d, block_depth_2d, build_bonded_beam_2d
+from dem_adapters.bonded_lattice import beam_bending_stiffness_2d, block_depth_2d
+from dem_adapters.reference.packing import build_bonded_beam_2d
 
 E, NU, RHO, R = 1.0e7, 0.2, 1000.0, 1.0e-3
 STRONG = 1e12                # bonds do not break

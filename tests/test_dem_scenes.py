@@ -1,4 +1,4 @@
-"""Pure DEM scenes through `sphdem run` (coupler/dem_run.py): the paper's dry collapse, the
+"""Pure DEM scenes through `sphdem run` (coupler/run: the loop with a DEM part): the paper's dry collapse, the
 bonded tension block and the impact as cases, their output (frames with bonds as line cells,
 series, break log, snapshots), bit-for-bit resume, clear errors and a diagnosed failure."""
 import json
@@ -30,7 +30,7 @@ def test_dem_scene_does_no_sph_work(tmp_path, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("the SPH solver was built for a DEM-only scene")
     monkeypatch.setattr(sph.solver, "FluidSolver", refuse)
-    monkeypatch.setattr("coupler.driver.FluidSolver", refuse)
+    monkeypatch.setattr("coupler.run.fluid_part.FluidSolver", refuse)
     run, summary = run_case("impact_2d.yaml", tmp_path, ["time.end=0.0005"])
     assert summary["status"] == "completed" and summary["steps"] > 0
 

@@ -5,7 +5,7 @@ import numpy as np
 import yaml
 
 from conftest import case
-from coupler.driver import Run
+from coupler.run import make_run as Run
 from coupler.scene import load_scene
 from coupler.schema import resolve
 

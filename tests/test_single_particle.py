@@ -24,7 +24,7 @@ import pytest
 
 from coupler import forces
 from coupler.coupled_report import response_time
-from coupler.coupled_run import CoupledRun
+from coupler.run import make_run as CoupledRun
 from coupler.scene import load_scene
 from sph.kernels import Kernel
 

@@ -9,7 +9,7 @@ import pytest
 from conftest import CASES, ROOT
 from coupler.cli import main
 from coupler.dem_scene import has_dem
-from coupler.driver import Run
+from coupler.run import make_run as Run
 from coupler.scene import load_scene
 
 ALL = sorted(glob.glob(os.path.join(CASES, "*.yaml")))
@@ -31,7 +31,7 @@ def test_there_are_cases():
 def test_coupled_case_runs_one_step(path, tmp_path):
     """One SPH step with the DEM sub-cycled inside: finite state on both sides, the momentum
     exchange zero to round-off, n_sub >= 1 sub-steps of at most the DEM step."""
-    from coupler.coupled_run import CoupledRun
+    from coupler.run import make_run as CoupledRun
     scene = load_scene(path, ["output.progress=false", "report.type=none", "output.snapshots=[]"])
     run = CoupledRun(scene, str(tmp_path), quiet=True)
     dt, _, _ = run.solver.next_dt()
@@ -39,7 +39,7 @@ def test_coupled_case_runs_one_step(path, tmp_path):
     run.execute()
     s, c = run.solver, run.coupling
     assert s.step_count == 1 and c.steps == 1
-    assert c.n_sub >= 1 and dt / c.n_sub <= run.dem_dt * (1 + 1e-12)
+    assert c.n_sub >= 1 and dt / c.n_sub <= run.part("dem").dt * (1 + 1e-12)
     st = run.adapter.state()
     assert np.all(np.isfinite(st.x)) and np.all(np.isfinite(s.fluid.x)) and np.all(np.isfinite(s.fluid.acc))
     assert c.max_residual < 1e-12
@@ -56,11 +56,11 @@ def test_check_prints_what_a_coupled_scene_implies(path, capsys):
 
 @pytest.mark.parametrize("path", DEM_CASES, ids=os.path.basename)
 def test_dem_case_runs_one_step(path, tmp_path):
-    from coupler.dem_run import DEMRun
+    from coupler.run import make_run as DEMRun
     scene = load_scene(path, ["output.progress=false", "report.type=none", "output.snapshots=[]"])
     run = DEMRun(scene, str(tmp_path), quiet=True)
-    scene["time"]["end"] = run.dt
-    assert 0 < run.dt <= run.dt_critical
+    scene["time"]["end"] = run.part("dem").dt
+    assert 0 < run.part("dem").dt <= run.part("dem").dt_critical
     run.execute()
     st = run.adapter.state()
     assert run.step == 1 and np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.v))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from coupler.cli import prepare_out
-from coupler.driver import Run
+from coupler.run import make_run as Run
 from coupler.scene import load_scene
 from coupler.schema import SceneError
 from sph import pair_loops, terms

@@ -166,14 +166,14 @@ class ReferenceAdapter(DEMAdapter):
         self.dem.walls.place(t)
 
     def checkpoint(self):
-        data = {f"dem/{k}": v.copy() for k, v in self.dem.p.arrays().items()}
-        data.update({"dem/t": self.dem.t, "dem/step_count": self.dem.step_count,
-                     "dem/wall_o": self.dem.walls.o.copy(), "dem/wall_v": self.dem.walls.v.copy()})
+        data = {k: v.copy() for k, v in self.dem.p.arrays().items()}
+        data.update({"t": self.dem.t, "step_count": self.dem.step_count,
+                     "wall_o": self.dem.walls.o.copy(), "wall_v": self.dem.walls.v.copy()})
         return data
 
     def restore(self, data):
         d = self.dem
         for name in d.p.specs:
-            setattr(d.p, name, np.array(data[f"dem/{name}"]))
-        d.t, d.step_count = float(data["dem/t"]), int(data["dem/step_count"])
+            setattr(d.p, name, np.array(data[name]))
+        d.t, d.step_count = float(data["t"]), int(data["step_count"])
         d._prepare_after_restore()

@@ -1,0 +1,75 @@
+"""A run built from parts: `make_run(scene, out_dir).execute()`.
+
+A fluid-only scene is the loop with a FluidPart; a DEM-only scene with a DEMPart; a coupled scene
+with FluidPart + DEMPart + CouplingPart.  The loop (loop.py), the progress line, the failure
+handling and the summary exist once; each part (fluid_part.py, dem_part.py, coupling_part.py)
+owns its state, checkpoint, outputs, checks and timers; the stepper (steppers.py) says how the
+clock advances.
+"""
+import copy
+import time
+
+import numpy as np
+
+DEM_CHECK_EVERY = 20        # SPH steps between DEM stability checks (overlaps) in a coupled run
+
+
+def with_dem_walls(scene):
+    """The scene with the DEM walls generated from the SPH walls (dem.walls_from_sph) written
+    out, so the resolved scene saved with the run holds them and a resume does not add them
+    twice."""
+    from coupler.dem_scene import walls_from_sph
+    if not scene["dem"]["walls_from_sph"]:
+        return scene
+    scene = copy.deepcopy(scene)
+    scene["dem_walls"] = list(scene["dem_walls"]) + walls_from_sph(scene)
+    scene["dem"]["walls_from_sph"] = False
+    return scene
+
+
+def structure_walls(scene, dem, n_walls):
+    """([the structure particles as an external SPH boundary block], its block index), or ([], None)
+    when the scene has no structure."""
+    from coupler.coupling import structure_volume
+    from dem_adapters.base import STRUCTURE
+    from sph.solver import WallBlock
+    if not scene["dem_structures"]:
+        return [], None
+    st = dem.start_state
+    order = np.argsort(st.id)
+    sel = order[st.kind[order] == STRUCTURE]
+    r = st.radius[sel]
+    block = WallBlock("dem_structures", st.x[sel].copy(), [], {"type": "fixed"}, external=True,
+                      volumes=structure_volume(scene["dim"], r),
+                      inside_radius=scene["coupling"]["structure_inside_radius"] * r)
+    return [block], n_walls
+
+
+def make_run(scene, out_dir, quiet=False):
+    """The run a scene needs (DEM-only scenes never touch the SPH solver)."""
+    from coupler import coupled_report, dem_report, report
+    from coupler.run.loop import RunLoop
+    from coupler.run.steppers import DEMStepper, SPHStepper
+    from coupler.scene import build_fluid_problem, scene_kind
+    kind = scene_kind(scene)
+    tic = time.perf_counter()
+    if kind == "fluid":
+        from coupler.run.fluid_part import FluidPart
+        fluid = FluidPart(scene, build_fluid_problem(scene))
+        parts, stepper, reports = [fluid], SPHStepper(fluid), report
+    elif kind == "dem":
+        from coupler.run.dem_part import DEMPart
+        dem = DEMPart(scene)
+        parts, stepper, reports = [dem], DEMStepper(dem), dem_report
+    else:
+        from coupler.run.coupling_part import CouplingPart
+        from coupler.run.dem_part import DEMPart
+        from coupler.run.fluid_part import FluidPart
+        scene = with_dem_walls(scene)
+        dem = DEMPart(scene, check_every=DEM_CHECK_EVERY)
+        problem = build_fluid_problem(scene)
+        extra, block = structure_walls(scene, dem, len(problem[4]))
+        fluid = FluidPart(scene, problem, extra, front_series=False)
+        coupling = CouplingPart(scene, fluid, dem, block)
+        parts, stepper, reports = [fluid, dem, coupling], SPHStepper(fluid, coupling, dem), coupled_report
+    return RunLoop(scene, out_dir, parts, stepper, reports, quiet=quiet, setup_seconds=time.perf_counter() - tic)

@@ -1,0 +1,147 @@
+"""The fluid part of a run: the SPH solver (sph/solver.py) with its checks, its exclusions and,
+in a fluid-only run, the surge-front series.
+
+Output: the frame sets 'fluid' and 'boundary'; excluded.csv (particles taken out of the fluid,
+stability.on_violation: exclude); front.csv (fluid-only runs: the largest fluid coordinate along
+output.front_axis every output.front_every, or every 10 steps); the checkpoint arrays 'fluid/',
+'boundary/', 'structure/'.
+"""
+import math
+import os
+
+from coupler import excluded_line, write_exclusions
+from coupler.run.part import Part
+from coupler.scene import expected_velocity, initial_dt_limits
+from coupler.schema import SceneError
+from sph.solver import FluidSolver
+
+EST_NS_PER_PARTICLE_STEP = 400.0   # conservative, 2 cores (benchmarks/)
+
+
+def check_fixed_dt(cfg, v_expected=0.0):
+    """A fixed time.dt above the SPH limits at the expected speed is a scene error naming the limit."""
+    if cfg.fixed_dt <= 0.0:
+        return
+    lim = initial_dt_limits(cfg, v_expected)
+    binding = min(lim, key=lim.get)
+    if cfg.fixed_dt > lim[binding]:
+        raise SceneError(f"scene key 'time.dt': got {cfg.fixed_dt:g} s; the {binding} limit allows at most "
+                         f"{lim[binding]:.4g} s (limits: " + ", ".join(f"{k} {v:.3g} s" for k, v in lim.items())
+                         + "); use a smaller dt or 'auto'.")
+
+
+def describe_fluid(scene, solver):
+    """What a scene implies for the fluid, before running: counts, h, c_s, dt limits and the
+    binding one, memory, time."""
+    cfg = solver.cfg
+    v_exp = expected_velocity(scene)
+    lim = initial_dt_limits(cfg, v_exp)
+    binding = min(lim, key=lim.get)
+    n = solver.fluid.n + solver.walls.n
+    dt = cfg.fixed_dt if cfg.fixed_dt > 0 else lim[binding]
+    steps = scene["time"]["end"] / dt
+    est = EST_NS_PER_PARTICLE_STEP
+    return [f"scene '{scene['name']}': {scene['dim']}D, {solver.fluid.n} fluid + {solver.walls.n} boundary particles",
+            f"  dx = {cfg.dx:.4g} m, h = {cfg.h:.4g} m (h/dx = {cfg.h / cfg.dx:.3g}), kernel {cfg.kernel}, "
+            f"support {2 * cfg.h:.4g} m",
+            f"  c_s = {cfg.sound_speed:.4g} m/s" + (f" (= {scene['fluid']['sound_speed_factor']:g} x expected "
+                                                    f"|v|max {v_exp:.3g} m/s)" if scene['fluid']['sound_speed'] == 'auto' else ""),
+            f"  dt limits (|v| = expected {v_exp:.3g} m/s, |a| = |g|): " + ", ".join(f"{k} {v:.3g} s" for k, v in lim.items())
+            + f"; binding: {binding}",
+            f"  expected dt ~ {dt:.3g} s " + ("(fixed)" if cfg.fixed_dt > 0 else "(adaptive)") +
+            f" -> ~{steps:.0f} steps to t = {scene['time']['end']:g} s",
+            f"  memory ~ {solver.memory_bytes() / 2**20:.1f} MiB particle data; "
+            f"estimated run time ~ {steps * n * est * 1e-9:.0f} s at {est:.0f} ns per particle-step"]
+
+
+class FluidPart(Part):
+    """The SPH solver in a run.  front_series: write front.csv (fluid-only runs; a coupled run has
+    the front in coupling_series.csv)."""
+
+    name = "fluid"
+
+    def __init__(self, scene, problem, extra_walls=(), front_series=True):
+        cfg, x, rho, v, walls = problem
+        check_fixed_dt(cfg, expected_velocity(scene))
+        self.scene = scene
+        self.solver = FluidSolver(cfg, x, rho, v, list(walls) + list(extra_walls))
+        self.front_series = front_series
+        out = scene["output"]
+        self.front_every, self.front_axis = out["front_every"], out["front_axis"]
+        self.next_front = 0.0
+        self.last_front_t = -math.inf   # time of the last surge-front sample written
+        self.fluid_counts = []          # fluid particles per frame (fewer after exclusions)
+        self.csv_files = ("front.csv", "excluded.csv") if front_series else ("excluded.csv",)
+
+    # ------------------------------------------------------------------ per step
+    def start(self):
+        if self.front_series:
+            self.record_front()
+            self.next_front = self.front_every
+
+    def after_step(self):
+        s = self.solver
+        s.check()
+        write_exclusions(self.loop.path("excluded.csv"), s)
+        if self.front_series and ((self.front_every == 0.0 and s.step_count % 10 == 0) or
+                                  (self.front_every > 0.0 and s.t >= self.next_front - 1e-12)):
+            self.record_front()
+            self.next_front += self.front_every
+
+    def record_front(self):
+        s = self.solver
+        path = self.loop.path("front.csv")
+        new = not os.path.exists(path)
+        with open(path, "a") as fh:
+            if new:
+                fh.write(f"# surge front: largest fluid coordinate along axis {self.front_axis}\n"
+                         "time_s,front_m\n")
+            fh.write(f"{s.t:.9g},{s.front(self.front_axis):.9g}\n")
+        self.last_front_t = s.t
+
+    def finish(self):
+        if self.front_series and self.last_front_t < self.solver.t:
+            self.record_front()
+
+    def on_failure(self):
+        write_exclusions(self.loop.path("excluded.csv"), self.solver)
+
+    # ------------------------------------------------------------------ output
+    def frame_sets(self):
+        return {"fluid": self.solver.fluid, "boundary": self.solver.walls}, None
+
+    def frame_written(self, sets, lines):
+        self.fluid_counts.append(self.solver.fluid.n)
+        return {"fluid": list(self.fluid_counts), "boundary": self.solver.walls.n}, {}
+
+    def checkpoint(self):
+        s = self.solver
+        return s.state_arrays(), {"t": s.t, "step": s.step_count, "dt": s.dt, "extremes": s.extremes,
+                                  "excluded": s.excluded, "fluid_counts": self.fluid_counts,
+                                  "next_front": self.next_front, "last_front_t": self.last_front_t}
+
+    def restore(self, arrays, sc):
+        s = self.solver
+        s.restore_arrays({k: v for k, v in arrays.items() if k.startswith(("fluid/", "boundary/", "structure/"))},
+                         sc["t"], sc["step"], sc["dt"])
+        s.extremes, s.excluded = dict(sc["extremes"]), dict(sc["excluded"])
+        self.fluid_counts = list(sc["fluid_counts"])
+        self.next_front, self.last_front_t = sc["next_front"], sc["last_front_t"]
+
+    # ------------------------------------------------------------------ printing and summary
+    def describe(self):
+        return describe_fluid(self.scene, self.solver)
+
+    def progress(self):
+        st = self.loop.stepper
+        return f"  dt = {st.last_dt:.3g} s ({st.last_binding})"
+
+    def particle_counts(self):
+        return {"fluid": self.solver.fluid.n, "boundary": self.solver.walls.n}
+
+    def summary(self):
+        return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded}
+
+    def summary_lines(self, sm):
+        line = excluded_line(sm["excluded"])
+        return [line] if line else []
