@@ -1,39 +1,44 @@
-"""The DEM adapter contract (dem_adapters/base.py), checked once for every backend installed:
-state keyed by id, the impulse handed back equals what the fluid gave, drag stable at any β,
-checkpoint/restore continues identically.  LIGGGHTS and YADE join this list when their
-adapters land."""
+"""The DEM adapter contract (dem_adapters/base.py), checked for every engine in the registry
+(dem_adapters/registry.py) that can run on this machine, and for the scripted fake engine: state
+keyed by id, the impulse handed back equals what the fluid gave, drag stable at any β,
+checkpoint/restore continues identically.  An engine joins this suite by its registry entry."""
 import math
 
 import numpy as np
 import pytest
 
+from dem_adapters import fake as fake_engine
+from dem_adapters import registry
 from dem_adapters.base import FluidCoupling
-from dem_adapters.fake import FakeDEM
-from dem_adapters.reference.adapter import ReferenceAdapter
 
 X = np.array([[0.1, 0.1], [0.3, 0.12], [0.5, 0.1]])
 R = 0.01
 RHO = 2500.0
 MASS = RHO * math.pi * R * R
+SECTION = {"dim": 2, "domain": {"min": [0.0, 0.0], "max": [0.6, 0.3]}, "gravity": None,
+           "particles": [{"x": X, "radius": R, "density": RHO, "kn": 1e6, "ks": 1e6, "mu": 0.5}]}
 
 
-def reference():
-    a = ReferenceAdapter()
-    a.initialize({"dim": 2, "domain": {"min": [0.0, 0.0], "max": [0.6, 0.3]}, "gravity": None,
-                  "particles": [{"x": X, "radius": R, "density": RHO, "kn": 1e6, "ks": 1e6, "mu": 0.5}]})
+def _engines():
+    fake_engine.register()
+    try:
+        return {name: e for name, e in registry.ENGINES.items() if e.unavailable() is None}
+    finally:
+        registry.unregister("fake")
+
+
+ENGINES = _engines()
+
+
+@pytest.fixture(params=sorted(ENGINES))
+def engine(request):
+    a = ENGINES[request.param].load()()
+    a.initialize(SECTION)
     return a
 
 
-def fake():
-    return FakeDEM(X, R, MASS)
-
-
-BACKENDS = {"reference": reference, "fake": fake}
-
-
-@pytest.fixture(params=sorted(BACKENDS))
-def engine(request):
-    return BACKENDS[request.param]()
+def test_every_registered_engine_is_checked():
+    assert {"reference", "fake"} <= set(ENGINES)
 
 
 def coupling(state, force, beta, u, rng):
