@@ -48,8 +48,8 @@ NEVER = {"output.every": 1e9, "output.checkpoint_every": 1e9}   # the timed loop
 def coupled_cases(root=ROOT):
     """Names of the cases/*.yaml scenes with fluid blocks and DEM particles (sorted)."""
     sys.path.insert(0, root)
-    from coupler.dem_scene import has_dem
-    from coupler.scene import load_scene
+    from coupler.scene.dem import has_dem
+    from coupler.scene.load import load_scene
     names = []
     for path in sorted(glob.glob(os.path.join(root, "cases", "*.yaml"))):
         try:
@@ -80,7 +80,7 @@ def child_case(args):
     load0 = _load()
     _threads(args.threads)
     from coupler.cli import make_run
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     scene = load_scene(os.path.join(ROOT, "cases", args.case + ".yaml"), [])
     tic = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sphdem-bench-") as out:
@@ -144,7 +144,7 @@ def child_fluid(args):
     load0 = _load()
     _threads(args.threads)
     from coupler.cli import make_run
-    from coupler.scene import build_fluid_problem, load_scene
+    from coupler.scene.load import build_fluid_problem, load_scene
     from sph.solver import FluidSolver
     path = os.path.join(ROOT, "cases", "dam_break_2d.yaml")
     overrides = [f"{k}={v}" for k, v in NEVER.items()] + ["output.front_every=1e9"]

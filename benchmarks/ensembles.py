@@ -36,7 +36,7 @@ def run_case(path, members, jobs, out):
     data = json.load(open(path_json))
     rows = data["members"]
     sys.path.insert(0, ROOT)
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     band = load_scene(path)["stability"]["density_band"]
     lo = [r["extremes"].get("rho_min") for r in rows if r["extremes"].get("rho_min") is not None]
     hi = [r["extremes"].get("rho_max") for r in rows if r["extremes"].get("rho_max") is not None]

@@ -36,7 +36,7 @@ def child(args):
     t0 = time.perf_counter()
     sys.path.insert(0, ROOT)
     import numba
-    from coupler.scene import build_fluid_problem, load_scene
+    from coupler.scene.load import build_fluid_problem, load_scene
     from sph.solver import FluidSolver
     numba.set_num_threads(args.threads)   # after sph.jit set the threading-layer priority (not TBB)
     scene = load_scene(os.path.join(ROOT, "cases", "dam_break_2d.yaml"), [f"sph.dx={args.dx}"])

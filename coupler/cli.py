@@ -3,7 +3,7 @@ import argparse
 import os
 import sys
 
-from coupler.schema import SceneError
+from coupler.scene.schema import SceneError
 
 
 def _threads(n):
@@ -104,7 +104,7 @@ class OutputFailed(Exception):
 
 
 def cmd_run(args):
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     scene = load_scene(args.scene, args.set)
     out = args.out or os.path.join("out", scene["name"])
     check_writable(out)
@@ -115,8 +115,8 @@ def cmd_run(args):
 
 
 def cmd_ensemble(args):
-    from coupler import ensemble
-    from coupler.scene import load_scene
+    from coupler.studies import ensemble
+    from coupler.scene.load import load_scene
     scene = load_scene(args.scene, args.set)
     if args.members < 1:
         raise SceneError(f"--members: got {args.members}; need at least 1.")
@@ -131,7 +131,7 @@ def cmd_ensemble(args):
 
 
 def cmd_stress(args):
-    from coupler import stress
+    from coupler.studies import stress
     names = [st.name for st in stress.scenes()]
     unknown = [n for n in args.only if n not in names]
     if unknown:
@@ -144,7 +144,7 @@ def cmd_stress(args):
 
 
 def cmd_check(args):
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     from dem_adapters import registry
     if args.engines:
         print("DEM engines (dem.engine):")
@@ -187,7 +187,7 @@ def cmd_resume(args):
 
     import yaml
 
-    from coupler.schema import resolve
+    from coupler.scene.schema import resolve
     _, scalars, scene_yaml = read_checkpoint_checked(args.checkpoint)
     scene = resolve(yaml.safe_load(scene_yaml))
     if args.end is not None:
@@ -214,7 +214,7 @@ def cmd_resume(args):
 
 
 def cmd_compare(args):
-    from coupler.compare import compare_runs, describe
+    from coupler.reports.compare import compare_runs, describe
     for d in args.runs:
         if not os.path.exists(os.path.join(d, "coupling_series.csv")) or \
                 not os.path.exists(os.path.join(d, "summary.json")):
@@ -226,7 +226,7 @@ def cmd_compare(args):
 
 
 def cmd_schema(args):
-    from coupler.schema import reference_markdown
+    from coupler.scene.schema import reference_markdown
     text = reference_markdown()
     if args.write:
         with open(args.write, "w") as fh:
@@ -281,7 +281,7 @@ def parser():
 
 
 def main(argv=None):
-    from coupler import interrupt
+    from coupler.run import interrupt
     args = parser().parse_args(argv)
     from sph.stability import InstabilityError
     try:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from coupler.run import make_run as Run
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CASES = os.path.join(ROOT, "cases")

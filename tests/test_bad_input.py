@@ -10,8 +10,8 @@ import pytest
 from conftest import case, run_scene
 from coupler.cli import main
 from coupler.run import make_run as Run
-from coupler.scene import load_scene
-from coupler.schema import SceneError
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
 from sph.stability import InstabilityError
 
 DB = case("dam_break_2d.yaml")

@@ -2,8 +2,8 @@
 numba or numpy traceback)."""
 import pytest
 
-from coupler.scene import load_scene
-from coupler.schema import SceneError
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
 from tests.conftest import case
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from coupler.cli import make_run
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 from sph.output import read_frame
 from tests.conftest import case
 
@@ -132,7 +132,7 @@ def test_gate_failure_starts_at_the_base_in_every_member(tmp_path):
     """A chaotic outcome over an ensemble of 4 perturbed members (sphdem ensemble): each member
     completes inside the density band with a margin of 0.05, the gate breaks, and its first
     breaks are in the lower quarter of the gate (the base, where the surge's moment is largest)."""
-    from coupler import ensemble
+    from coupler.studies import ensemble
     sets = ["output.snapshots=[]", "output.progress=false"]
     scene = load_scene(case("gate_failure_2d.yaml"), sets)
     rows = ensemble.run_members(case("gate_failure_2d.yaml"), scene, sets, 4, str(tmp_path), jobs=2, quiet=True)
@@ -272,7 +272,7 @@ def fpsi_ensembles(tmp_path_factory):
     """Both strengths as ensembles of 4 perturbed members (sphdem ensemble: lattice jitter 1e-6 dx,
     1 and 2 threads, time.cfl and dem.dt_factor within 2%), to 0.06 s: past the first breaks of
     both (measured 0.0177 s weak, 0.042 s strong)."""
-    from coupler import ensemble
+    from coupler.studies import ensemble
     root = tmp_path_factory.mktemp("fpsi_ensemble")
     quick = ["time.end=0.06", "output.snapshots=[]", "output.every=0.02", "output.progress=false"]
     out = {}
@@ -288,7 +288,7 @@ def test_fpsi_ensemble_weaker_structure_breaks_first_in_every_member(fpsi_ensemb
     """A chaotic outcome asserted over an ensemble: in every member both runs complete inside the
     density band with a margin of 0.05, the weaker structure breaks first, and the first breaks
     are in the bottom rows (the base, where the water's bending moment is largest)."""
-    from coupler import ensemble
+    from coupler.studies import ensemble
     strong, weak = fpsi_ensembles["strong"], fpsi_ensembles["weak"]
     for rows in (strong, weak):
         text = ensemble.describe(rows, ensemble.spread_of(rows))

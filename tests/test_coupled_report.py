@@ -12,10 +12,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from coupler import coupled_report as cr
-from coupler import forces
+from coupler import reports
+from coupler.reports import coupled as cr
+from coupler.coupling import forces
 from coupler.run.coupling_part import CouplingPart
-from coupler.schema import resolve
+from coupler.scene.schema import resolve
 from dem_adapters.base import DEMState
 from sph import output
 
@@ -102,7 +103,7 @@ def test_sedimentation_recovers_the_terminal_velocity(tmp_path):
     write_series(str(tmp_path), scene, {"time_s": t, "solid_com_x_m": np.full(t.size, 0.00975), "solid_com_y_m": y,
                                         "solid_mean_v_y_m_s": -w, "solid_mean_voidage": eps,
                                         "solid_mean_slip_m_s": slip})
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     t95 = 3.0 * tau * 1.0                                  # 95% of U: t = τ ln 20 ≈ 3.0 τ
     assert rep["window_s"][0] == pytest.approx(2 * tau * math.log(20.0), abs=0.0021)
     gap = y - R
@@ -156,7 +157,7 @@ def test_packed_bed_recovers_the_pressure_gradient_voidage_and_flux(tmp_path):
     xb = np.column_stack([bx.ravel(), by.ravel()])
     write_frame(str(tmp_path), 0, 0.0, 2, fluid_set(x, np.zeros_like(v), np.zeros_like(p), m), dem_set(np.arange(960), xb, 0.0002, 2))
     write_frame(str(tmp_path), 1, 0.1, 2, fluid_set(x, v, p, m), dem_set(np.arange(960), xb, 0.0002, 2))
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     U = m.sum() * u0 / (rho0 * 0.06 * 0.012)
     assert rep["superficial_velocity_m_s"] == pytest.approx(U, rel=1e-12)
     assert U == pytest.approx(0.9 * u0, rel=1e-12)
@@ -180,7 +181,7 @@ def test_two_phase_front_is_measured_from_the_tank_wall_and_compared(tmp_path):
     edge, which sits at different absolute x): Z* = (x − x0)/a and the difference to the fluid-only
     run is −10% at every row with 1 <= T* <= 3; the fluid-only front is Martin & Moyce's
     (a = 2.25 in) curve through their points, so vs that series the coupled front is −10% too."""
-    from coupler import report as fluid_report
+    from coupler.reports import fluid as fluid_report
     a, g = 0.05, 9.81
     c = math.sqrt(2 * g / a)
     Tr, Zr = fluid_report.read_series("case1_martin_moyce_n2_2_a2.25in_front_pysph.csv")
@@ -203,7 +204,7 @@ def test_two_phase_front_is_measured_from_the_tank_wall_and_compared(tmp_path):
     front = 0.01 + a * 0.9 * Z_fo
     com = 0.02 + 0.01 * t
     write_series(str(out), scene, {"time_s": t, "fluid_front_x_m": front, "solid_com_x_m": com})
-    rep = cr.make_report(scene, str(out))
+    rep = reports.make_report(scene, str(out))
     assert rep["reference_run_found"]
     band = (t * c >= 1.0) & (t * c <= 3.0)
     assert rep["fluid_only_rows"] == int(band.sum()) > 50
@@ -242,7 +243,7 @@ def test_elastic_gate_peak_time_and_recovery_of_a_damped_sine(tmp_path):
                                         "displacement_root_x_m": 5 * dx},      # the other probe must not be read
                  repeat_last=True)
     assert cr.read_series(str(tmp_path))["time_s"].size == t.size      # the repeated end row is dropped
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     ts = math.atan(1.0 / zeta) / om
     peak = A * math.exp(-zeta * om * ts) * math.sin(om * ts)
     assert rep["peak_time_s"] == pytest.approx(ts, abs=2e-6)
@@ -256,7 +257,7 @@ def test_elastic_gate_peak_time_and_recovery_of_a_damped_sine(tmp_path):
     # a gate that stays bent does not recover
     write_series(str(tmp_path), scene, {"time_s": t, "displacement_tip_x_m": A * (1 - np.exp(-t / 0.1)),
                                         "displacement_tip_y_m": 0 * t})
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     assert not rep["recovers"] and rep["final_fraction_of_peak"] == pytest.approx(1.0, abs=1e-12)
 
 
@@ -299,7 +300,7 @@ def test_structure_failure_first_break_and_its_height(tmp_path):
     inside[40] = 9.0
     write_series(str(tmp_path), scene, {"time_s": t, "intact_bonds": 190 - tens - shear, "breaks_tension": tens,
                                         "breaks_shear": shear, "fluid_inside_structure": inside})
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     assert rep["first_break_s"] == pytest.approx(0.0123, abs=1e-15)
     assert rep["breaks"] == 30
     assert rep["breaks_tension"] + rep["breaks_shear"] == 30 and rep["breaks_shear"] == 1 + 9
@@ -322,18 +323,24 @@ def test_structure_failure_without_breaks(tmp_path):
     scene = scene_of(raw)
     t = np.linspace(0.0, 0.01, 11)
     write_series(str(tmp_path), scene, {"time_s": t, "intact_bonds": np.full(t.size, 190.0)})
-    rep = cr.make_report(scene, str(tmp_path))
+    rep = reports.make_report(scene, str(tmp_path))
     assert rep["breaks"] == 0 and rep["first_break_s"] is None and rep["first_breaks_height_fraction_mean"] is None
     with open(tmp_path / "structure_failure.json") as fh:
         assert "NaN" not in fh.read()
 
 
 # ------------------------------------------------------------------------------ dispatch, snapshot
-def test_other_report_types_are_not_ours(tmp_path):
-    for kind in ("none", "dam_break_front", "granular_collapse", "tension_test", "cantilever"):
-        scene = scene_of({"domain": {"min": [0, 0], "max": [1, 1]}, "report": {"type": kind}})
-        assert cr.make_report(scene, str(tmp_path)) is None
-    assert cr.describe(None) == ""
+def test_the_report_registry_is_the_one_list_of_report_types(tmp_path):
+    """report.type's choices are the registry's; each entry names a function that exists; 'none'
+    writes no report."""
+    from coupler.scene.schema import SCHEMA
+    assert SCHEMA["report"]["type"].choices == ["none", *reports.REPORTS]
+    for r in reports.REPORTS.values():
+        assert callable(getattr(r.module, r.target.split(":")[1])) and r.kind in ("fluid", "dem", "coupled")
+    assert reports.kinds()["structure_failure"] == "coupled" and reports.kinds()["cantilever"] == "dem"
+    scene = scene_of({"domain": {"min": [0, 0], "max": [1, 1]}, "report": {"type": "none"}})
+    assert reports.make_report(scene, str(tmp_path)) is None
+    assert cr.describe(None) == "" and reports.describe(None) == ""
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from coupler import forces as F
+from coupler.coupling import forces as F
 
 REF = "/work/shared/reference-data/case5_terminal_velocity_analytic.csv"
 if not os.path.exists(REF):

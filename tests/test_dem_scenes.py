@@ -11,9 +11,9 @@ import pytest
 
 from conftest import CASES
 from coupler.cli import main, make_run
-from coupler.dem_report import read_series
-from coupler.scene import load_scene
-from coupler.schema import SceneError
+from coupler.reports.dem import read_series
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
 from sph.stability import InstabilityError
 
 
@@ -226,7 +226,7 @@ def test_two_structures_keep_their_own_bond_parameters(tmp_path):
     """Two bonded blocks of different stiffness and strength in one scene: each particle keeps
     its own block's bond stiffness and strengths (adding the second block must not overwrite the
     first)."""
-    from coupler.dem_scene import build_dem_section
+    from coupler.scene.dem import build_dem_section
     from dem_adapters.reference.adapter import ReferenceAdapter
     scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), [
         "dem_structures[0].max=[0.01, 0.01]",

@@ -8,8 +8,8 @@ import pytest
 from conftest import case
 from coupler.cli import main
 from coupler.run import make_run
-from coupler.scene import load_scene
-from coupler.schema import SceneError
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
 from dem_adapters import fake, registry
 
 

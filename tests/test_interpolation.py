@@ -6,7 +6,7 @@ conservation of the impulse spreading."""
 import numpy as np
 import pytest
 
-from coupler.interpolation import Averaging
+from coupler.coupling.interpolation import Averaging
 from sph.cell_list import CellList, Grid
 from sph.geometry import lattice_points
 from sph.kernels import Kernel
@@ -287,7 +287,7 @@ def test_walls_complete_the_wet_fraction_next_to_a_floor(dim):
     of the open support S_p / (1 − S^w_p), which scales the forces, is 1 to the lattice's
     partition of unity (1%); away from walls and at the free surface it is S_p itself, and a
     solid above the water next to a wall stays dry (0)."""
-    from coupler.interpolation import wet_fraction_of_open_support
+    from coupler.coupling.interpolation import wet_fraction_of_open_support
     dx = 0.004
     lo, hi, periodic, xf, vol_f = fluid_block(dim, dx, 0.08)
     lo = lo.copy()

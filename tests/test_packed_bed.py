@@ -5,7 +5,7 @@ the bed's interior voidage and the measured superficial velocity, within 10%, at
 - g_x = 0.625 m/s²: U ≈ 1 mm/s, Re_p = ρ U d/μ ≈ 0.4 (viscous; Ergun's inertial term ~1%);
 - g_x = 15 m/s²: U ≈ 2 cm/s, Re_p ≈ 8 (the inertial term ~15% of the drop).
 
-The report (coupler.coupled_report.packed_bed) averages the last half of the run (frames every
+The report (coupler.reports.coupled.packed_bed) averages the last half of the run (frames every
 2 ms from 12 to 24 ms).  The flow is steady there to within 5% (checked: spread of the frames' U
 and its linear drift over the window; measured ~2.5%, at both rates), and the bed carries the
 whole body force: drop = ρ0 g_x L_x (the body-force balance, exact in steady state).  The drift
@@ -24,7 +24,7 @@ from conftest import case
 
 def run_bed(out_dir, gx, extra=()):
     from coupler.cli import make_run
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     scene = load_scene(case("packed_bed_2d.yaml"), [f"gravity=[{gx},0.0]", "output.progress=false", *extra])
     make_run(scene, str(out_dir), quiet=True).execute()
     with open(os.path.join(out_dir, "packed_bed.json")) as fh:

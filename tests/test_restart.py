@@ -6,8 +6,8 @@ import yaml
 
 from conftest import case
 from coupler.run import make_run as Run
-from coupler.scene import load_scene
-from coupler.schema import resolve
+from coupler.scene.load import load_scene
+from coupler.scene.schema import resolve
 
 GATE = ["walls=[{name: tank, type: tank, min: [0.0, 0.0], max: [0.2, 0.2], open: [y+]},"
         "{name: gate, type: slab, min: [0.06, 0.0], max: [0.07, 0.15], motion: {type: linear, velocity: [0.0, 0.68]}}]",

@@ -8,8 +8,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coupler.scene import apply_overrides, check_loaded, read_raw
-from coupler.schema import SceneError, resolve
+from coupler.scene.load import apply_overrides, check_loaded, read_raw
+from coupler.scene.schema import SceneError, resolve
 from tests.conftest import CASES
 
 SCENES = {os.path.basename(p): read_raw(p) for p in sorted(glob.glob(os.path.join(CASES, "*.yaml")))}
@@ -95,7 +95,7 @@ def test_set_override_loads_or_names_the_key(name, key, text):
 def test_binary_and_directory_scene_files_are_scene_errors(tmp_path):
     import pytest
 
-    from coupler.scene import load_scene
+    from coupler.scene.load import load_scene
     binary = tmp_path / "binary.yaml"
     binary.write_bytes(b"\xff\xfe\x00garbage\x80\x81")
     for path in (binary, tmp_path):
@@ -114,6 +114,6 @@ def test_binary_and_directory_scene_files_are_scene_errors(tmp_path):
 def test_snapshot_after_the_end_is_announced():
     import pytest
 
-    from coupler.scene import SceneWarning, load_scene
+    from coupler.scene.load import SceneWarning, load_scene
     with pytest.warns(SceneWarning, match="output.snapshots"):
         load_scene(os.path.join(CASES, "dry_collapse_2d.yaml"), ["time.end=0.05"])

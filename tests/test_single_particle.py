@@ -22,10 +22,10 @@ import os
 import numpy as np
 import pytest
 
-from coupler import forces
-from coupler.coupled_report import response_time
+from coupler.coupling import forces
+from coupler.reports.coupled import response_time
 from coupler.run import make_run as CoupledRun
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 from sph.kernels import Kernel
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

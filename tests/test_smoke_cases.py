@@ -8,9 +8,9 @@ import pytest
 
 from conftest import CASES, ROOT
 from coupler.cli import main
-from coupler.dem_scene import has_dem
+from coupler.scene.dem import has_dem
 from coupler.run import make_run as Run
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 
 ALL = sorted(glob.glob(os.path.join(CASES, "*.yaml")))
 COUPLED_CASES = [p for p in ALL if has_dem(load_scene(p)) and load_scene(p)["fluid_blocks"]]
@@ -100,7 +100,7 @@ def test_check_prints_what_the_scene_implies(path, capsys):
 
 
 def test_scene_reference_is_up_to_date():
-    from coupler.schema import reference_markdown
+    from coupler.scene.schema import reference_markdown
     with open(os.path.join(ROOT, "docs", "scene_reference.md")) as fh:
         assert fh.read().strip() == reference_markdown().strip(), "run `make docs`"
 

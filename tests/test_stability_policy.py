@@ -11,8 +11,8 @@ import pytest
 
 from coupler.cli import prepare_out
 from coupler.run import make_run as Run
-from coupler.scene import load_scene
-from coupler.schema import SceneError
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
 from sph import pair_loops, terms
 from sph.output import read_frame
 from sph.stability import InstabilityError

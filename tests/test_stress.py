@@ -6,9 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from coupler import stress
+from coupler.studies import stress
 from coupler.cli import main
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 from sph.output import read_frame
 from tests.conftest import case
 

@@ -18,7 +18,7 @@ def with_dem_walls(scene):
     """The scene with the DEM walls generated from the SPH walls (dem.walls_from_sph) written
     out, so the resolved scene saved with the run holds them and a resume does not add them
     twice."""
-    from coupler.dem_scene import walls_from_sph
+    from coupler.scene.dem import walls_from_sph
     if not scene["dem"]["walls_from_sph"]:
         return scene
     scene = copy.deepcopy(scene)
@@ -30,7 +30,7 @@ def with_dem_walls(scene):
 def structure_walls(scene, dem, n_walls):
     """([the structure particles as an external SPH boundary block], its block index), or ([], None)
     when the scene has no structure."""
-    from coupler.coupling import structure_volume
+    from coupler.coupling.step import structure_volume
     from dem_adapters.base import STRUCTURE
     from sph.solver import WallBlock
     if not scene["dem_structures"]:
@@ -47,20 +47,20 @@ def structure_walls(scene, dem, n_walls):
 
 def make_run(scene, out_dir, quiet=False):
     """The run a scene needs (DEM-only scenes never touch the SPH solver)."""
-    from coupler import coupled_report, dem_report, report
+    from coupler import reports
     from coupler.run.loop import RunLoop
     from coupler.run.steppers import DEMStepper, SPHStepper
-    from coupler.scene import build_fluid_problem, scene_kind
+    from coupler.scene.load import build_fluid_problem, scene_kind
     kind = scene_kind(scene)
     tic = time.perf_counter()
     if kind == "fluid":
         from coupler.run.fluid_part import FluidPart
         fluid = FluidPart(scene, build_fluid_problem(scene))
-        parts, stepper, reports = [fluid], SPHStepper(fluid), report
+        parts, stepper = [fluid], SPHStepper(fluid)
     elif kind == "dem":
         from coupler.run.dem_part import DEMPart
         dem = DEMPart(scene)
-        parts, stepper, reports = [dem], DEMStepper(dem), dem_report
+        parts, stepper = [dem], DEMStepper(dem)
     else:
         from coupler.run.coupling_part import CouplingPart
         from coupler.run.dem_part import DEMPart
@@ -71,5 +71,5 @@ def make_run(scene, out_dir, quiet=False):
         extra, block = structure_walls(scene, dem, len(problem[4]))
         fluid = FluidPart(scene, problem, extra, front_series=False)
         coupling = CouplingPart(scene, fluid, dem, block)
-        parts, stepper, reports = [fluid, dem, coupling], SPHStepper(fluid, coupling, dem), coupled_report
+        parts, stepper = [fluid, dem, coupling], SPHStepper(fluid, coupling, dem)
     return RunLoop(scene, out_dir, parts, stepper, reports, quiet=quiet, setup_seconds=time.perf_counter() - tic)

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from coupler.coupling import CouplingStep
+from coupler.coupling.step import CouplingStep
 from coupler.run.part import Part
 
 SERIES_EVERY_STEPS = 10     # rows of coupling_series.csv when output.series_every = 0
@@ -132,7 +132,7 @@ class CouplingPart(Part):
 
     # ------------------------------------------------------------------ printing and summary
     def describe(self):
-        from coupler.scene import expected_velocity, initial_dt_limits
+        from coupler.scene.derived import expected_velocity, initial_dt_limits
         s, c, dem = self.fluid.solver, self.step_, self.dem
         cfg = s.cfg
         lim = initial_dt_limits(cfg, expected_velocity(self.scene))

@@ -20,10 +20,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from coupler.dem_scene import build_dem_section, group_members, wall_geometry
+from coupler.scene.dem import build_dem_section, group_members, wall_geometry
 from coupler.run.part import Part
-from coupler.scene import gravity
-from coupler.schema import SceneError, motion_params
+from coupler.scene.derived import gravity
+from coupler.scene.schema import SceneError, motion_params
 from dem_adapters import registry
 from dem_adapters.base import MODE_NAMES, STRUCTURE, CapabilityError, DEMInputError, require
 from sph.boundaries import make_motion
@@ -264,10 +264,10 @@ class DEMPart(Part):
         path = loop.path("snapshots", f"snapshot_{t_wanted:.3f}s.png")
         fluid = loop.part("fluid")
         if fluid is None:
-            from coupler import dem_report
+            from coupler.reports import dem as dem_report
             dem_report.snapshot_png(path, st, loop.t, self.wall_segments(loop.t), self.scene)
         else:
-            from coupler import coupled_report
+            from coupler.reports import coupled as coupled_report
             s = fluid.solver
             coupled_report.snapshot_png(path, s.fluid.x, s.fluid.v, s.walls.x, st, loop.t,
                                         self.wall_segments(loop.t), self.scene)

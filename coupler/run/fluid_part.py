@@ -9,10 +9,10 @@ output.front_axis every output.front_every, or every 10 steps); the checkpoint a
 import math
 import os
 
-from coupler import excluded_line, write_exclusions
+from coupler.run.records import excluded_line, write_exclusions
 from coupler.run.part import Part
-from coupler.scene import expected_velocity, initial_dt_limits
-from coupler.schema import SceneError
+from coupler.scene.derived import expected_velocity, initial_dt_limits
+from coupler.scene.schema import SceneError
 from sph.solver import FluidSolver
 
 EST_NS_PER_PARTICLE_STEP = 400.0   # conservative, 2 cores (benchmarks/)

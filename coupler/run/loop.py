@@ -23,8 +23,9 @@ import time
 
 import yaml
 
-from coupler import VERSION, finish_run, run_meta
-from coupler import interrupt
+from coupler import VERSION
+from coupler.run.records import finish_run, run_meta
+from coupler.run import interrupt
 from sph import output
 from sph.stability import InstabilityError
 
@@ -35,7 +36,7 @@ class RunLoop:
     parts: ordered list (fluid, DEM, coupling — whichever the scene has); stepper: the object
     whose `advance(loop)` moves every part one step and returns the particle-steps done, and
     whose `tolerance` is the time tolerance of the output events [s] (coupler/run/steppers.py);
-    reports: the report registry module of the scene's kind (make_report, describe)."""
+    reports: the report registry (coupler/reports: make_report, describe)."""
 
     def __init__(self, scene, out_dir, parts, stepper, reports, quiet=False, setup_seconds=0.0):
         self.scene, self.out_dir, self.quiet = scene, out_dir, quiet

@@ -6,18 +6,17 @@ solver's inputs) check what needs the whole scene: blocks inside the domain, flu
 walls, an empty scene, periodic axes long enough; the fixed-dt check is coupler.run.fluid_part.check_fixed_dt.
 """
 import copy
-import math
 import os
 import re
 
 import numpy as np
 import yaml
 
-from coupler.dem_scene import check_dem_scene, has_dem
-from coupler.schema import SceneError, check_motion, motion_params, resolve
+from coupler.scene.dem import check_dem_scene, has_dem
+from coupler.scene.derived import gravity, smoothing_length, sound_speed, wall_layers
+from coupler.scene.schema import SceneError, check_motion, motion_params, resolve
 from sph import geometry
 from sph.solver import SPHConfig, WallBlock
-from sph.terms import dt_limits
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -148,59 +147,17 @@ def load_scene(path, overrides=()):
 
 def check_loaded(scene):
     """The whole-scene checks of a resolved scene (check_scene), then its size budget
-    (coupler.budget: particle counts and memory before anything is allocated)."""
-    from coupler import budget
+    (coupler.scene.budget: particle counts and memory before anything is allocated)."""
+    from coupler.scene import budget
     scene["extends"] = None
     check_scene(scene)
     budget.check_budget(scene)
 
 
-# ---------------------------------------------------------------------------------- derived
-def gravity(scene):
-    if scene["gravity"] is not None:
-        return np.asarray(scene["gravity"], float)
-    g = np.zeros(scene["dim"])
-    g[-1] = -9.81
-    return g
-
-
-def smoothing_length(scene):
-    return scene["sph"]["h_over_dx"] * scene["sph"]["dx"]
-
-
-def max_velocity(scene):
-    """Expected largest speed [m/s]: the scene's value or 2 sqrt(|g| H), H = tallest fluid block."""
-    v = scene["fluid"]["max_velocity"]
-    if v != "auto":
-        return v
-    up = -gravity(scene)
-    gabs = float(np.linalg.norm(up))
-    if gabs == 0.0 or not scene["fluid_blocks"]:
-        raise SceneError("scene key 'fluid.max_velocity': 'auto' needs gravity and a fluid block; "
-                         "give the expected largest flow speed in m/s.")
-    up /= gabs
-    height = max(float(np.dot(np.subtract(b["max"], b["min"]), np.abs(up))) for b in scene["fluid_blocks"])
-    return 2.0 * math.sqrt(gabs * height)
-
-
-def sound_speed(scene):
-    c = scene["fluid"]["sound_speed"]
-    return c if c != "auto" else scene["fluid"]["sound_speed_factor"] * max_velocity(scene)
-
-
-def wall_layers(scene, block):
-    if block["layers"] != "auto":
-        return block["layers"]
-    return int(math.ceil(2.0 * scene["sph"]["h_over_dx"] - 1e-9))
-
-
 def report_kinds():
-    """report type -> the scene kind whose driver writes it, read from the three report registries."""
-    from coupler import coupled_report, dem_report, report
-    kinds = {}
-    for kind, registry in (("fluid", report.REPORTS), ("dem", dem_report.REPORTS), ("coupled", coupled_report.REPORTS)):
-        kinds.update({name: kind for name, fn in registry.items() if fn is not None})
-    return kinds
+    """report type -> the scene kind whose run writes it (the report registry, coupler/reports)."""
+    from coupler import reports
+    return reports.kinds()
 
 
 # report type -> (index key, the scene list it indexes)
@@ -451,18 +408,3 @@ def _check_placement(scene, x, owner, walls, cfg):
                                  f"and 'fluid_blocks[{b}] ({blocks[b]['name']})' share the box "
                                  f"{np.round(lo_ab, 6).tolist()} .. {np.round(hi_ab, 6).tolist()}; "
                                  "make the boxes disjoint.")
-
-
-def expected_velocity(scene):
-    """The expected largest speed [m/s] (fluid.max_velocity, or its 'auto' estimate); 0 when
-    neither is available (no gravity and an explicit sound speed)."""
-    try:
-        return max_velocity(scene)
-    except SceneError:
-        return 0.0
-
-
-def initial_dt_limits(cfg, v_expected=0.0):
-    """Stability limits before step 1: |v|max = the expected speed, |a|max = |g| [s]."""
-    return dt_limits(cfg.h, cfg.sound_speed, v_expected, cfg.mu / cfg.rho0, float(np.linalg.norm(cfg.gravity)),
-                     cfg.cfl, cfg.viscous_factor, cfg.force_factor)

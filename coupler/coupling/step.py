@@ -30,8 +30,8 @@ import time
 
 import numpy as np
 
-from coupler import forces
-from coupler.interpolation import Averaging, apply_velocity_change, wet_fraction_of_open_support
+from coupler.coupling import forces
+from coupler.coupling.interpolation import Averaging, apply_velocity_change, wet_fraction_of_open_support
 from dem_adapters.base import FREE, STRUCTURE, FluidCoupling
 from sph.cell_list import CellList, Grid
 from sph.jit import specialise

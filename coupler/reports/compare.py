@@ -5,8 +5,8 @@ import json
 import math
 import os
 
-from coupler.coupled_report import read_breaks, read_series
-from coupler.dem_report import _plt, _save
+from coupler.reports.coupled import read_breaks, read_series
+from coupler.reports.dem import _plt, _save
 
 
 def compare_runs(out_dirs, png):

@@ -91,7 +91,7 @@ def run_members(scene_path, scene, overrides, members, out, jobs, python=sys.exe
     rows = [None] * members
     logs = {}
     while todo or running:
-        from coupler import interrupt
+        from coupler.run import interrupt
         if interrupt.pending():
             todo = []                  # the members running stop on the same signal; start no more
         while todo:

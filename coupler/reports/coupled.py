@@ -9,7 +9,7 @@ CSV/JSON and returns a dict of plain floats (JSON-serialisable; nan is written a
   boundary particles as small black dots, DEM walls as black lines; 3D in the plane of axis 0
   and the last axis.
 - sedimentation: settling position and velocity vs time and the terminal velocity against the
-  drag law at the measured voidage (coupler.forces.terminal_velocity).
+  drag law at the measured voidage (coupler.coupling.forces.terminal_velocity).
 - packed_bed: piezometric pressure along a periodic channel through a fixed bed; the measured
   drop per bed length against Ergun at the bed's voidage and superficial velocity, and against
   the global balance of the body force.
@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-from coupler.dem_report import _plt, _save
+from coupler.reports.dem import _plt, _save
 
 
 # ------------------------------------------------------------------------------ reading
@@ -76,7 +76,7 @@ def read_frame(path):
 
 
 def _gravity(scene):
-    from coupler.scene import gravity
+    from coupler.scene.derived import gravity
     return gravity(scene)
 
 
@@ -208,7 +208,7 @@ STARTUP_RESPONSE_TIMES = 5.0    # the plateau starts no earlier than this many r
 def response_time(law, rho_p, rho_f, d, mu, g_abs, eps):
     """Drag response time m/γ = ρ_p / (γ/V_p) [s] of a particle settling at the drag law's terminal
     slip at voidage eps (V_p cancels: disc and sphere alike); inf without drag."""
-    from coupler import forces
+    from coupler.coupling import forces
     if law == "none":
         return math.inf
     u = abs(forces.terminal_velocity(law, rho_p, rho_f, d, mu, g_abs, eps))
@@ -251,7 +251,7 @@ def sedimentation(scene, out_dir):
     The drag law balances the net weight with the slip, not with the particle's velocity (the
     fluid around it is dragged along and the displaced fluid flows back up): `slip_ratio` is the
     drag law's statement, `velocity_ratio` what an observer of the particle sees."""
-    from coupler import forces
+    from coupler.coupling import forces
     s = read_series(out_dir)
     dim = scene["dim"]
     a = "xyz"[dim - 1]
@@ -370,7 +370,7 @@ def packed_bed(scene, out_dir, average_from=0.5):
     whole body force in steady state: drop = ρ0 g_x L_x.  Steadiness over the averaged frames:
     velocity_spread = (max − min)/mean of the frames' U, velocity_drift = the change of U over
     the window from a straight-line fit, relative to the mean; the same for the gradient."""
-    from coupler import forces
+    from coupler.coupling import forces
     dim = scene["dim"]
     files = frame_files(out_dir)
     frames = [read_frame(f) for f in files]
@@ -500,7 +500,7 @@ def two_phase_dam_break(scene, out_dir):
     and the fluid-only run report.reference_run (its front at the coupled run's times).
     Relative differences (Z − Z_ref)/Z_ref: vs Martin & Moyce at their points with
     1 <= T* <= 3, vs the fluid-only run at the coupled rows with 1 <= T* <= 3."""
-    from coupler import report as fluid_report
+    from coupler.reports import fluid as fluid_report
     s = read_series(out_dir)
     blk = scene["fluid_blocks"][0]
     x0 = float(blk["min"][0])
@@ -674,16 +674,6 @@ def structure_failure(scene, out_dir):
            "first_breaks_height_fraction_min": frac_min,
            "fluid_inside_structure_max": float(np.max(s["fluid_inside_structure"]))}
     return _write_json(os.path.join(out_dir, "structure_failure.json"), rep)
-
-
-# ------------------------------------------------------------------------------ dispatch
-REPORTS = {"sedimentation": sedimentation, "packed_bed": packed_bed, "two_phase_dam_break": two_phase_dam_break,
-           "elastic_gate": elastic_gate, "structure_failure": structure_failure}
-
-
-def make_report(scene, out_dir):
-    fn = REPORTS.get(scene["report"]["type"])
-    return fn(scene, out_dir) if fn else None
 
 
 def _f(v, fmt=".4g"):

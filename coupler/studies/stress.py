@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coupler.scene import load_scene
+from coupler.scene.load import load_scene
 
-CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
+CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "cases")
 
 SLOSH_DT = 4.0e-5          # [s] fixed step of the sloshing tank (CFL limit 5.3e-5 s at 1.4 m/s)
 REST_DT = 5.0e-5           # [s] fixed step of the tank at rest (CFL limit 5.8e-5 s)
@@ -146,7 +146,7 @@ def classify(st, d, proc, sets):
 
 def report_figures(summary):
     """The scalar figures of a run's report and its bond breaks, as text."""
-    from coupler.ensemble import outcome_figures
+    from coupler.studies.ensemble import outcome_figures
     figs = outcome_figures(summary.get("report"))
     parts = [f"{k} {v:.4g}" for k, v in sorted(figs.items())][:6]
     if summary.get("bond_breaks"):
@@ -217,7 +217,7 @@ def measure(st, scene, d, frames):
     """(text, problems) of what the long scenes measure."""
     if not st.measure or not frames:
         return "", []
-    from coupler.scene import gravity
+    from coupler.scene.derived import gravity
     from sph.output import read_frame
     g = gravity(scene)
     first, last = read_frame(frames[0]), read_frame(frames[-1])

@@ -46,8 +46,8 @@ def _engines():
 
 
 def _reports():
-    from coupler.scene import report_kinds
-    return ["none", *report_kinds()]
+    from coupler import reports          # the report registry (imports nothing of the scene)
+    return ["none", *reports.kinds()]
 
 
 class Blocks:
@@ -189,14 +189,14 @@ SCHEMA = {
     "coupling": {
         "drag": F("ergun_wen_yu", "choice", doc="fluid-particle drag law: ergun_wen_yu (Gidaspow: Ergun below "
                   "voidage 0.8, Wen-Yu above, PAPER.md eqs. 19-23), di_felice (Di Felice 1994), none",
-                  choices=_registry("coupler.forces", "DRAG")),
+                  choices=_registry("coupler.coupling.forces", "DRAG")),
         "buoyancy": F("pressure_gradient", "choice", doc="buoyancy on a solid: pressure_gradient (-V_p grad p "
                       "from the SPH pressure: Archimedes at rest, and the dynamic pressure drop through a bed); "
                       "archimedes (-rho_f V_p g times the wet fraction); paper_eq25 (eps_p rho_f V_p |g|, the "
                       "paper's eq. 25; a neutrally buoyant particle then sinks at (1 - eps_p) g); none",
-                      choices=_registry("coupler.forces", "BUOYANCY")),
+                      choices=_registry("coupler.coupling.forces", "BUOYANCY")),
         "lubrication": F("reynolds", "choice", doc="lubrication between close wet solids: reynolds (eq. 24, "
-                         "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=_registry("coupler.forces", "LUBRICATION")),
+                         "3 pi mu d^2 / (8 s) on the normal relative velocity), none", choices=_registry("coupler.coupling.forces", "LUBRICATION")),
         "lubrication_cutoff": F(0.1, "float", doc="lubrication acts below this gap, as a fraction of the largest "
                                 "solid diameter", positive=True),
         "lubrication_min_gap": F(0.01, "float", doc="the gap in eq. 24 is at least this fraction of the smallest "

@@ -8,7 +8,7 @@ particle in 2D, docs/validation.md), with room for the cell lists and the output
 import math
 import os
 
-from coupler.schema import SceneError
+from coupler.scene.schema import SceneError
 
 BYTES_PER_FLUID = 400          # [B] fluid particle (arrays, cell list, frame buffers)
 BYTES_PER_BOUNDARY = 300       # [B] boundary particle
@@ -33,7 +33,7 @@ def fluid_count(scene):
 
 def wall_count(scene):
     """Boundary particles: a tank's outer box less its wetted interior, a slab's box."""
-    from coupler.scene import wall_layers
+    from coupler.scene.derived import wall_layers
     from sph.geometry import tank_outer_box
     dx = scene["sph"]["dx"]
     if not dx:
@@ -109,7 +109,7 @@ def expected_steps(scene):
     """time.end over the initial stable (or fixed) step of the fluid."""
     import numpy as np
 
-    from coupler.scene import expected_velocity, gravity, smoothing_length, sound_speed
+    from coupler.scene.derived import expected_velocity, gravity, smoothing_length, sound_speed
     from sph.terms import dt_limits
     t = scene["time"]
     if t["dt"] != "auto":

@@ -12,10 +12,10 @@ import numpy as np
 
 # reference data ship with the repository (reference-data/, copied from the project's shared
 # folder with their sources in each file's header); SPHDEM_REFERENCE_DATA overrides the folder
-_HERE = os.path.dirname(os.path.abspath(__file__))
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))   # the checkout
 REF_CANDIDATES = [os.environ.get("SPHDEM_REFERENCE_DATA", ""),
-                  os.path.join(_HERE, "..", "reference-data"),
-                  os.path.join(_HERE, "..", "..", "shared", "reference-data")]
+                  os.path.join(_ROOT, "reference-data"),
+                  os.path.join(_ROOT, "..", "shared", "reference-data")]
 MM_N2_2 = ["case1_martin_moyce_n2_2_a1.125in_front_pysph.csv", "case1_martin_moyce_n2_2_a2.25in_front_pysph.csv",
            "case1_martin_moyce_n2_2_front_lethe.csv"]
 KO = ["case1_koshizuka_oka_1996_front_pysph.csv"]
@@ -98,14 +98,6 @@ def dam_break_front(scene, out_dir):
     with open(os.path.join(out_dir, "front_errors.json"), "w") as fh:
         json.dump(rep, fh, indent=2)
     return rep
-
-
-REPORTS = {"none": None, "dam_break_front": dam_break_front}
-
-
-def make_report(scene, out_dir):
-    fn = REPORTS[scene["report"]["type"]]
-    return fn(scene, out_dir) if fn else None
 
 
 def describe(rep):

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from coupler.schema import SceneError, check_motion, motion_params
+from coupler.scene.schema import SceneError, check_motion, motion_params
 from dem_adapters.lattice import hex_packing, in_box, square_grid
 
 
@@ -176,7 +176,7 @@ def particle_positions(b):
 
 def build_dem_section(scene):
     """The adapter's `initialize` input for a resolved scene (plain dicts and arrays)."""
-    from coupler.scene import gravity     # (scene.py imports this module for its checks)
+    from coupler.scene.derived import gravity
     dim = scene["dim"]
     parts = []
     for i, b in enumerate(scene["dem_particles"]):

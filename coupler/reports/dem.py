@@ -255,14 +255,6 @@ def h5py_file(path):
     return h5py.File(path, "r")
 
 
-REPORTS = {"granular_collapse": granular_collapse, "tension_test": tension_test, "cantilever": cantilever}
-
-
-def make_report(scene, out_dir):
-    fn = REPORTS.get(scene["report"]["type"])
-    return fn(scene, out_dir) if fn else None
-
-
 def describe(rep):
     if rep["type"] == "granular_collapse":
         return (f"collapse: front {rep['front_start_m']:.4g} -> {rep['front_end_m']:.4g} m (runout {rep['runout_m']:.4g} m), "
