@@ -75,7 +75,7 @@ class CouplingStep:
     `momentum_to_dem`, `momentum_from_fluid` (cumulative, N s), `max_residual` (largest
     per-step |ΣJ + Σ m Δv| / |ΣJ|), `n_sub` (last sub-step count), `timers`."""
 
-    def __init__(self, scene, solver, adapter, dem_dt, structure_block=None):
+    def __init__(self, scene, solver, adapter, dem_dt, structure_block=None, h_c=None):
         self.scene, self.solver, self.dem = scene, solver, adapter
         self.dim = scene["dim"]
         cp = scene["coupling"]
@@ -110,7 +110,7 @@ class CouplingStep:
             r = radius_by_id[self.free_ids]
             self.d = 2.0 * r
             self.vol_force, self.vol_void = solid_volumes(self.dim, r, cp["solid_volume_2d"])
-            h_c = solver.cfg.h if cp["smoothing_length"] == "auto" else cp["smoothing_length"]
+            h_c = h_c if h_c is not None else solver.cfg.h
             self.h_c = h_c
             if h_c == solver.cfg.h:
                 self.grid, self.own_fluid_cells = solver.grid, False

@@ -28,6 +28,7 @@ import os
 import numpy as np
 
 from coupler.reports.dem import _plt, _save
+from coupler.scene.derived import coupling_h, sph_h
 
 
 # ------------------------------------------------------------------------------ reading
@@ -325,10 +326,8 @@ def particle_volume(scene, radius):
     """Solid volume of one particle in the voidage [m^d]: 4/3 π R³ in 3D; in 2D π R² per unit
     thickness (coupling.solid_volume_2d = disc, the default) or (2/3) π R² (sphere_layer), the
     same as the coupling step uses."""
-    if scene["dim"] == 3:
-        return 4.0 / 3.0 * math.pi * radius**3
-    v = math.pi * radius**2
-    return 2.0 / 3.0 * v if scene["coupling"]["solid_volume_2d"] == "sphere_layer" else v
+    from coupler.coupling.step import solid_volumes
+    return float(solid_volumes(scene["dim"], radius, scene["coupling"]["solid_volume_2d"])[1])
 
 
 def _in_box(x, lo, hi, tol):
@@ -394,8 +393,7 @@ def packed_bed(scene, out_dir, average_from=0.5):
     eps = 1.0 - n * vp / (section * L_bed)
     eps_box = 1.0 - n * vp / float(np.prod(bhi - blo))
     dx = scene["sph"]["dx"]
-    h = scene["sph"]["h_over_dx"] * dx
-    h_c = h if scene["coupling"]["smoothing_length"] == "auto" else scene["coupling"]["smoothing_length"]
+    h, h_c = sph_h(scene), coupling_h(scene)
     nb = max(1, int(round(L[0] / dx)))
     edges = lo_d[0] + L[0] * np.arange(nb + 1) / nb
     centres = 0.5 * (edges[:-1] + edges[1:])

@@ -15,6 +15,7 @@ import numpy as np
 
 from coupler.coupling.step import CouplingStep
 from coupler.run.part import Part
+from coupler.scene.derived import coupling_h
 
 SERIES_EVERY_STEPS = 10     # rows of coupling_series.csv when output.series_every = 0
 
@@ -29,7 +30,7 @@ class CouplingPart(Part):
         self.scene, self.dim = scene, scene["dim"]
         self.fluid, self.dem = fluid, dem
         self.structure_block = structure_block
-        self.step_ = CouplingStep(scene, fluid.solver, dem.adapter, dem.dt, structure_block)
+        self.step_ = CouplingStep(scene, fluid.solver, dem.adapter, dem.dt, structure_block, h_c=coupling_h(scene))
         self.step_.start()
         dem.more_breaks = self.step_.take_breaks
         self.series_every = scene["output"]["series_every"]
@@ -127,6 +128,7 @@ class CouplingPart(Part):
 
     def restore(self, arrays, sc):
         self.step_.restore(arrays, sc)
+        self.step_.dem_dt = self.dem.dt          # the checkpointed run's DEM step (restored before this part)
         self.residual_since_row, self.fluid_inside_max = sc["residual_since_row"], sc["fluid_inside_max"]
         self.last_row_t, self.next_row = sc["last_row_t"], sc["next_row"]
 

@@ -26,6 +26,7 @@ import yaml
 from coupler import VERSION
 from coupler.run.records import finish_run, run_meta
 from coupler.run import interrupt
+from coupler.scene.written import written_out
 from sph import output
 from sph.stability import InstabilityError
 
@@ -43,7 +44,10 @@ class RunLoop:
         self.parts, self.stepper, self.reports = parts, stepper, reports
         self.dim = scene["dim"]
         self.setup_seconds = setup_seconds
-        self.scene_yaml = yaml.safe_dump(scene, sort_keys=False)
+        dem = next((p for p in parts if p.name == "dem"), None)
+        # the saved scene: what ran, with every 'auto' written out (coupler/scene/written.py)
+        self.saved_scene = written_out(scene, dem.dt if dem is not None else None)
+        self.scene_yaml = yaml.safe_dump(self.saved_scene, sort_keys=False)
         self.meta = run_meta(scene, self.scene_yaml)
         out = scene["output"]
         self.frame_every, self.ckpt_every = out["every"], out["checkpoint_every"]

@@ -68,8 +68,14 @@ class DEMStepper:
 
     def __init__(self, dem):
         self.dem = dem
-        self.tolerance = 1e-9 * dem.dt
-        self.last_dt = dem.dt
+
+    @property
+    def tolerance(self):
+        return 1e-9 * self.dem.dt
+
+    @property
+    def last_dt(self):
+        return self.dem.dt
 
     def end_tolerance(self, end):
         return 1e-9 * self.dem.dt

@@ -109,7 +109,7 @@ def expected_steps(scene):
     """time.end over the initial stable (or fixed) step of the fluid."""
     import numpy as np
 
-    from coupler.scene.derived import expected_velocity, gravity, smoothing_length, sound_speed
+    from coupler.scene.derived import expected_velocity, gravity, sph_h, sound_speed
     from sph.terms import dt_limits
     t = scene["time"]
     if t["dt"] != "auto":
@@ -119,7 +119,7 @@ def expected_steps(scene):
     except SceneError:
         return 0.0                     # no speed estimate: the run's own checks apply
     g = float(np.linalg.norm(gravity(scene)))
-    lim = dt_limits(smoothing_length(scene), c, expected_velocity(scene),
+    lim = dt_limits(sph_h(scene), c, expected_velocity(scene),
                     scene["fluid"]["viscosity"] / scene["fluid"]["density"], g, t["cfl"], t["viscous_factor"],
                     t["force_factor"])
     dt = min(lim.values())

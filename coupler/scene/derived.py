@@ -1,5 +1,6 @@
 """Values derived from a resolved scene, each computed in one place: gravity, the SPH smoothing
-length h, the expected largest speed, the sound speed, the wall layers.  Imports nothing else of
+length h and the coupling's h_c, the expected largest speed, the sound speed, the pressure form,
+the wall layers, the SPH step limits before step 1.  Imports nothing else of
 the scene layer (the loader, the DEM checks and the run all read these from here).
 """
 import math
@@ -18,8 +19,23 @@ def gravity(scene):
     return g
 
 
-def smoothing_length(scene):
+def sph_h(scene):
+    """The SPH smoothing length h = sph.h_over_dx x sph.dx [m] (eq. 41)."""
     return scene["sph"]["h_over_dx"] * scene["sph"]["dx"]
+
+
+def coupling_h(scene):
+    """The coupling smoothing length h_c of the voidage and the interpolation [m] (eqs. 18, 21,
+    47): coupling.smoothing_length, or the SPH h when it is 'auto'."""
+    hc = scene["coupling"]["smoothing_length"]
+    return sph_h(scene) if hc == "auto" else hc
+
+
+def pressure_form(scene):
+    """The pressure term of eq. 43: sph.pressure_form, or when 'auto' volume with DEM particles
+    (the voidage-weighted form) and density otherwise."""
+    pf = scene["sph"]["pressure_form"]
+    return pf if pf != "auto" else ("volume" if scene["dem_particles"] else "density")
 
 
 def max_velocity(scene):

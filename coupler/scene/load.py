@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 
 from coupler.scene.dem import check_dem_scene, has_dem
-from coupler.scene.derived import gravity, smoothing_length, sound_speed, wall_layers
+from coupler.scene.derived import coupling_h, gravity, pressure_form, sound_speed, sph_h, wall_layers
 from coupler.scene.schema import SceneError, check_motion, motion_params, resolve
 from sph import geometry
 from sph.solver import SPHConfig, WallBlock
@@ -251,6 +251,8 @@ def check_scene(scene):
     hi = np.asarray(scene["domain"]["max"], float)
     if np.any(hi <= lo):
         raise SceneError(f"scene key 'domain': max {hi.tolist()} must exceed min {lo.tolist()} on every axis.")
+    if scene["fluid_blocks"] and scene["sph"]["dx"] is None:
+        raise SceneError("scene key 'sph.dx' is required: a scene with fluid_blocks needs the particle spacing [m].")
     if has_dem(scene):
         check_dem_scene(scene)
         if not scene["fluid_blocks"] and not scene["walls"]:
@@ -308,7 +310,7 @@ def _check_coupling(scene):
     if hc != "auto" and hc < h * (1 - 1e-12):
         raise SceneError(f"scene key 'coupling.smoothing_length': got {hc:g} m; it must be at least the SPH h = "
                          f"{h:.4g} m (or 'auto' = h).")
-    hc = h if hc == "auto" else hc
+    hc = coupling_h(scene)
     lo, hi = scene["domain"]["min"], scene["domain"]["max"]
     for k, per in enumerate(scene["domain"]["periodic"] or []):
         if per and hi[k] - lo[k] < 2.5 * 2 * hc:
@@ -330,7 +332,7 @@ def build_fluid_problem(scene):
     """(SPHConfig, fluid positions, densities, velocities, wall blocks) for a resolved scene."""
     dim = scene["dim"]
     sph, fl, tm = scene["sph"], scene["fluid"], scene["time"]
-    dx, h = sph["dx"], smoothing_length(scene)
+    dx, h = sph["dx"], sph_h(scene)
     g = gravity(scene)
     periodic = tuple(scene["domain"]["periodic"] or [False] * dim)
     c = sound_speed(scene)
@@ -339,8 +341,7 @@ def build_fluid_problem(scene):
                     rho0=fl["density"], sound_speed=c, gamma=fl["gamma"], mu=fl["viscosity"], gravity=g,
                     background_pressure=fl["background_pressure"],
                     kernel=sph["kernel"], viscosity=sph["viscosity"], artificial_alpha=sph["artificial_viscosity"],
-                    pressure_form=sph["pressure_form"] if sph["pressure_form"] != "auto" else
-                    ("volume" if scene["dem_particles"] else "density"),
+                    pressure_form=pressure_form(scene),
                     clump=sph["anticlump"], clump_eps_neg=sph["anticlump_epsilon"],
                     clump_eps_pos=sph["anticlump_positive"], clump_n=sph["anticlump_n"],
                     diffusion=sph["density_diffusion"], diffusion_delta=sph["delta"], cfl=tm["cfl"],

@@ -474,6 +474,8 @@ def _section(path, raw, fields, dim):
                 out[key] = _value(p, raw[key], spec, dim)
             elif spec.default is REQUIRED:
                 raise SceneError(f"scene key '{p}' is required: {spec.doc} [{spec.unit}].")
+            elif spec.kind == "dofs":       # the default holds every axis: keep this dimension's
+                out[key] = [d for d in spec.default if d in ["x", "y", "z"][:dim] + ["spin"]]
             else:
                 out[key] = list(spec.default) if isinstance(spec.default, list) else spec.default
     return out
