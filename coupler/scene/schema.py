@@ -498,7 +498,7 @@ def resolve(raw):
 def reference_markdown():
     """The scene reference (docs/scene_reference.md), generated from SCHEMA."""
     lines = ["# Scene reference", "",
-             "Generated from `coupler/schema.py` by `sphdem schema`; do not edit by hand.", "",
+             "Generated from `coupler/scene/schema.py` by `sphdem schema`; do not edit by hand.", "",
              "A scene is a YAML file whose keys override these defaults. Unknown keys are errors.", ""]
 
     def emit(prefix, fields):
