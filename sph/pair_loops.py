@@ -24,8 +24,8 @@ import numba
 
 from sph.cell_list import cell_coords, half_segment, neighbour_row, slab_groups
 from sph.jit import cached_driver, driver, kernel
-from sph.terms import (anticlump_coefficient, continuity_pair, pressure_over_rho2, pressure_pair, tait_density,
-                        tait_pressure)
+from sph.terms import (adami_pair, adami_wall_pressure, anticlump_coefficient, continuity_pair, momentum_pair,
+                        no_slip_velocity, pressure_over_rho2, tait_density, tait_pressure)
 
 
 @kernel
@@ -178,28 +178,25 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
                     continue
                 wwf = w_scale * kf(math.sqrt(r2) * inv_h)
                 ws += wwf
-                ps += (p_f[j] + rho_f[j] * (ga0 * d0 + ga1 * d1 + ga2 * d2)) * wwf
+                ps += adami_pair(p_f[j], rho_f[j], ga0, ga1, ga2, d0, d1, d2) * wwf
                 v0 += vf[j, 0] * wwf
                 v1 += vf[j, 1] * wwf
                 if dim == 3:
                     v2 += vf[j, 2] * wwf
         wsum_w[w] = ws
+        p_w[w] = adami_wall_pressure(ps, ws)
         if ws > 0.0:
-            # a wall pushes, it never pulls: negative extrapolated pressures (free-surface
-            # particles next to a wall) would glue splashing fluid to the wall, so clip at 0
-            p_w[w] = max(ps / ws, 0.0)
             vfluid_w[w, 0] = v0 / ws
             vfluid_w[w, 1] = v1 / ws
             if dim == 3:
                 vfluid_w[w, 2] = v2 / ws
         else:
-            p_w[w] = 0.0
             for d in range(dim):
                 vfluid_w[w, d] = 0.0
         rho_w[w] = tait_density(p_w[w] - p_back, rho0, b, inv_gamma)
         pr_w[w] = pressure_over_rho2(p_w[w], rho_w[w])
         for d in range(dim):
-            vslip_w[w, d] = 2.0 * vw[w, d] - vfluid_w[w, d] if ws > 0.0 else vw[w, d]
+            vslip_w[w, d] = no_slip_velocity(vw[w, d], vfluid_w[w, d], ws)
 
 
 @driver
@@ -263,18 +260,13 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                                 continue
                             npair += 1
                             n_pairs[j] += 1
-                            r = math.sqrt(r2)
-                            q = r * inv_h
-                            fij = f_scale * kdfq(q)
-                            rc = clump_i + anticlump_coefficient(pr_f[j], clump_neg, clump_pos)
-                            rij = 0.0
-                            if rc > 0.0:
-                                rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                            cw = pressure_pair(1.0, pressure(pr_i, pr_f[j], rhat_i, rhat_f[j]), rij)
+                            q = math.sqrt(r2) * inv_h
                             u0, u1, u2 = difference_from(vi0, vi1, vi2, vf, j)
-                            cv, cw2 = viscosity(1.0, mu, mu, rho_i, rho_f[j], fij * r2, r2,
-                                                u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
-                            cw = (cw + cw2) * fij
+                            cw, cv = momentum_pair(q, r2, u0 * d0 + u1 * d1 + u2 * d2, 1.0, pr_i, pr_f[j], rhat_i,
+                                                   rhat_f[j], rho_i, rho_f[j],
+                                                   clump_i + anticlump_coefficient(pr_f[j], clump_neg, clump_pos),
+                                                   mu, f_scale, kf, kdfq, pressure, viscosity, clump, inv_f_dp,
+                                                   clump_n, eta2, alpha_c_h)
                             c0 = cw * d0 + cv * u0
                             c1 = cw * d1 + cv * u1
                             m_j = m_f[j]
@@ -297,18 +289,13 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
                             if r2 >= support2:
                                 continue
                             npair += 1
-                            r = math.sqrt(r2)
-                            q = r * inv_h
-                            fij = f_scale * kdfq(q)
-                            rc = clump_i + anticlump_coefficient(pr_w[j], clump_neg, clump_pos)
-                            rij = 0.0
-                            if rc > 0.0:
-                                rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                            cw = pressure_pair(m_w[j], pressure(pr_i, pr_w[j], rhat_i, rho_w[j]), rij)
+                            q = math.sqrt(r2) * inv_h
                             u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, j)
-                            cv, cw2 = viscosity(m_w[j], mu, mu, rho_i, rho_w[j], fij * r2, r2,
-                                                u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
-                            cw = (cw + cw2) * fij
+                            cw, cv = momentum_pair(q, r2, u0 * d0 + u1 * d1 + u2 * d2, m_w[j], pr_i, pr_w[j], rhat_i,
+                                                   rho_w[j], rho_i, rho_w[j],
+                                                   clump_i + anticlump_coefficient(pr_w[j], clump_neg, clump_pos),
+                                                   mu, f_scale, kf, kdfq, pressure, viscosity, clump, inv_f_dp,
+                                                   clump_n, eta2, alpha_c_h)
                             a0 += cw * d0 + cv * u0
                             a1 += cw * d1 + cv * u1
                             a2 += cw * d2 + cv * u2
@@ -364,20 +351,15 @@ def wall_reaction(ext_wall, ext_radius, xw, vslip_w, rho_w, m_w, pr_w, cell_w,
                     count += 1
                 if r2 >= support2:
                     continue
-                r = math.sqrt(r2)
-                q = r * inv_h
-                fij = f_scale * kdfq(q)
+                q = math.sqrt(r2) * inv_h
                 pr_i = pr_f[i]
-                rc = anticlump_coefficient(pr_i, clump_neg, clump_pos) + clump_w
-                rij = 0.0
-                if rc > 0.0:
-                    rij = rc * clump(kf(q), inv_f_dp, clump_n)
-                cw = pressure_pair(m_ww, pressure(pr_i, pr_ww, rhat_f[i], rho_ww), rij)
                 vi0, vi1, vi2 = position(vf, i)
                 u0, u1, u2 = difference_from(vi0, vi1, vi2, vslip_w, w)
-                cv, cw2 = viscosity(m_ww, mu, mu, rho_f[i], rho_ww, fij * r2, r2,
-                                    u0 * d0 + u1 * d1 + u2 * d2, eta2, alpha_c_h)
-                cw = (cw + cw2) * fij
+                # the fluid–wall term momentum_rate adds to i, on the same inputs in the same order
+                cw, cv = momentum_pair(q, r2, u0 * d0 + u1 * d1 + u2 * d2, m_ww, pr_i, pr_ww, rhat_f[i], rho_ww,
+                                       rho_f[i], rho_ww, anticlump_coefficient(pr_i, clump_neg, clump_pos) + clump_w,
+                                       mu, f_scale, kf, kdfq, pressure, viscosity, clump, inv_f_dp, clump_n, eta2,
+                                       alpha_c_h)
                 m_i = m_f[i]
                 f0 -= m_i * (cw * d0 + cv * u0)
                 f1 -= m_i * (cw * d1 + cv * u1)

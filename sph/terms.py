@@ -94,6 +94,54 @@ def pressure_pair(m_j, p_sum, r_ij):
     return -m_j * (p_sum + r_ij)
 
 
+@kernel
+def momentum_pair(q, r2, u_dot_x, m_j, pr_i, pr_j, rhat_i, rhat_j, rho_i, rho_j, rc, mu, f_scale, kf, kdfq,
+                  pressure, viscosity, clump, inv_f_dp, clump_n, eta2, alpha_c_h):
+    """The momentum pair term of eqs. 43–45, one place for every pair the solver sums (fluid–
+    fluid, fluid–wall, and the wall's reaction): returns (c_x, c_v) with
+
+        a_i += c_x x_ij + c_v v_ij   [m/s²]
+
+    c_x = [-m_j (P_ij + R_ij) + viscous x-part] F_ij and c_v the viscous v-part, where
+    F_ij = f_scale kdfq(q) is ∇W_ij / x_ij (q = r/h), P_ij the chosen pressure form (`pressure`),
+    R_ij = rc (W_ij/W(Δp))^n the anti-clump term (eq. 45; rc = R_i + R_j, none when rc <= 0) and
+    the chosen viscosity (eq. 44 or an option, `viscosity`) of the pair with x_ij·v_ij = u_dot_x.
+    m_j = 1 gives the term per unit neighbour mass (fluid pairs, added to both particles);
+    a wall enters with its mass m_w, its extrapolated pressure (pr_j = p_w/ρ_w²), ρ̂_j = ρ_j = ρ_w
+    and its no-slip velocity in v_ij."""
+    fij = f_scale * kdfq(q)
+    rij = 0.0
+    if rc > 0.0:
+        rij = rc * clump(kf(q), inv_f_dp, clump_n)
+    cw = pressure_pair(m_j, pressure(pr_i, pr_j, rhat_i, rhat_j), rij)
+    cv, cw2 = viscosity(m_j, mu, mu, rho_i, rho_j, fij * r2, r2, u_dot_x, eta2, alpha_c_h)
+    return (cw + cw2) * fij, cv
+
+
+@kernel
+def adami_pair(p_j, rho_j, ga0, ga1, ga2, d0, d1, d2):
+    """A fluid particle j's contribution to a wall particle's pressure (Adami et al. 2012), before
+    the kernel weight: p_j + ρ_j (g − a_w)·x_wj [Pa] (ga = g − a_w, d = x_w − x_j)."""
+    return p_j + rho_j * (ga0 * d0 + ga1 * d1 + ga2 * d2)
+
+
+@kernel
+def adami_wall_pressure(p_weighted_sum, w_sum):
+    """The wall particle's pressure p_w = Σ_f [p_f + ρ_f (g − a_w)·x_wf] W_wf / Σ_f W_wf [Pa],
+    clipped at 0 (a wall pushes, it never pulls: negative extrapolated pressures at free-surface
+    particles next to a wall would glue splashing fluid to the wall); 0 out of the fluid's reach."""
+    if w_sum > 0.0:
+        return max(p_weighted_sum / w_sum, 0.0)
+    return 0.0
+
+
+@kernel
+def no_slip_velocity(v_wall, v_fluid_smoothed, w_sum):
+    """The wall's velocity in the viscous term (Adami et al. 2012): 2 v_w − ṽ_f, ṽ_f the
+    Shepard-smoothed fluid velocity at the wall particle; v_w out of the fluid's reach [m/s]."""
+    return 2.0 * v_wall - v_fluid_smoothed if w_sum > 0.0 else v_wall
+
+
 # signature: (pr_i, pr_j, rhat_i, rhat_j) -> P_ij [Pa m^(2d)/kg²], pr = p/ρ̂² (ρ̂ = ε ρ)
 @kernel
 def pressure_density(pr_i, pr_j, rhat_i, rhat_j):
