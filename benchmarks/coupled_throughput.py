@@ -80,7 +80,10 @@ def child_case(args):
     load0 = _load()
     _threads(args.threads)
     from coupler.cli import make_run
-    from coupler.scene.load import load_scene
+    try:
+        from coupler.scene.load import load_scene
+    except ImportError:                  # a tree from before coupler/ was split in layers (--compare-root)
+        from coupler.scene import load_scene
     scene = load_scene(os.path.join(ROOT, "cases", args.case + ".yaml"), [])
     tic = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sphdem-bench-") as out:
@@ -125,7 +128,7 @@ def child_case(args):
         stages = {**{f"sph.{k}": v for k, v in sph.items()}, **{f"coupling.{k}": v for k, v in cpl.items()}}
         print(json.dumps({
             "case": args.case, "threads": args.threads, "fluid": n_f, "boundary": n_b, "dem": n_d, "particles": n,
-            "structure_in_boundary": int(run.structure_block is not None and c.struct_ids.size),
+            "structure_in_boundary": int(c.structure_block is not None and c.struct_ids.size),
             "warmup_steps": args.warmup, "steps_timed": timed, "block": args.block,
             "sim_time_end_s": s.t, "dt_s": s.dt, "n_sub": n_sub[-1] if n_sub else None,
             "setup_s": setup, "wall_s": wall, "per_step_s": per_step,

@@ -139,6 +139,7 @@ class FluidSolver:
         self.timers = Timers()
         self.pair_count = 0          # pair interactions summed over all steps (throughput figures)
         self._flags = np.zeros(self.fluid.n, dtype=np.int8)
+        self._ext = np.zeros(3)              # the step's min ρ, max ρ, max |v|² (stability.extremes)
         # the run's extremes seen by check(): ρ/ρ0 and |v|/c_s (ensemble rows, the summary)
         self.extremes = {"rho_min": math.inf, "rho_max": -math.inf, "speed_over_c_max": 0.0}
         # particles taken out of the fluid (on_violation: exclude): totals, and the records the
@@ -406,7 +407,8 @@ class FluidSolver:
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
             self._flags = np.zeros(f.n, dtype=np.int8)
-        self._track_extremes()
+        stability.extremes(f.rho, f.v, self._ext)
+        self._track_extremes(self._ext)
         n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
                                           cfg.density_band[1], self.grid.lo, self.grid.hi,
                                           self.grid.period, self.box_lo, self.box_hi, self._flags)
@@ -472,15 +474,16 @@ class FluidSolver:
         out, self._exclusions = self._exclusions, []
         return out
 
-    def _track_extremes(self):
-        """Fold this step's smallest and largest ρ/ρ0 (ρ = ρ̂/ε) and largest |v|/c_s into extremes."""
+    def _track_extremes(self, ext):
+        """Fold this step's smallest and largest ρ/ρ0 (ρ = ρ̂/ε) and largest |v|/c_s (ext, from
+        stability.extremes) into extremes; where and when each was reached is located only when
+        it is a new extreme."""
         f, ex = self.fluid, self.extremes
         if not f.n:
             return
         rho0 = self.cfg.rho0
-        lo, hi = float(f.rho.min()) / rho0, float(f.rho.max()) / rho0
-        speed = integrator.max_norm(f.v) / self.cfg.sound_speed
-        # where and when each extreme was reached (located only when it is a new extreme)
+        lo, hi = float(ext[0]) / rho0, float(ext[1]) / rho0
+        speed = math.sqrt(ext[2]) / self.cfg.sound_speed
         if lo < ex["rho_min"]:
             ex["rho_min"], ex["rho_min_at"] = lo, self._where(int(np.argmin(f.rho)))
         if hi > ex["rho_max"]:

@@ -9,7 +9,7 @@ import numpy as np
 
 import numba
 
-from sph.jit import cached_driver
+from sph.jit import cached_driver, serial
 
 OK, NONFINITE, DENSITY, ESCAPED, CROSSED = 0, 1, 2, 3, 4
 REASONS = {
@@ -26,34 +26,52 @@ def find_violations(x, v, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box
     thread per particle: the check runs every step, so it is parallel like the step's loops)."""
     n, dim = x.shape
     count = 0
+    n_box = box_lo.shape[0]
     for i in numba.prange(n):
         f = OK
-        finite = np.isfinite(rhat[i])
+        ratio = rhat[i] / eps[i] / rho0
+        # finite check without a call per value: any inf or NaN turns the sum of value * 0 into NaN
+        probe = ratio * 0.0
         for d in range(dim):
-            finite = finite and np.isfinite(x[i, d]) and np.isfinite(v[i, d])
-        if not finite:
+            probe += x[i, d] * 0.0 + v[i, d] * 0.0
+        if probe != 0.0:
             f = NONFINITE
+        elif ratio < band_lo or ratio > band_hi:
+            f = DENSITY
         else:
-            ratio = rhat[i] / eps[i] / rho0
-            if ratio < band_lo or ratio > band_hi:
-                f = DENSITY
-            else:
-                for d in range(dim):
-                    if period[d] == 0.0 and (x[i, d] < lo[d] or x[i, d] > hi[d]):
-                        f = ESCAPED
-                if f == OK:
-                    for b in range(box_lo.shape[0]):
-                        inside = True
-                        for d in range(dim):
-                            if not (box_lo[b, d] < x[i, d] < box_hi[b, d]):
-                                inside = False
-                        if inside:
-                            f = CROSSED
+            for d in range(dim):
+                if period[d] == 0.0 and (x[i, d] < lo[d] or x[i, d] > hi[d]):
+                    f = ESCAPED
+            if f == OK:
+                for b in range(n_box):
+                    inside = True
+                    for d in range(dim):
+                        if not (box_lo[b, d] < x[i, d] < box_hi[b, d]):
+                            inside = False
                             break
+                    if inside:
+                        f = CROSSED
+                        break
         flags[i] = f
         if f != OK:
             count += 1
     return count
+
+
+@serial
+def extremes(rho, v, ext):
+    """ext = [min ρ, max ρ, max |v|²] over the fluid in one pass (the run's extremes in
+    summary.json are folded from these every step)."""
+    n, dim = v.shape
+    lo, hi, best = np.inf, -np.inf, 0.0
+    for i in range(n):
+        lo = min(lo, rho[i])
+        hi = max(hi, rho[i])
+        s = 0.0
+        for d in range(dim):
+            s += v[i, d] * v[i, d]
+        best = max(best, s)
+    ext[0], ext[1], ext[2] = lo, hi, best
 
 
 class InstabilityError(RuntimeError):

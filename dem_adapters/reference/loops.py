@@ -12,7 +12,6 @@ shear spring of each wall contact in a wall slot (wall index + 1, 0 = free), bon
 Units SI; 2D forces, masses and inertias per metre of thickness.
 """
 import math
-from collections import namedtuple
 
 import numba
 import numpy as np
@@ -598,19 +597,14 @@ SUBSTEPS_AFTER_DRIFT = 2  # the last sub-step drifted and needs a list rebuild o
 SUBSTEPS_AFTER_BONDS = 3  # the last sub-step broke bonds (or over-filled wall slots): log them, then kick
 
 
-# The arrays `substeps` works on, grouped by what they describe (typed records: numba passes a
-# namedtuple of arrays as one argument).  Field order is the order engine.py fills them.
-ParticleArrays = namedtuple("ParticleArrays", "x v w force torque mass inertia fixed f_fluid f_applied beta u_fluid "
-                            "impulse x_list radius kn ks beta_n beta_s mu pid")
-ContactList = namedtuple("ContactList", "order start slabs bounds rows params slots shear n_contacts full")
-WallArrays = namedtuple("WallArrays", "o0 o n e1 e2 length v mu slot shear near lin lin_u lin_start lin_stop")
-BondArrays = namedtuple("BondArrays", "index_of partner fn fs m kn ks area inertia polar radius sigma_c tau_c "
-                        "sigma tau broken")
-
-
 @numba.njit(cache=True, nogil=True)
-def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor, gravity,
-             P, C, W, B):
+def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor,
+             x, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, impulse,
+             x_list, radius, kn, ks, beta_n, beta_s, mu, order, start, slabs, bounds, rows, params, slots, shear,
+             wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, near_wall,
+             n_contacts, full, lin, lin_u, lin_start, lin_stop,
+             pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area, bond_inertia,
+             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken):
     """Up to n leapfrog sub-steps of h [s] in one compiled loop: the same calls, in the same order,
     as ReferenceDEM.step (kick_drift, the walls' linear motion, contact_forces, bond_forces, kick),
     for the sub-steps where no Python event intervenes.  clock[0] = t [s] and counter[0] = the
@@ -618,22 +612,7 @@ def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonde
     sub-step that must start with a critical-step check (SUBSTEPS_START), or after the drift of a
     sub-step whose particles left their skin or that falls on a re-sort (SUBSTEPS_AFTER_DRIFT), or
     after the forces of one that broke bonds or over-filled wall slots (SUBSTEPS_AFTER_BONDS); the
-    caller completes that sub-step in Python.
-    P: ParticleArrays (kn, ks the particles' material contact stiffness), C: ContactList (the
-    neighbour list's cell order and starts, slabs, thread bounds, rows, pair parameters, slots,
-    shear springs, contact counts, overflow flags), W: WallArrays (the walls and each particle's
-    wall slots; lin*: the linearly moving walls), B: BondArrays."""
-    x, v, w, force, torque, mass, inertia, fixed = P.x, P.v, P.w, P.force, P.torque, P.mass, P.inertia, P.fixed
-    f_fluid, f_applied, beta, u_fluid, impulse, x_list = P.f_fluid, P.f_applied, P.beta, P.u_fluid, P.impulse, P.x_list
-    radius, kn, ks, beta_n, beta_s, mu, pid = P.radius, P.kn, P.ks, P.beta_n, P.beta_s, P.mu, P.pid
-    order, start, slabs, bounds, rows, params = C.order, C.start, C.slabs, C.bounds, C.rows, C.params
-    slots, shear, n_contacts, full = C.slots, C.shear, C.n_contacts, C.full
-    wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v = W.o0, W.o, W.n, W.e1, W.e2, W.length, W.v
-    wall_mu, wall_slot, wall_shear, near_wall = W.mu, W.slot, W.shear, W.near
-    lin, lin_u, lin_start, lin_stop = W.lin, W.lin_u, W.lin_start, W.lin_stop
-    index_of, bond_partner, bond_fn, bond_fs, bond_m = B.index_of, B.partner, B.fn, B.fs, B.m
-    bond_kn, bond_ks, bond_area, bond_inertia, bond_polar = B.kn, B.ks, B.area, B.inertia, B.polar
-    bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken = B.radius, B.sigma_c, B.tau_c, B.sigma, B.tau, B.broken
+    caller completes that sub-step in Python."""
     for k in range(n):
         if counter[0] % resort_every == 0:
             return k, SUBSTEPS_START, 0
