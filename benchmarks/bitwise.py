@@ -92,6 +92,8 @@ def main(argv=None):
     ap.add_argument("cases", nargs="*")
     ap.add_argument("--against", default=BASELINE)
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "bitwise"))
+    ap.add_argument("--results", default=os.path.join(ROOT, "benchmarks", "results"),
+                    help="folder of bitwise.md (default benchmarks/results)")
     args = ap.parse_args(argv)
     cases = args.cases or sorted(STEP_300)
     work = tempfile.mkdtemp(prefix="sphdem-bitwise-")
@@ -124,8 +126,8 @@ def main(argv=None):
             rows.append(row)
     finally:
         subprocess.run(["git", "-C", ROOT, "worktree", "remove", "--force", base], capture_output=True)
-    os.makedirs(os.path.join(ROOT, "benchmarks", "results"), exist_ok=True)
-    with open(os.path.join(ROOT, "benchmarks", "results", "bitwise.md"), "w") as fh:
+    os.makedirs(args.results, exist_ok=True)
+    with open(os.path.join(args.results, "bitwise.md"), "w") as fh:
         fh.write(f"# Every case after 300 steps, this tree against {args.against} (benchmarks/bitwise.py)\n\n"
                  "| case | t | frame arrays | checkpoint arrays | result |\n|---|---|---|---|---|\n"
                  + "\n".join(rows) + "\n")

@@ -270,3 +270,23 @@ def test_wall_contacts_are_not_missed_between_builds(late_wall):
         if touched and (gap > 0).all():
             break
     assert touched and dem.by_id("v")[0, 1] > 0          # bounced off the floor
+
+
+def test_substeps_records_match_its_parameters():
+    """engine.py passes loops.substeps four records unpacked in order: their fields must line up
+    with the compiled function's parameters (a shifted field would pass the wrong array)."""
+    import inspect
+
+    from dem_adapters.reference import loops
+    params = list(inspect.signature(loops.substeps.py_func).parameters)[11:]
+    fields = [*loops.ParticleArrays._fields, *loops.ContactList._fields,
+              *("wall_" + f if f not in ("near", "lin", "lin_u", "lin_start", "lin_stop") else f
+                for f in loops.WallArrays._fields),
+              *loops.BondArrays._fields]
+    assert len(params) == len(fields)
+    renamed = {"wall_length": "wall_len", "wall_near": "near_wall", "near": "near_wall"}
+    bond = {"partner", "fn", "fs", "m", "kn", "ks", "area", "inertia", "polar", "radius", "sigma", "tau"}
+    for k, (p, f) in enumerate(zip(params, fields)):
+        if k >= len(params) - len(loops.BondArrays._fields) and f in bond:
+            f = "bond_" + f
+        assert p == renamed.get(f, f), (k, p, f)

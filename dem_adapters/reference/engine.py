@@ -468,17 +468,19 @@ class ReferenceDEM:
             nl = self.nlist
             clock = np.array([self.t])
             counter = np.array([self.step_count], dtype=np.int64)
-            k, status, moved = loops.substeps(
-                n - done, dt, clock, counter, self.resort_every, self.dim == 2, self.local_damping,
-                nl.half_skin(), self._bonded, self.moment_factor,
-                p.x, p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, self._gd, p.f_fluid, p.f_applied,
-                p.beta, p.u_fluid, p.impulse, p.x_list, p.radius, p.kn_material, p.ks_material, p.beta_n, p.beta_s,
-                p.mu,
-                nl.cells.order, nl.cells.start, nl.grid.slabs, self._bounds, nl.rows, nl.params, p.c_slots,
-                p.c_shear, w.o0, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall, p.c_wall_shear,
-                self._near_wall, p.c_n, self._full, lin, u, start, stop,
-                p.id, self.index_of, p.b_partner, p.b_fn, p.b_fs, p.b_m, p.bond_kn, p.bond_ks, p.bond_area,
-                p.bond_inertia, p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, p.b_sigma, p.b_tau, self._broken)
+            particles = loops.ParticleArrays(p.x, p.v, p.w, p.force, p.torque, p.mass, p.inertia, p.fixed, p.f_fluid,
+                                             p.f_applied, p.beta, p.u_fluid, p.impulse, p.x_list, p.radius,
+                                             p.kn_material, p.ks_material, p.beta_n, p.beta_s, p.mu, p.id)
+            contacts = loops.ContactList(nl.cells.order, nl.cells.start, nl.grid.slabs, self._bounds, nl.rows,
+                                         nl.params, p.c_slots, p.c_shear, p.c_n, self._full)
+            walls = loops.WallArrays(w.o0, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
+                                     p.c_wall_shear, self._near_wall, lin, u, start, stop)
+            bonds = loops.BondArrays(self.index_of, p.b_partner, p.b_fn, p.b_fs, p.b_m, p.bond_kn, p.bond_ks,
+                                     p.bond_area, p.bond_inertia, p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c,
+                                     p.b_sigma, p.b_tau, self._broken)
+            k, status, moved = loops.substeps(n - done, dt, clock, counter, self.resort_every, self.dim == 2,
+                                              self.local_damping, nl.half_skin(), self._bonded, self.moment_factor,
+                                              self._gd, *particles, *contacts, *walls, *bonds)
             self.t, self.step_count = float(clock[0]), int(counter[0])
             done += k
             if status == loops.SUBSTEPS_DONE:

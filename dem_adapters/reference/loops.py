@@ -12,6 +12,7 @@ shear spring of each wall contact in a wall slot (wall index + 1, 0 = free), bon
 Units SI; 2D forces, masses and inertias per metre of thickness.
 """
 import math
+from collections import namedtuple
 
 import numba
 import numpy as np
@@ -597,14 +598,27 @@ SUBSTEPS_AFTER_DRIFT = 2  # the last sub-step drifted and needs a list rebuild o
 SUBSTEPS_AFTER_BONDS = 3  # the last sub-step broke bonds (or over-filled wall slots): log them, then kick
 
 
+# The arrays `substeps` works on, grouped by what they describe: engine.py builds these records
+# and passes their fields in this order (`*record`), so the call names four groups, not 73 arrays.
+# (A namedtuple passed as one argument was measured 8-14% slower per coupled DEM stage: numba
+# types a tuple of arrays in Python at every call.)
+ParticleArrays = namedtuple("ParticleArrays", "x v w force torque mass inertia fixed f_fluid f_applied beta u_fluid "
+                            "impulse x_list radius kn ks beta_n beta_s mu pid")
+ContactList = namedtuple("ContactList", "order start slabs bounds rows params slots shear n_contacts full")
+WallArrays = namedtuple("WallArrays", "o0 o n e1 e2 length v mu slot shear near lin lin_u lin_start lin_stop")
+BondArrays = namedtuple("BondArrays", "index_of partner fn fs m kn ks area inertia polar radius sigma_c tau_c "
+                        "sigma tau broken")
+
+
 @numba.njit(cache=True, nogil=True)
-def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor,
-             x, v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, impulse,
-             x_list, radius, kn, ks, beta_n, beta_s, mu, order, start, slabs, bounds, rows, params, slots, shear,
-             wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, near_wall,
-             n_contacts, full, lin, lin_u, lin_start, lin_stop,
-             pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area, bond_inertia,
-             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken):
+def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor, gravity,
+             x, v, w, force, torque, mass, inertia, fixed, f_fluid, f_applied, beta, u_fluid, impulse, x_list,
+             radius, kn, ks, beta_n, beta_s, mu, pid,                                    # ParticleArrays
+             order, start, slabs, bounds, rows, params, slots, shear, n_contacts, full,   # ContactList
+             wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear,
+             near_wall, lin, lin_u, lin_start, lin_stop,                                 # WallArrays
+             index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area, bond_inertia,
+             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken):      # BondArrays
     """Up to n leapfrog sub-steps of h [s] in one compiled loop: the same calls, in the same order,
     as ReferenceDEM.step (kick_drift, the walls' linear motion, contact_forces, bond_forces, kick),
     for the sub-steps where no Python event intervenes.  clock[0] = t [s] and counter[0] = the
@@ -612,7 +626,8 @@ def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonde
     sub-step that must start with a critical-step check (SUBSTEPS_START), or after the drift of a
     sub-step whose particles left their skin or that falls on a re-sort (SUBSTEPS_AFTER_DRIFT), or
     after the forces of one that broke bonds or over-filled wall slots (SUBSTEPS_AFTER_BONDS); the
-    caller completes that sub-step in Python."""
+    caller completes that sub-step in Python.  The arrays come in the four groups of the records
+    above (kn, ks: the particles' material contact stiffness)."""
     for k in range(n):
         if counter[0] % resort_every == 0:
             return k, SUBSTEPS_START, 0
