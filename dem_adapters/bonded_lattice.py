@@ -21,6 +21,18 @@ class StructureError(ValueError):
     """A structure the packing cannot represent (message names the scene key and value)."""
 
 
+def shear_ratio(youngs, poisson, key, lattice):
+    """r = K_s/K_n = (1 - 3ν)/(1 + ν) of a lattice of normal and shear springs with Poisson's ratio
+    ν, after checking that the lattice can represent (E, ν): E > 0 and -1 < ν ≤ 1/3 (K_s ≥ 0)."""
+    if not (-1.0 < poisson <= 1.0 / 3.0):
+        raise StructureError(
+            f"scene key '{key}.poisson': ν = {poisson:g} cannot be represented by {lattice} "
+            "of normal and shear springs; allowed: -1 < ν ≤ 1/3 (K_s = K_n (1 - 3ν)/(1 + ν) must be ≥ 0).")
+    if youngs <= 0:
+        raise StructureError(f"scene key '{key}.youngs_modulus': E = {youngs:g} Pa; it must be > 0.")
+    return (1.0 - 3.0 * poisson) / (1.0 + poisson)
+
+
 def lattice_stiffness_2d(youngs, poisson, thickness=1.0, key="structure"):
     """Total normal and shear pair stiffness (K_n, K_s) [N/m] of a 2D hexagonal lattice of
     thickness t that is an isotropic plane-stress solid of Young's modulus E [Pa] and Poisson's
@@ -28,13 +40,7 @@ def lattice_stiffness_2d(youngs, poisson, thickness=1.0, key="structure"):
         E t = 2√3 K_n (K_n + K_s) / (3 K_n + K_s),   ν = (K_n - K_s) / (3 K_n + K_s),
     so K_s = K_n (1 - 3ν)/(1 + ν) and K_n = E t (3 + r) / (2√3 (1 + r)) with r = K_s/K_n.
     The lattice can only represent -1 < ν ≤ 1/3."""
-    if not (-1.0 < poisson <= 1.0 / 3.0):
-        raise StructureError(
-            f"scene key '{key}.poisson': ν = {poisson:g} cannot be represented by a 2D hexagonal lattice "
-            "of normal and shear springs; allowed: -1 < ν ≤ 1/3 (K_s = K_n (1 - 3ν)/(1 + ν) must be ≥ 0).")
-    if youngs <= 0:
-        raise StructureError(f"scene key '{key}.youngs_modulus': E = {youngs:g} Pa; it must be > 0.")
-    ratio = (1.0 - 3.0 * poisson) / (1.0 + poisson)
+    ratio = shear_ratio(youngs, poisson, key, "a 2D hexagonal lattice")
     kn = youngs * thickness * (3.0 + ratio) / (2.0 * math.sqrt(3.0) * (1.0 + ratio))
     return kn, kn * ratio
 
@@ -115,15 +121,9 @@ def lattice_stiffness_3d(youngs, poisson, radius, key="structure"):
     2D): K_s = K_n r, r = (1 - 3ν)/(1 + ν), K_n = E R (3 + r)/(√2 (1 + 3r)).  Isotropic only at
     ν = 0; otherwise the shear modulus C44 is A = 2(1 + r)/(1 + 3r) times (C11 - C12)/2 (Zener
     ratio; 4/3 at ν = 0.2).  The lattice can only represent -1 < ν ≤ 1/3."""
-    if not (-1.0 < poisson <= 1.0 / 3.0):
-        raise StructureError(
-            f"scene key '{key}.poisson': ν = {poisson:g} cannot be represented by a 3D face-centred cubic lattice "
-            "of normal and shear springs; allowed: -1 < ν ≤ 1/3 (K_s = K_n (1 - 3ν)/(1 + ν) must be ≥ 0).")
-    if youngs <= 0:
-        raise StructureError(f"scene key '{key}.youngs_modulus': E = {youngs:g} Pa; it must be > 0.")
+    ratio = shear_ratio(youngs, poisson, key, "a 3D face-centred cubic lattice")
     if radius <= 0:
         raise StructureError(f"scene key '{key}.radius': {radius:g} m; it must be > 0.")
-    ratio = (1.0 - 3.0 * poisson) / (1.0 + poisson)
     kn = youngs * radius * (3.0 + ratio) / (math.sqrt(2.0) * (1.0 + 3.0 * ratio))
     return kn, kn * ratio
 
