@@ -1,5 +1,5 @@
 """The one time loop of every run: a fluid-only, DEM-only or coupled scene is this loop with other
-parts (coupler/run/parts.py: FluidPart, DEMPart, CouplingPart; composed by coupler.run.make_run).
+parts (coupler/run/fluid_part.py, dem_part.py, coupling_part.py; composed by coupler.run.make_run).
 
 The loop owns what every run shares: the clock (t, step), the output schedule (frames + XDMF
 every `output.every`, checkpoints every `output.checkpoint_every` and at the end), the progress
