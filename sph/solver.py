@@ -140,6 +140,7 @@ class FluidSolver:
         self.pair_count = 0          # pair interactions summed over all steps (throughput figures)
         self._flags = np.zeros(self.fluid.n, dtype=np.int8)
         self._ext = np.zeros(3)              # the step's min ρ, max ρ, max |v|² (stability.extremes)
+        self._ext_at = np.zeros(3, dtype=np.int64)   # ... and the rows where each is reached
         # the run's extremes seen by check(): ρ/ρ0 and |v|/c_s (ensemble rows, the summary)
         self.extremes = {"rho_min": math.inf, "rho_max": -math.inf, "speed_over_c_max": 0.0}
         # particles taken out of the fluid (on_violation: exclude): totals, and the records the
@@ -407,8 +408,8 @@ class FluidSolver:
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
             self._flags = np.zeros(f.n, dtype=np.int8)
-        stability.extremes(f.rho, f.v, self._ext)
-        self._track_extremes(self._ext)
+        stability.extremes(f.rho, f.v, self._ext, self._ext_at)
+        self._track_extremes(self._ext, self._ext_at)
         n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
                                           cfg.density_band[1], self.grid.lo, self.grid.hi,
                                           self.grid.period, self.box_lo, self.box_hi, self._flags)
@@ -474,10 +475,9 @@ class FluidSolver:
         out, self._exclusions = self._exclusions, []
         return out
 
-    def _track_extremes(self, ext):
+    def _track_extremes(self, ext, at):
         """Fold this step's smallest and largest ρ/ρ0 (ρ = ρ̂/ε) and largest |v|/c_s (ext, from
-        stability.extremes) into extremes; where and when each was reached is located only when
-        it is a new extreme."""
+        stability.extremes) into extremes, with where and when each was reached (rows `at`)."""
         f, ex = self.fluid, self.extremes
         if not f.n:
             return
@@ -485,12 +485,12 @@ class FluidSolver:
         lo, hi = float(ext[0]) / rho0, float(ext[1]) / rho0
         speed = math.sqrt(ext[2]) / self.cfg.sound_speed
         if lo < ex["rho_min"]:
-            ex["rho_min"], ex["rho_min_at"] = lo, self._where(int(np.argmin(f.rho)))
+            ex["rho_min"], ex["rho_min_at"] = lo, self._where(int(at[0]))
         if hi > ex["rho_max"]:
-            ex["rho_max"], ex["rho_max_at"] = hi, self._where(int(np.argmax(f.rho)))
+            ex["rho_max"], ex["rho_max_at"] = hi, self._where(int(at[1]))
         if speed > ex["speed_over_c_max"]:
             ex["speed_over_c_max"] = speed
-            ex["speed_max_at"] = self._where(int(np.argmax((f.v * f.v).sum(axis=1))))
+            ex["speed_max_at"] = self._where(int(at[2]))
 
     def _where(self, i):
         """{time, id, x} of fluid particle row i now (for the extremes)."""

@@ -59,19 +59,26 @@ def find_violations(x, v, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box
 
 
 @serial
-def extremes(rho, v, ext):
-    """ext = [min ρ, max ρ, max |v|²] over the fluid in one pass (the run's extremes in
-    summary.json are folded from these every step)."""
+def extremes(rho, v, ext, at):
+    """ext = [min ρ, max ρ, max |v|²] over the fluid in one pass, at = the rows where each is
+    first reached (the run's extremes in summary.json are folded from these every step, so a new
+    extreme is located without another pass).  A separate serial pass: folding it into
+    find_violations' parallel loop measured slower (the per-chunk bookkeeping)."""
     n, dim = v.shape
     lo, hi, best = np.inf, -np.inf, 0.0
+    i_lo = i_hi = i_best = 0
     for i in range(n):
-        lo = min(lo, rho[i])
-        hi = max(hi, rho[i])
+        if rho[i] < lo:
+            lo, i_lo = rho[i], i
+        if rho[i] > hi:
+            hi, i_hi = rho[i], i
         s = 0.0
         for d in range(dim):
             s += v[i, d] * v[i, d]
-        best = max(best, s)
+        if s > best:
+            best, i_best = s, i
     ext[0], ext[1], ext[2] = lo, hi, best
+    at[0], at[1], at[2] = i_lo, i_hi, i_best
 
 
 class InstabilityError(RuntimeError):

@@ -104,3 +104,22 @@ def test_output_folder_of_another_scene_needs_overwrite(tmp_path):
     prepare_out(str(tmp_path), dam, overwrite=True)
     assert not (tmp_path / "frames").exists() and not (tmp_path / "scene.resolved.yaml").exists()
     assert (tmp_path / "notes.txt").exists()                   # nothing but run files is removed
+
+
+def test_extremes_pass_locates_the_first_row_of_each_extreme_as_numpy_does():
+    """stability.extremes (one serial pass, the run's summary extremes) against numpy's
+    min/max/argmin/argmax on ties and random data: the same values and the same first rows."""
+    from sph import stability
+    rng = np.random.default_rng(7)
+    for n, dim in ((1, 2), (50, 2), (1000, 3)):
+        rho = 1000.0 + rng.normal(0.0, 5.0, n)
+        v = rng.normal(0.0, 1.0, (n, dim))
+        if n > 10:                         # ties: the first row must win
+            rho[[3, 7]] = rho.max() + 1.0
+            rho[[4, 9]] = rho.min() - 1.0
+            v[[2, 8]] = 10.0
+        ext, at = np.zeros(3), np.zeros(3, dtype=np.int64)
+        stability.extremes(rho, v, ext, at)
+        speed2 = (v * v).sum(axis=1)
+        assert ext.tolist() == [rho.min(), rho.max(), speed2.max()]
+        assert at.tolist() == [np.argmin(rho), np.argmax(rho), np.argmax(speed2)]
