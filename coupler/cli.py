@@ -283,6 +283,7 @@ def parser():
 def main(argv=None):
     from coupler.run import interrupt
     args = parser().parse_args(argv)
+    from dem_adapters.base import EngineError
     from sph.stability import InstabilityError
     try:
         _threads(args.threads)
@@ -298,7 +299,7 @@ def main(argv=None):
     except SceneError as exc:
         print(f"sphdem: scene error: {exc}", file=sys.stderr)
         return 2
-    except InstabilityError as exc:
+    except (InstabilityError, EngineError) as exc:
         print(f"sphdem: {exc}", file=sys.stderr)
         print("sphdem: frames and checkpoints written before the failure are kept; see failure.json.", file=sys.stderr)
         return 3

@@ -34,6 +34,16 @@ class DEMInputError(ValueError):
     allowed."""
 
 
+class EngineError(RuntimeError):
+    """A DEM engine failed (bad command, lost particles, crash): `diagnosis` holds the engine,
+    its own message and the command it was running; the run stops like an unstable one, keeping
+    what it has written."""
+
+    def __init__(self, message, diagnosis):
+        super().__init__(message)
+        self.diagnosis = diagnosis
+
+
 class CapabilityError(ValueError):
     """A scene needs something the chosen engine cannot do (named, with the engines that can)."""
 

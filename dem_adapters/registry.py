@@ -110,3 +110,7 @@ def report():
 
 register("reference", "dem_adapters.reference.adapter:ReferenceAdapter",
          "sphdem's own DEM (numba): discs/spheres, Hooke contacts, breakable parallel bonds")
+register("liggghts", "dem_adapters.liggghts.adapter:LiggghtsAdapter",
+         "LIGGGHTS 3.8 (library interface, in its own process): spheres, Hooke contacts, walls; no bonds",
+         install="apt-get install liggghts libliggghts-dev (Debian 12; make setup does it as root)",
+         probe=lambda: __import__("dem_adapters.liggghts.adapter", fromlist=["available"]).available())

@@ -24,6 +24,7 @@ import time
 import yaml
 
 from coupler import VERSION
+from dem_adapters.base import EngineError
 from coupler.run.records import finish_run, run_meta
 from coupler.run import interrupt
 from coupler.scene.written import written_out
@@ -204,7 +205,7 @@ class RunLoop:
                         and self.stepper.progress_ready(self.step - step0):
                     self.print_progress(now - t_wall0, self.step - step0)
                     last_print = now
-        except InstabilityError as exc:
+        except (InstabilityError, EngineError) as exc:
             self.wall_seconds += time.perf_counter() - t_wall0
             for p in self.parts:
                 p.on_failure()

@@ -1,0 +1,218 @@
+"""LIGGGHTS 3.8 behind the adapter contract (dem_adapters/base.py).
+
+The engine runs in its own process (dem_adapters/liggghts/server.py) because LIGGGHTS exits the
+process on an error: here a failed command or run raises EngineError with LIGGGHTS' own message
+(its ERROR line) and the command it was running, and the run keeps everything it has written.
+One request per coupling step carries the fluid forces (id order) and brings back the impulse and
+the new state, so the cost of the process boundary is one round trip per SPH step
+(benchmarks/liggghts_exchange.py measures it).
+
+What the scene maps to in LIGGGHTS is in dem_adapters/liggghts/script.py, with the known
+differences from the reference engine.  A user's own LIGGGHTS commands for the DEM part can be
+added with `dem: {engine: liggghts, liggghts_commands: [...]}` (run after ours, before step 1).
+"""
+import collections
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from dem_adapters.base import FREE, Capabilities, DEMAdapter, DEMState, EngineError
+from dem_adapters.liggghts import script
+from dem_adapters.liggghts.server import SPHERE_INERTIA
+
+SCREEN_LINES = 400       # LIGGGHTS screen lines kept for an error report
+
+
+def available():
+    """None if LIGGGHTS' library is installed, else why not (the registry's probe)."""
+    from dem_adapters.liggghts.library import LIBRARY, find_library
+    return None if find_library() else f"{LIBRARY} not found"
+
+
+class LiggghtsAdapter(DEMAdapter):
+    name = "liggghts"
+    capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
+                                supports_implicit_drag=True, supports_checkpoint=True)
+    # supports_2d_discs: a 2D scene runs as spheres in a dimension-2 box with the discs' masses
+    # (inertia 0.4 m r², not 0.5 m r²: docs/engines.md)
+
+    def __init__(self):
+        self.proc = None
+        self.conn = None
+        self.screen = collections.deque(maxlen=SCREEN_LINES)
+        self._state = None
+        self.coupling = None
+        self.t = 0.0
+        self.h = None
+        self.last_command = ""
+
+    # ------------------------------------------------------------------ the engine process
+    def _spawn(self):
+        parent, child = socket.socketpair()
+        self.workdir = tempfile.mkdtemp(prefix="sphdem-liggghts-")
+        env = dict(os.environ)
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+        self.proc = subprocess.Popen([sys.executable, "-m", "dem_adapters.liggghts.server", str(child.fileno())],
+                                     pass_fds=(child.fileno(),), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, env=env, cwd=self.workdir)
+        child.close()
+        self.conn = Connection(parent.detach())
+        self._reader = threading.Thread(target=self._read_screen, daemon=True)
+        self._reader.start()
+
+    def _read_screen(self):
+        for line in iter(self.proc.stdout.readline, b""):
+            self.screen.append(line.decode(errors="replace").rstrip("\n"))
+
+    def _call(self, *req, what=""):
+        self.last_command = what or req[0]
+        try:
+            self.conn.send(req)
+            status, out = self.conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            raise self._died() from None
+        if status == "error":
+            raise EngineError(f"liggghts engine: {out} (while {self.last_command})",
+                              {"reason": "DEM engine failed", "engine": "liggghts", "message": out,
+                               "command": self.last_command, "time": self.t, "particles": []})
+        return out
+
+    def _died(self):
+        """EngineError from the dead engine process: LIGGGHTS' ERROR line and its last command."""
+        code = self.proc.wait(timeout=30)
+        self._reader.join(timeout=5)
+        lines = list(self.screen)
+        errors = [i for i, ln in enumerate(lines) if ln.lstrip().startswith("ERROR")]
+        if errors:
+            k = errors[0]
+            message = lines[k].strip()
+            prior = [ln for ln in lines[:k] if ln.strip() and not ln.startswith(("WARNING", "  "))]
+            command = prior[-1].strip() if prior else self.last_command
+        else:
+            message = f"the engine process ended with exit code {code} without an ERROR line"
+            command = self.last_command
+            tail = [ln for ln in lines[-5:] if ln.strip()]
+            if tail:
+                message += "; last output: " + " | ".join(tail)
+        self.conn = None
+        return EngineError(f"liggghts engine failed at t = {self.t:.6g} s: {message} (command: {command})",
+                           {"reason": "DEM engine failed", "engine": "liggghts", "message": message,
+                            "command": command, "exit_code": code, "time": self.t, "particles": []})
+
+    # ------------------------------------------------------------------ contract
+    def initialize(self, section, comm=None):
+        script.refuse_unsupported(section)
+        self.section = section
+        self.dim = int(section["dim"])
+        _, self.ids, self.radius, self.mass, _ = script.data_file(section)
+        self.kind = np.full(self.ids.size, FREE, dtype=np.int8)
+        self.h = self._default_step()
+        self._spawn()
+        self._start(None)
+
+    def _start(self, restart, t=0.0):
+        self._set_state(self._call("start", self.section, self.workdir, self.h, t, restart, what="setting up"))
+        for c in self.section.get("liggghts_commands", []) if restart is None else []:
+            self.command(c)
+
+    def command(self, cmd):
+        """Run one LIGGGHTS input command in the engine (EngineError with LIGGGHTS' message)."""
+        self._call("command", cmd, what=cmd)
+        self._set_state(self._call("state"))
+
+    def _default_step(self):
+        return 0.5 * self.critical_dt()
+
+    def _set_state(self, st):
+        d = self.dim
+        self.t = st["t"]
+        rot = st["omega"][:, 2:3] if d == 2 else st["omega"]
+        self._state = DEMState(self.ids.copy(), st["x"][:, :d].copy(), st["v"][:, :d].copy(), rot.copy(),
+                               st["radius"], st["mass"], self.kind.copy(),
+                               inertia=SPHERE_INERTIA * st["mass"] * st["radius"] ** 2)
+
+    def critical_dt(self):
+        """2/ω_max with ω² bounded per particle as for two contacts at the particle's own (wall)
+        stiffness (k_n, and k_s through the contact lever: 1/m + r²/I): the bound the reference
+        engine uses before any contact exists."""
+        lim = math.inf
+        for b in self.section["particles"]:
+            m = script.particle_mass(self.dim, b["radius"], b["density"])
+            inertia = SPHERE_INERTIA * m * b["radius"] ** 2
+            omega2 = 2.0 * 2.0 * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
+            lim = min(lim, 2.0 / math.sqrt(omega2))
+        return lim
+
+    def state(self):
+        s = self._state
+        return DEMState(s.id.copy(), s.x.copy(), s.v.copy(), s.omega.copy(), s.radius.copy(), s.mass.copy(),
+                        s.kind.copy(), inertia=s.inertia.copy())
+
+    def apply_fluid_coupling(self, c):
+        n, d = self.ids.size, self.dim
+        force, u = np.zeros((n, 3)), np.zeros((n, 3))
+        force[c.id, :d] = c.force
+        u[c.id, :d] = c.u_fluid
+        beta = np.zeros(n)
+        beta[c.id] = c.beta
+        torque = None
+        if c.torque is not None and np.any(c.torque):
+            torque = np.zeros((n, 3))
+            if d == 2:
+                torque[c.id, 2] = c.torque[:, 0]
+            else:
+                torque[c.id] = c.torque
+        self.coupling = (force, torque, beta, u)
+
+    def advance(self, dt, n_sub):
+        h = dt / n_sub
+        n = self.ids.size
+        force, torque, beta, u = self.coupling if self.coupling is not None else \
+            (np.zeros((n, 3)), None, np.zeros(n), np.zeros((n, 3)))
+        impulse, st = self._call("advance", h, n_sub, self.t, force, torque, beta, u,
+                                 what=f"advance {n_sub} x run 1 (timestep {h:.6g})")
+        self.h = h
+        self._set_state(st)
+        return self.ids.copy(), impulse[:, :self.dim]
+
+    def move_walls(self, t):
+        """Walls move as the scene prescribes inside the engine (fix move/mesh switched on and off
+        at their start and stop times), so there is nothing to place here."""
+
+    def checkpoint(self):
+        data = self._call("checkpoint", what="write_restart")
+        return {"restart": np.frombuffer(data, dtype=np.uint8).copy(), "t": self.t, "timestep": self.h}
+
+    def restore(self, data):
+        self.h = float(data["timestep"])
+        self._start(np.asarray(data["restart"], dtype=np.uint8).tobytes(), float(data["t"]))
+
+    def finalize(self):
+        if self.conn is not None:
+            try:
+                self._call("stop")
+            except EngineError:
+                pass
+        if self.proc is not None:
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        if getattr(self, "workdir", None):
+            shutil.rmtree(self.workdir, ignore_errors=True)
+            self.workdir = None
+
+    def __del__(self):
+        try:
+            self.finalize()
+        except Exception:
+            pass
