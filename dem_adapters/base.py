@@ -129,6 +129,15 @@ class DEMAdapter(abc.ABC):
         """Run n_sub sub-steps of dt / n_sub; return (ids, impulse [N s]) the particles actually
         received from the fluid over dt (what the fluid must lose)."""
 
+    def advance_steps(self, h, n):
+        """n steps of h [s] with no fluid (a DEM-only run's batch between outputs).  An engine
+        behind a process or library boundary runs them in one call; this default makes n calls
+        of advance(h, 1) and counts them in `steps_done`, so a failure says which step it hit."""
+        self.steps_done = 0
+        for _ in range(n):
+            self.advance(h, 1)
+            self.steps_done += 1
+
     @abc.abstractmethod
     def move_walls(self, t):
         """Place prescribed walls at time t [s]."""

@@ -11,7 +11,7 @@ import contextlib
 import math
 
 from coupler.run.dem_part import SERIES_EVERY_STEPS
-from dem_adapters.base import DEMInputError
+from dem_adapters.base import DEMInputError, EngineError
 
 CHECK_EVERY = 1000           # DEM steps between stability checks in a DEM-only run
 PARTICLES_PER_THREAD = 2000  # fewer particles per thread than this: fewer threads
@@ -92,15 +92,18 @@ class DEMStepper:
         if d.snap_done < len(d.snapshots):
             horizon.append(self._steps_to(loop, d.snapshots[d.snap_done]))
         n = min(horizon)
-        for _ in range(n):
-            try:
-                d.adapter.advance(d.dt, 1)
-            except (DEMInputError, RuntimeError) as exc:   # the critical step fell below dt; an engine limit
-                d.engine_failed(exc, f"dt = {d.dt:.4g} s",
-                                lambda now: f"dt <= critical step; use dem.dt_factor <= {0.9 * now / d.dt_critical:.2g} "
-                                "(of the start's critical step) or a smaller dem.dt")
-            loop.step += 1
+        try:
+            d.adapter.advance_steps(d.dt, n)
+        except EngineError:
+            raise
+        except (DEMInputError, RuntimeError) as exc:   # the critical step fell below dt; an engine limit
+            loop.step += getattr(d.adapter, "steps_done", 0)
             loop.t = loop.step * d.dt
+            d.engine_failed(exc, f"dt = {d.dt:.4g} s",
+                            lambda now: f"dt <= critical step; use dem.dt_factor <= {0.9 * now / d.dt_critical:.2g} "
+                            "(of the start's critical step) or a smaller dem.dt")
+        loop.step += n
+        loop.t = loop.step * d.dt
         return n * d.n
 
     def progress_ready(self, steps):

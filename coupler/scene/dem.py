@@ -206,7 +206,8 @@ def build_dem_section(scene):
     return {"dim": dim, "domain": {"min": scene["domain"]["min"], "max": scene["domain"]["max"]},
             "gravity": gravity(scene).tolist(), "local_damping": scene["dem"]["local_damping"],
             "resort_every": scene["dem"]["resort_every"], "particles": parts, "bonded_blocks": structures,
-            "walls": walls, "constraints": constraints, "loads": loads}
+            "walls": walls, "constraints": constraints, "loads": loads, "time_end": scene["time"]["end"],
+            "liggghts_input": scene["dem"].get("liggghts_input")}
 
 
 def group_members(ids, x, blocks, kind):

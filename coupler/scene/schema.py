@@ -182,6 +182,9 @@ SCHEMA = {
         "resort_every": F(100, "int", doc="DEM steps between re-sorts of the particle arrays by cell", positive=True),
         "overlap_limit": F(0.5, "float", doc="a contact overlap above this fraction of the smaller radius "
                            "stops the run (too soft contacts or too large a step)", positive=True),
+        "liggghts_input": F(None, "str", doc="engine liggghts only: a LIGGGHTS input file whose commands run "
+                            "after the ones sphdem writes for the scene, before the first step (extra fixes, "
+                            "computes, dumps); a path as given, relative to the working directory"),
         "walls_from_sph": F(True, "bool", doc="scenes with fluid: add DEM walls on the wetted faces of the SPH "
                             "walls (the inner faces of each tank, the faces of each slab), moving with them, so "
                             "solids and structures meet the same container as the fluid"),

@@ -9,7 +9,8 @@ the new state, so the cost of the process boundary is one round trip per SPH ste
 
 What the scene maps to in LIGGGHTS is in dem_adapters/liggghts/script.py, with the known
 differences from the reference engine.  A user's own LIGGGHTS commands for the DEM part can be
-added with `dem: {engine: liggghts, liggghts_commands: [...]}` (run after ours, before step 1).
+given as a LIGGGHTS input file, `dem: {engine: liggghts, liggghts_input: my.in}` (run after
+ours, before step 1).
 """
 import collections
 import math
@@ -35,6 +36,23 @@ def available():
     """None if LIGGGHTS' library is installed, else why not (the registry's probe)."""
     from dem_adapters.liggghts.library import LIBRARY, find_library
     return None if find_library() else f"{LIBRARY} not found"
+
+
+def user_commands(section):
+    """The commands of the scene's own LIGGGHTS input (dem.liggghts_input; comments and blank lines
+    dropped, '&' continuations joined) and of section['liggghts_commands'] (tests, scripts)."""
+    out = []
+    path = section.get("liggghts_input")
+    if path:
+        try:
+            text = open(path).read()
+        except OSError as exc:
+            from dem_adapters.base import DEMInputError
+            raise DEMInputError(f"scene key 'dem.liggghts_input': cannot read {path!r} ({exc.strerror}); "
+                                "allowed: a readable LIGGGHTS input file") from None
+        text = text.replace("&\n", " ")
+        out += [ln.split("#")[0].strip() for ln in text.splitlines() if ln.split("#")[0].strip()]
+    return out + list(section.get("liggghts_commands", []))
 
 
 class LiggghtsAdapter(DEMAdapter):
@@ -119,10 +137,12 @@ class LiggghtsAdapter(DEMAdapter):
         self._spawn()
         self._start(None)
 
-    def _start(self, restart, t=0.0):
-        self._set_state(self._call("start", self.section, self.workdir, self.h, t, restart, what="setting up"))
-        for c in self.section.get("liggghts_commands", []) if restart is None else []:
-            self.command(c)
+    def _start(self, restart, t=0.0, forces=None):
+        self._set_state(self._call("start", self.section, self.workdir, self.h, t, restart, forces,
+                                   what="setting up"))
+        if restart is None:
+            for c in user_commands(self.section):
+                self.command(c)
 
     def command(self, cmd):
         """Run one LIGGGHTS input command in the engine (EngineError with LIGGGHTS' message)."""
@@ -135,27 +155,37 @@ class LiggghtsAdapter(DEMAdapter):
     def _set_state(self, st):
         d = self.dim
         self.t = st["t"]
+        lo, hi = np.asarray(self.section["domain"]["min"], float), np.asarray(self.section["domain"]["max"], float)
+        out = np.flatnonzero(((st["x"][:, :d] < lo) | (st["x"][:, :d] > hi)).any(axis=1))
+        if out.size:
+            raise EngineError(f"liggghts engine: {out.size} particle(s) left the DEM domain {lo.tolist()} .. "
+                              f"{hi.tolist()} (scene key 'domain') by t = {self.t:.6g} s; first: id {int(out[0])} at "
+                              f"x = {np.round(st['x'][out[0], :d], 6).tolist()}",
+                              {"reason": "particle left the DEM domain", "engine": "liggghts", "time": self.t,
+                               "limit": "scene key 'domain'", "particles": out[:10].tolist()})
         rot = st["omega"][:, 2:3] if d == 2 else st["omega"]
         self._state = DEMState(self.ids.copy(), st["x"][:, :d].copy(), st["v"][:, :d].copy(), rot.copy(),
-                               st["radius"], st["mass"], self.kind.copy(),
+                               st["radius"], st["mass"], self.kind.copy(), force=st["force"][:, :d].copy(),
                                inertia=SPHERE_INERTIA * st["mass"] * st["radius"] ** 2)
 
     def critical_dt(self):
-        """2/ω_max with ω² bounded per particle as for two contacts at the particle's own (wall)
-        stiffness (k_n, and k_s through the contact lever: 1/m + r²/I): the bound the reference
-        engine uses before any contact exists."""
+        """2/ω_max with ω² bounded per particle by Gershgorin as for a close-packed particle
+        (6 contacts in 2D, 12 in 3D) at its own (wall) stiffness, k_n and k_s through the
+        contact lever (1/m + r²/I).  LIGGGHTS does not say which contacts exist, so this is the
+        bound of the densest packing (the reference engine bounds the contacts it has)."""
+        contacts = 6 if self.dim == 2 else 12
         lim = math.inf
         for b in self.section["particles"]:
             m = script.particle_mass(self.dim, b["radius"], b["density"])
             inertia = SPHERE_INERTIA * m * b["radius"] ** 2
-            omega2 = 2.0 * 2.0 * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
+            omega2 = 2.0 * contacts * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
             lim = min(lim, 2.0 / math.sqrt(omega2))
         return lim
 
     def state(self):
         s = self._state
         return DEMState(s.id.copy(), s.x.copy(), s.v.copy(), s.omega.copy(), s.radius.copy(), s.mass.copy(),
-                        s.kind.copy(), inertia=s.inertia.copy())
+                        s.kind.copy(), force=s.force.copy(), inertia=s.inertia.copy())
 
     def apply_fluid_coupling(self, c):
         n, d = self.ids.size, self.dim
@@ -184,17 +214,28 @@ class LiggghtsAdapter(DEMAdapter):
         self._set_state(st)
         return self.ids.copy(), impulse[:, :self.dim]
 
+    def advance_steps(self, h, n):
+        """n steps of h with no fluid in one request (LIGGGHTS runs them natively)."""
+        self.steps_done = 0
+        self._set_state(self._call("run_steps", h, n, self.t, what=f"run {n} (timestep {h:.6g})"))
+        self.h = h
+        self.steps_done = n
+
     def move_walls(self, t):
         """Walls move as the scene prescribes inside the engine (fix move/mesh switched on and off
         at their start and stop times), so there is nothing to place here."""
 
     def checkpoint(self):
-        data = self._call("checkpoint", what="write_restart")
-        return {"restart": np.frombuffer(data, dtype=np.uint8).copy(), "t": self.t, "timestep": self.h}
+        """LIGGGHTS' restart file (atoms, contact histories, as bytes) and the last step's forces
+        and torques, which velocity Verlet's next half kick needs and a restart file lacks."""
+        data, force, torque = self._call("checkpoint", what="write_restart")
+        return {"restart": np.frombuffer(data, dtype=np.uint8).copy(), "t": self.t, "timestep": self.h,
+                "force": force, "torque": torque}
 
     def restore(self, data):
         self.h = float(data["timestep"])
-        self._start(np.asarray(data["restart"], dtype=np.uint8).tobytes(), float(data["t"]))
+        self._start(np.asarray(data["restart"], dtype=np.uint8).tobytes(), float(data["t"]),
+                    (np.asarray(data["force"], float), np.asarray(data["torque"], float)))
 
     def finalize(self):
         if self.conn is not None:

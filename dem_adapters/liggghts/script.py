@@ -62,8 +62,10 @@ def refuse_unsupported(section):
 
 
 def box(section):
-    """(lo, hi) of the LIGGGHTS box, 3 components: the scene's DEM domain; a 2D scene is one metre
-    thick in z (periodic), so that forces and masses are per metre as in the reference engine."""
+    """(lo, hi) of the LIGGGHTS box, 3 components: the scene's DEM domain, grown to hold every
+    moving wall mesh over the run (LIGGGHTS stops when a mesh leaves its box; the adapter checks
+    the particles against the scene's domain itself); a 2D scene is one metre thick in z
+    (periodic), so that forces and masses are per metre as in the reference engine."""
     dim = section["dim"]
     lo = np.zeros(3)
     hi = np.zeros(3)
@@ -71,7 +73,36 @@ def box(section):
     hi[:dim] = section["domain"]["max"]
     if dim == 2:
         lo[2], hi[2] = -0.5, 0.5
+    end = float(section.get("time_end", 0.0))
+    span = hi - lo
+    for motion in motions(section):
+        k = int(motion[0][4:])
+        corners = _corners(section["walls"][k], section, lo, hi)
+        for t in (motion[2], min(motion[3], end)):
+            moved = corners + wall_offset(motion, t)
+            lo = np.minimum(lo, moved.min(axis=0) - 0.01 * span)
+            hi = np.maximum(hi, moved.max(axis=0) + 0.01 * span)
+    if dim == 2:
+        lo[2], hi[2] = -0.5, 0.5
     return lo, hi
+
+
+def _corners(wall, section, lo, hi):
+    """The four corners (4, 3) of a wall's mesh rectangle (wall_stl) in a box lo..hi."""
+    dim = section["dim"]
+    span = float(np.linalg.norm(hi - lo))
+    c = np.zeros(3)
+    c[:dim] = wall["centre"]
+    a1 = np.zeros(3)
+    a1[:dim] = wall["axis"]
+    a1 /= np.linalg.norm(a1)
+    l1 = min(wall.get("half_length", BIG), 2.0 * span)
+    if dim == 2:
+        a2, l2 = np.array([0.0, 0.0, 1.0]), 0.5 * (hi[2] - lo[2])
+    else:
+        a2 = np.asarray(wall["axis2"], float) / np.linalg.norm(wall["axis2"])
+        l2 = min(wall.get("half_length2", BIG), 2.0 * span)
+    return np.array([c - l1 * a1 - l2 * a2, c + l1 * a1 - l2 * a2, c + l1 * a1 + l2 * a2, c - l1 * a1 + l2 * a2])
 
 
 def data_file(section):
@@ -159,23 +190,22 @@ def _plane_primitive(wall, dim):
 
 def wall_stl(wall, section):
     """ASCII STL of a finite wall: a rectangle of two triangles (3D), or a 2D segment extruded over
-    the box's z thickness; an unbounded wall not along an axis is cut to the box (BIG lengths)."""
+    the box's z thickness; an unbounded wall not along an axis is cut to the domain."""
+    lo = np.zeros(3)
+    hi = np.zeros(3)
     dim = section["dim"]
-    lo, hi = box(section)
-    span = float(np.linalg.norm(hi - lo))
-    c = np.zeros(3)
-    c[:dim] = wall["centre"]
+    lo[:dim], hi[:dim] = section["domain"]["min"], section["domain"]["max"]
+    if dim == 2:
+        lo[2], hi[2] = -0.5, 0.5
+    p = _corners(wall, section, lo, hi)
+    if dim == 3:
+        a2 = np.asarray(wall["axis2"], float)
+    else:
+        a2 = np.array([0.0, 0.0, 1.0])
     a1 = np.zeros(3)
     a1[:dim] = wall["axis"]
-    a1 /= np.linalg.norm(a1)
-    l1 = min(wall.get("half_length", BIG), 2.0 * span)
-    if dim == 2:
-        a2, l2 = np.array([0.0, 0.0, 1.0]), 0.5 * (hi[2] - lo[2])
-    else:
-        a2 = np.asarray(wall["axis2"], float) / np.linalg.norm(wall["axis2"])
-        l2 = min(wall.get("half_length2", BIG), 2.0 * span)
-    p = [c - l1 * a1 - l2 * a2, c + l1 * a1 - l2 * a2, c + l1 * a1 + l2 * a2, c - l1 * a1 + l2 * a2]
     n = np.cross(a1, a2)
+    n /= np.linalg.norm(n)
     out = [f"solid {wall['name']}"]
     for tri in ((p[0], p[1], p[2]), (p[0], p[2], p[3])):
         out.append(f"  facet normal {_f(n[0])} {_f(n[1])} {_f(n[2])}")
@@ -207,8 +237,12 @@ def wall_offset(motion, t):
     return u * max(0.0, min(t, stop) - start)
 
 
+MODEL = "model hooke/stiffness tangential history"
+SETTINGS = "tangential_damping on absolute_damping on"   # a wall takes them after its geometry
+
+
 def model_words():
-    return "model hooke/stiffness tangential history tangential_damping on absolute_damping on"
+    return f"{MODEL} {SETTINGS}"
 
 
 def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
@@ -220,7 +254,7 @@ def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
     nt = tables["kn"].shape[0]
     cmd = []
     if restart_path is None:
-        cmd += ["units si", f"dimension {dim}", "atom_style granular", "atom_modify map array",
+        cmd += ["units si", f"dimension {dim}", "atom_style granular", "atom_modify map array sort 0 0.0",
                 "boundary f f " + ("p" if dim == 2 else "f"), "newton off", "communicate single vel yes",
                 f"read_data {data_path}"]
     else:
@@ -244,9 +278,9 @@ def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
             meshes.append(f"wall{k}")
         else:
             plane, off = _plane_primitive(w, dim)
-            cmd.append(f"fix wallp{k} all wall/gran {model_words()} primitive type {wtype} {plane} {_f(off)}")
+            cmd.append(f"fix wallp{k} all wall/gran {MODEL} primitive type {wtype} {plane} {_f(off)} {SETTINGS}")
     if meshes:
-        cmd.append(f"fix walls all wall/gran {model_words()} mesh n_meshes {len(meshes)} meshes {' '.join(meshes)}")
+        cmd.append(f"fix walls all wall/gran {MODEL} mesh n_meshes {len(meshes)} meshes {' '.join(meshes)} {SETTINGS}")
     cmd.append("fix integrate all nve/sphere")
     g = section.get("gravity")
     if g is not None and np.any(np.asarray(g, float) != 0.0):

@@ -11,6 +11,7 @@ One coupling step is one request: the sub-steps run here, each as the fluid kick
 implicitly, v <- (v + h (F + β u)/m) / (1 + h β/m), the torque T h / I), then one LIGGGHTS step
 (`run 1`) for contacts, walls and gravity; the impulse is h (F + β (u - v)) summed over them.
 """
+import math
 import os
 import sys
 from multiprocessing.connection import Connection
@@ -30,7 +31,7 @@ class Engine:
         self.moving = {}            # mesh fix id -> True while its move/mesh fix is on
 
     # --------------------------------------------------------------- set-up
-    def start(self, section, workdir, dt, t, restart):
+    def start(self, section, workdir, dt, t, restart, forces=None):
         self.section, self.workdir, self.t = section, workdir, float(t)
         self.n = sum(np.asarray(b["x"]).shape[0] for b in section["particles"])
         data, ids, radius, mass, v = script.data_file(section)
@@ -61,6 +62,12 @@ class Engine:
         self.moving = {}
         self._motion_events(self.t)
         self.lmp.command("run 0")
+        if forces is not None:
+            # velocity Verlet's first half kick uses the forces of the step before; `run 0`
+            # recomputed them with the full-step velocity, so put back the checkpointed ones
+            r = self.rows()
+            self.lmp.array("f")[r] = forces[0]
+            self.lmp.array("torque")[r] = forces[1]
         return self.state()
 
     def _motion_events(self, t):
@@ -92,7 +99,7 @@ class Engine:
         r = self.rows()
         L = self.lmp
         return {"x": L.array("x")[r].copy(), "v": L.array("v")[r].copy(), "omega": L.array("omega")[r].copy(),
-                "radius": L.array("radius")[r].copy(), "mass": L.array("rmass")[r].copy(), "t": self.t}
+                "radius": L.array("radius")[r].copy(), "mass": L.array("rmass")[r].copy(), "force": L.array("f")[r].copy(), "t": self.t}
 
     def advance(self, h, n_sub, t, force, torque, beta, u):
         L = self.lmp
@@ -100,30 +107,66 @@ class Engine:
         if h != self.h:
             L.command(f"timestep {float(h)!r}")
             self.h, setup = h, True
-        impulse = np.zeros((self.n, 3))
-        explicit = force + beta[:, None] * u
+        # one set of views and rows for the request: atoms keep their rows while none is lost
+        # (atom sorting is off, one process), which the count check below catches
+        r = self.rows()
+        v, w = L.array("v"), L.array("omega")
+        m = L.array("rmass")[r]
+        relax = (1.0 / (1.0 + h * beta / m))[:, None]
+        kick = h * (force + beta[:, None] * u) / m[:, None]
+        spin = None
+        if torque is not None:
+            rad = L.array("radius")[r]
+            spin = h * torque / (SPHERE_INERTIA * m * rad * rad)[:, None]
+        v_sum = np.zeros((self.n, 3))
         for k in range(n_sub):
-            setup |= self._motion_events(t + k * h)
-            r = self.rows()
-            v, w = L.array("v"), L.array("omega")
-            m = L.array("rmass")[r]
-            b = beta
-            vn = (v[r] + h * explicit / m[:, None]) / (1.0 + h * b / m)[:, None]
+            if self._motion_events(t + k * h):
+                setup = True
+            vn = (v[r] + kick) * relax
             v[r] = vn
-            impulse += h * (force + b[:, None] * (u - vn))
-            if torque is not None:
-                rad = L.array("radius")[r]
-                w[r] += h * torque / (SPHERE_INERTIA * m * rad * rad)[:, None]
+            v_sum += vn
+            if spin is not None:
+                w[r] += spin
             L.command("run 1" if setup else "run 1 pre no post no")
             setup = False
+            if L.nlocal() != self.n:
+                self.rows()                      # raises: particles left the domain
         self.t = t + n_sub * h
+        # what the fluid gave: h Σ_k (F + β (u - v_k)) with v_k the velocity after each kick
+        impulse = (n_sub * h) * (force + beta[:, None] * u) - h * beta[:, None] * v_sum
         return impulse, self.state()
 
+    def run_steps(self, h, n, t):
+        """n steps of h with no fluid: LIGGGHTS runs them natively, in chunks that end where a
+        wall starts or stops moving."""
+        L = self.lmp
+        setup = False
+        if h != self.h:
+            L.command(f"timestep {float(h)!r}")
+            self.h, setup = h, True
+        events = sorted({int(math.ceil((e - t) / h - 1e-9)) for _, _, start, stop in script.motions(self.section)
+                         for e in (start, stop) if t < e < t + n * h})
+        done = 0
+        for stop in events + [n]:
+            if stop <= done:
+                continue
+            setup |= self._motion_events(t + done * h)
+            L.command(f"run {stop - done}" + ("" if setup else " pre no post no"))
+            setup = False
+            done = stop
+            if L.nlocal() != self.n:
+                self.t = t + done * h
+                self.rows()
+        self.t = t + n * h
+        return self.state()
+
     def checkpoint(self):
+        """(restart file bytes, forces (N, 3) and torques (N, 3) by id of the last step)."""
         path = os.path.join(self.workdir, "checkpoint.restart")
         self.lmp.command(f"write_restart {path}")
+        r = self.rows()
         with open(path, "rb") as fh:
-            return fh.read()
+            return fh.read(), self.lmp.array("f")[r].copy(), self.lmp.array("torque")[r].copy()
 
 
 def serve(conn):
@@ -141,6 +184,8 @@ def serve(conn):
                 out = eng.start(*req[1:])
             elif op == "advance":
                 out = eng.advance(*req[1:])
+            elif op == "run_steps":
+                out = eng.run_steps(*req[1:])
             elif op == "state":
                 out = eng.state()
             elif op == "checkpoint":

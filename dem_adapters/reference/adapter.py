@@ -9,6 +9,7 @@
     walls: [{name, centre, axis, half_length, axis2?, half_length2?, friction?, motion?}],
     constraints: [{name, min, max, fix: subset of x y z spin, velocity?}]   (box of centres),
     loads: [{name, min, max, force (total), start, ramp}]                   (shared equally)
+    time_end: the run's end time [s] (engines that must size their box for moving walls)
 
 Fluid coupling arrives keyed by particle id and is applied at every sub-step, the drag
 implicitly (`supports_implicit_drag`).

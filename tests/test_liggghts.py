@@ -1,0 +1,215 @@
+"""LIGGGHTS behind the adapter contract (dem_adapters/liggghts): the same contact physics as the
+reference DEM to round-off on two-body collisions, the same static overlap on a wall in 2D and
+3D, the same terminal velocity under the SPH, a dry collapse inside the reference's own
+trajectory spread, restart files that carry the contact history, and LIGGGHTS' own error
+messages instead of a dead process.  CI installs LIGGGHTS (scripts/setup.sh); without it these
+are skipped with the install hint."""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from coupler.run import make_run
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
+from dem_adapters import registry
+from dem_adapters.base import EngineError
+
+CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
+WHY = registry.get("liggghts").unavailable()
+pytestmark = pytest.mark.skipif(WHY is not None, reason=f"LIGGGHTS not usable: {WHY}")
+
+R, RHO, KN, KS = 0.005, 2500.0, 1e6, 0.8e6
+
+
+def two_spheres(v, beta_n, offset):
+    """Two equal spheres 0.2% of R apart approaching with velocities v (one block each)."""
+    half = 0.5 * math.sqrt((2.002 * R) ** 2 - offset ** 2)       # centres 2.002 R apart
+    x = np.array([[-half, 0.0, 0.0], [half, offset, 0.0]])
+    blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": 0.3, "beta_n": beta_n, "beta_s": 0.0}
+    return {"dim": 3, "domain": {"min": [-0.05] * 3, "max": [0.05] * 3}, "gravity": None,
+            "particles": [dict(blk, x=x[:1], v=np.array(v[0])), dict(blk, x=x[1:], v=np.array(v[1]))]}
+
+
+def history(engine, section, h, steps):
+    """Contact force on particle 0 and both spins after each step, by id."""
+    a = registry.create(engine)
+    a.initialize(section)
+    f, w = [], []
+    try:
+        for _ in range(steps):
+            a.advance(h, 1)
+            s = a.state()
+            order = np.argsort(s.id)
+            f.append(s.force[order][0])
+            w.append(s.omega[order])
+    finally:
+        a.finalize()
+    return np.array(f), np.array(w)
+
+
+@pytest.mark.parametrize("case", ["head-on", "oblique"])
+def test_two_sphere_contact_force_history_equals_the_reference(case):
+    """Head-on with a normal dashpot (β_n = 0.3) and oblique with friction (μ = 0.3: sticking,
+    then sliding; β = 0 there, because LIGGGHTS limits the tangential force by μ|F_n| with the
+    dashpot included and the reference by μ k_n δ — docs/engines.md): the force history on the
+    same Hooke parameters agrees to 1e-6 of its peak at every step (measured 3e-16 and 1e-11)."""
+    v, beta, off = (([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0) if case == "head-on"
+                    else ([[0.2, 0.1, 0], [-0.2, -0.1, 0]], 0.0, 0.4 * R))
+    sec = two_spheres(v, beta, off)
+    fr, wr = history("reference", sec, 1e-6, 300)
+    fl, wl = history("liggghts", sec, 1e-6, 300)
+    touching = np.abs(fr).sum(axis=1) > 0
+    assert touching.sum() > 50 and not touching[-1]          # the whole contact is in the window
+    peak = np.abs(fr).max()
+    assert np.abs(fl - fr).max() <= 1e-6 * peak
+    if case == "oblique":
+        assert np.abs(wr).max() > 1.0                          # friction spun the spheres up
+        assert np.abs(wl - wr).max() <= 1e-6 * np.abs(wr).max()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_particle_rests_on_a_wall_at_the_static_overlap_mg_over_k(dim):
+    """A damped particle dropped on the floor (a finite segment in 2D: a LIGGGHTS mesh; an
+    unbounded plane in 3D: a primitive wall) comes to rest at δ = m g / k_n, with the reference
+    engine's mass (2D: the disc of unit thickness, ρ π r²)."""
+    r, rho, kn = 0.004, 2000.0, 2e4 if dim == 2 else 2e3
+    mass = rho * (math.pi * r * r if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3)
+    x = [[0.0, r * 1.001]] if dim == 2 else [[0.0, 0.0, r * 1.001]]
+    up = dim - 1
+    wall = ({"name": "floor", "centre": np.array([0.0, 0.0]), "axis": np.array([1.0, 0.0]), "half_length": 0.02,
+             "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}} if dim == 2 else
+            {"name": "floor", "centre": np.zeros(3), "axis": np.array([0.0, 1.0, 0.0]), "half_length": math.inf,
+             "axis2": np.array([-1.0, 0.0, 0.0]), "half_length2": math.inf, "friction": 0.5, "motion": {"type": "fixed"}})
+    g = [0.0] * dim
+    g[up] = -9.81
+    sec = {"dim": dim, "domain": {"min": [-0.03] * dim, "max": [0.03] * dim}, "gravity": g,
+           "particles": [{"x": np.array(x), "radius": r, "density": rho, "kn": kn, "ks": 0.8 * kn, "mu": 0.5,
+                          "beta_n": 0.7, "beta_s": 0.0}], "walls": [wall]}
+    want = mass * 9.81 / kn
+    for engine in ("reference", "liggghts"):
+        a = registry.create(engine)
+        a.initialize(sec)
+        try:
+            h = 0.2 * a.critical_dt()
+            a.advance_steps(h, int(0.3 / h))
+            s = a.state()
+        finally:
+            a.finalize()
+        assert s.mass[0] == pytest.approx(mass, rel=1e-12)
+        assert r - s.x[0, up] == pytest.approx(want, rel=1e-6), engine
+
+
+def _case(name, tmp, overrides):
+    scene = load_scene(os.path.join(CASES, name), list(overrides) + ["output.progress=false", "output.snapshots=[]"])
+    run = make_run(scene, str(tmp), quiet=True)
+    return run, run.execute()
+
+
+def _series(path):
+    return np.genfromtxt(os.path.join(path, "dem_series.csv"), delimiter=",", names=True, skip_header=1)
+
+
+def test_dry_collapse_3d_centre_of_mass_follows_the_reference(tmp_path):
+    """dry_collapse_3d (99 spheres, a lifted plate) to 0.2 s on both engines at two DEM steps
+    (2.5e-7 and 2.45e-7 s): the collapse is chaotic, and the reference differs from itself by
+    ~5% of the pile's centre-of-mass travel under that 2% change of step.  Held: LIGGGHTS' mean
+    trajectory within 3% of the reference's centre of mass at every time, and within 1.5x the
+    reference's own spread of its travel (measured: 1.0% and 0.7-1.1x)."""
+    runs = {}
+    for engine in ("reference", "liggghts"):
+        for dt in ("2.5e-7", "2.45e-7"):
+            out = tmp_path / f"{engine}_{dt}"
+            _, sm = _case("dry_collapse_3d.yaml", out, [f"dem.engine={engine}", "time.end=0.2", f"dem.dt={dt}",
+                                                        "output.series_every=0.002", "output.every=0.1"])
+            assert sm["status"] == "completed"
+            s = _series(out)
+            runs[engine, dt] = np.stack([s["com_x_m"], s["com_z_m"]], axis=1)
+    n = min(len(v) for v in runs.values())
+    ref = [runs["reference", d][:n] for d in ("2.5e-7", "2.45e-7")]
+    lig = [runs["liggghts", d][:n] for d in ("2.5e-7", "2.45e-7")]
+    ref_mean, lig_mean = 0.5 * (ref[0] + ref[1]), 0.5 * (lig[0] + lig[1])
+    travel = np.abs(ref_mean - ref_mean[0]).max(axis=0)
+    assert travel[0] > 0.005 and travel[1] > 0.004                   # the pile did collapse
+    assert np.all(np.abs(lig_mean - ref_mean) <= 0.03 * np.abs(ref_mean))
+    own = np.abs(ref[0] - ref[1]).max(axis=0)
+    assert np.all(np.abs(lig_mean - ref_mean).max(axis=0) <= 1.5 * own)
+
+
+def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path):
+    """sedimentation_2d (a disc settling under the SPH fluid) to 0.4 s: the median settling
+    velocity over 0.15-0.4 s on LIGGGHTS within 1% of the same run on the reference DEM
+    (measured 0.042585 vs 0.042562 m/s, 5e-4)."""
+    v = {}
+    for engine in ("reference", "liggghts"):
+        out = tmp_path / engine
+        _, sm = _case("sedimentation_2d.yaml", out, [f"dem.engine={engine}", "time.end=0.4", "output.every=0.1"])
+        assert sm["status"] == "completed"
+        s = _series(out)
+        mass = 1250.0 * math.pi * 0.00125 ** 2
+        late = (s["time_s"] >= 0.15) & (s["time_s"] <= 0.4)
+        v[engine] = np.median(s["momentum_y_Ns"][late]) / mass
+    assert v["reference"] < -0.04
+    assert v["liggghts"] == pytest.approx(v["reference"], rel=0.01)
+
+
+def test_restart_file_carries_the_contact_history():
+    """Checkpoint two spheres in the middle of an oblique, sticking contact, go on, restore and go
+    on again: the same force history to the last bit (the shear spring survives the restart)."""
+    sec = two_spheres([[0.2, 0.1, 0], [-0.2, -0.1, 0]], 0.3, 0.4 * R)
+    a = registry.create("liggghts")
+    a.initialize(sec)
+    try:
+        for _ in range(80):
+            a.advance(1e-6, 1)
+        assert np.abs(a.state().force).max() > 0
+        saved = a.checkpoint()
+        first = []
+        for _ in range(40):
+            a.advance(1e-6, 1)
+            first.append(a.state().force.copy())
+        a.restore(saved)
+        again = []
+        for _ in range(40):
+            a.advance(1e-6, 1)
+            again.append(a.state().force.copy())
+    finally:
+        a.finalize()
+    np.testing.assert_array_equal(np.array(first), np.array(again))
+
+
+def test_a_bad_liggghts_command_comes_back_as_its_own_error_message():
+    """LIGGGHTS exits its process on an input error; the adapter raises EngineError with
+    LIGGGHTS' ERROR line and the command, and this process lives on."""
+    sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
+    sec["liggghts_commands"] = ["fix bogus all no_such_fix_style 1 2 3"]
+    a = registry.create("liggghts")
+    with pytest.raises(EngineError) as err:
+        a.initialize(sec)
+    a.finalize()
+    assert "ERROR" in str(err.value) and "no_such_fix_style" in err.value.diagnosis["command"]
+
+
+def test_a_particle_leaving_the_domain_stops_the_run_and_keeps_the_output(tmp_path):
+    """A DEM-only run on LIGGGHTS whose particle flies out of the domain stops with the particle
+    named (failure.json) and the frames written before it kept."""
+    scene = tmp_path / "throw.yaml"
+    scene.write_text("name: throw\ndim: 2\ndomain: {min: [-0.05, -0.05], max: [0.05, 0.05]}\ntime: {end: 0.1}\n"
+                     "dem: {engine: liggghts, dt: 1.0e-5}\noutput: {every: 0.01, progress: false}\n"
+                     "dem_particles:\n  - {name: ball, arrangement: list, positions: [[0.0, 0.0]], radius: 0.002,\n"
+                     "     density: 2000.0, youngs_modulus: 1.0e7, poisson: 0.3, friction: 0.3, velocity: [0.0, 2.0]}\n")
+    run = make_run(load_scene(str(scene), []), str(tmp_path / "out"), quiet=True)
+    with pytest.raises(EngineError, match="left the DEM domain"):
+        run.execute()
+    diag = json.loads((tmp_path / "out" / "failure.json").read_text())
+    assert diag["particles"] == [0] and diag["engine"] == "liggghts"
+    assert os.path.exists(tmp_path / "out" / "frames" / "frame_00000.h5")
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "unstable"
+
+
+def test_a_bonded_scene_on_liggghts_fails_before_step_one_naming_the_engines_with_bonds(tmp_path):
+    scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=liggghts"])
+    with pytest.raises(SceneError, match=r"engine 'liggghts' lacks supports_bonds \(available in: reference\)"):
+        make_run(scene, str(tmp_path))
