@@ -18,6 +18,23 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need_apt[@]}"
 fi
 
+# DEM engines from Debian: LIGGGHTS 3.8 (libliggghts.so.3, driven through ctypes). As root the
+# setup installs it; without root it says what to run, and sphdem runs on the reference engine
+# (the LIGGGHTS tests are then skipped with the same hint).
+engine_pkgs=()
+for p in liggghts libliggghts-dev; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || engine_pkgs+=("$p")
+done
+if [ ${#engine_pkgs[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    echo "setup: installing DEM engine packages: ${engine_pkgs[*]}"
+    apt-get update -q
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${engine_pkgs[@]}"
+  else
+    echo "setup: LIGGGHTS not installed and not root: run 'sudo apt-get install ${engine_pkgs[*]}' to use dem.engine: liggghts" >&2
+  fi
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
   echo "setup: creating $VENV from $SYS_PY"
   "$SYS_PY" -m venv --system-site-packages "$VENV"
