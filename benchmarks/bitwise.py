@@ -24,6 +24,14 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BASELINE = "d638db0"      # the last commit before the run was rebuilt from parts
 
+# cases whose trajectories a later, deliberate physics change altered: reported, not failed (the
+# other cases must still be identical); each names the change
+CHANGED_ON_PURPOSE = {
+    "dry_collapse_2d": "reference DEM start state: no shear dashpot on a contact with no spring yet, and touching "
+                       "pairs in the critical-step bound (the case's dt changed with it)",
+    "dry_collapse_3d": "as dry_collapse_2d",
+}
+
 # t after 300 steps at BASELINE (fluid and coupled: adaptive SPH steps; DEM-only: 300 x dem dt)
 STEP_300 = {
     "cantilever_2d": 0.002288480804731561, "cantilever_3d": 0.0014059918686803595,
@@ -119,9 +127,11 @@ def main(argv=None):
                    for k in ("t", "step") if ta.get(k) != tb.get(k)]
             ok = not d1 and not d2 and not d3
             d2 += d3
-            failed += not ok
-            row = (f"| {case} | {STEP_300[case]:.6g} s | {n1} | {n2} | "
-                   f"{'identical' if ok else '**differs**: ' + '; '.join((d1 + d2)[:4])} |")
+            expected = case in CHANGED_ON_PURPOSE and args.against == BASELINE
+            failed += not ok and not expected
+            verdict = ("identical" if ok else f"differs, on purpose ({CHANGED_ON_PURPOSE[case]})" if expected
+                       else "**differs**: " + "; ".join((d1 + d2)[:4]))
+            row = f"| {case} | {STEP_300[case]:.6g} s | {n1} | {n2} | {verdict} |"
             print(row, flush=True)
             rows.append(row)
     finally:
@@ -131,7 +141,7 @@ def main(argv=None):
         fh.write(f"# Every case after 300 steps, this tree against {args.against} (benchmarks/bitwise.py)\n\n"
                  "| case | t | frame arrays | checkpoint arrays | result |\n|---|---|---|---|---|\n"
                  + "\n".join(rows) + "\n")
-    print(f"{len(cases) - failed} of {len(cases)} cases identical to {args.against}")
+    print(f"{len(cases) - failed} of {len(cases)} cases identical to {args.against} or changed on purpose")
     return 1 if failed else 0
 
 

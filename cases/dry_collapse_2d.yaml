@@ -11,7 +11,7 @@ domain: {min: [-0.01, -0.01], max: [0.27, 0.2]}
 time: {end: 0.5}
 dem:
   dt: auto
-  dt_factor: 0.9              # the paper used 1e-6 s; our guaranteed-stable bound for these contacts is 4.2e-7 s
+  dt_factor: 0.9              # the paper used 1e-6 s; our guaranteed-stable bound for these contacts is 3.8e-7 s
 dem_particles:
   - name: cylinders
     arrangement: hex

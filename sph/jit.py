@@ -10,6 +10,12 @@ Every compiled function in sphdem is decorated here:
   specialised on another function object).
 - `serial`: a compiled helper without threading (counting sort, small reductions); cached.
 
+The on-disk cache lives in $XDG_CACHE_HOME/sphdem/numba/<key> (~/.cache/...), where <key> hashes
+every source file of sph, dem_adapters and coupler: numba re-validates a cached function against
+its own file only, so a change to a physics term inlined into a driver in another file would
+otherwise leave the driver compiled with the old term.  Any source change (an upgrade, an edit)
+therefore compiles afresh; the three newest keys are kept.  NUMBA_CACHE_DIR overrides this.
+
 Environment switches:
 - ``SPHDEM_NO_CACHE=1``  compile afresh (no on-disk cache), e.g. to measure cold start;
 - ``SPHDEM_SERIAL=1``    compile drivers without ``parallel=True`` (debugging, profiling).
@@ -20,6 +26,52 @@ import numba
 
 CACHE = os.environ.get("SPHDEM_NO_CACHE", "0") != "1"
 PARALLEL = os.environ.get("SPHDEM_SERIAL", "0") != "1"
+KEEP_CACHES = 3
+
+
+def user_cache_root():
+    """$XDG_CACHE_HOME/sphdem (default ~/.cache/sphdem)."""
+    return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+                        "sphdem")
+
+
+def source_key(top=None):
+    """16 hex digits of a hash over every .py file of the packages numba compiles from (under
+    `top`, default this checkout)."""
+    import glob
+    import hashlib
+    top = top or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    digest = hashlib.sha256()
+    for pkg in ("sph", "dem_adapters", "coupler"):
+        for path in sorted(glob.glob(os.path.join(top, pkg, "**", "*.py"), recursive=True)):
+            digest.update(os.path.relpath(path, top).encode())
+            with open(path, "rb") as fh:
+                digest.update(fh.read())
+    return digest.hexdigest()[:16]
+
+
+def _use_keyed_cache():
+    """Point numba's cache at user_cache_root()/numba/<source_key()> (before anything compiles);
+    prune all but the KEEP_CACHES newest keys.  Left alone without a writable cache directory."""
+    import shutil
+    base = os.path.join(user_cache_root(), "numba")
+    here = os.path.join(base, source_key())
+    try:
+        os.makedirs(here, exist_ok=True)
+        os.utime(here)
+    except OSError:
+        return
+    numba.config.CACHE_DIR = here
+    try:
+        old = sorted((os.path.join(base, d) for d in os.listdir(base)), key=os.path.getmtime, reverse=True)
+        for d in old[KEEP_CACHES:]:
+            shutil.rmtree(d, ignore_errors=True)
+    except OSError:
+        pass
+
+
+if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
+    _use_keyed_cache()
 
 # Threading layer: OpenMP first.  numba prefers TBB when a libtbb is installed, and the one
 # Debian's LIGGGHTS/YADE packages pull in (libtbb12 2021.8) made every parallel call slower and
@@ -112,8 +164,7 @@ def specialise(fn, **terms):
         digest.update(line.encode())
     tag = digest.hexdigest()[:16]
     mod_name = f"sphdem_{py.__name__}_{tag}"
-    root = os.environ.get("SPHDEM_DRIVER_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "sphdem", "drivers")
+    root = os.environ.get("SPHDEM_DRIVER_CACHE") or os.path.join(user_cache_root(), "drivers")
     path = os.path.join(root, mod_name + ".py")
     try:
         os.makedirs(root, exist_ok=True)

@@ -1,6 +1,7 @@
 """Reference DEM, linear contact: closed forms of the spring–dashpot impact, energy conservation
 without dissipation, rolling and slipping on an incline (PAPER.md §3)."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -157,3 +158,40 @@ def test_rolling_and_slipping_on_an_incline(dim, roll, mu_factor, tan_theta_over
     else:
         expected = math.sin(theta) - mu * math.cos(theta)
     assert a == pytest.approx(expected, rel=0.01)
+
+
+@pytest.mark.parametrize("beta_s", [0.0, 0.2])
+def test_a_wall_that_starts_sliding_under_a_touching_particle_gives_no_impulse_without_normal_force(beta_s):
+    """Coulomb at the first step: a sphere touching (zero overlap) a plate that starts moving at
+    1 m/s at t = 0 feels no tangential force, whatever its shear dashpot.  The start-state force
+    evaluation (dt = 0) used to count such a contact as sticking and applied c_s v_t (449 N for
+    dry_collapse_3d's spheres) in the first half kick: a start velocity of 0.04 m/s ∝ dt."""
+    from dem_adapters import registry
+    r, rho, kn = 0.005, 2700.0, 1.08e9
+    sec = {"dim": 3, "domain": {"min": [-0.1] * 3, "max": [0.1] * 3}, "gravity": [0.0, 0.0, 0.0],
+           "particles": [{"x": np.array([[0.055, 0.015, 0.04]]), "radius": r, "density": rho, "kn": kn,
+                          "ks": 0.8 * kn, "mu": 0.45, "beta_n": 0.2, "beta_s": beta_s}],
+           "walls": [{"name": "plate", "centre": np.array([0.06, 0.015, 0.04]), "axis": np.array([0.0, 0.0, 1.0]),
+                      "half_length": 0.04, "axis2": np.array([0.0, 1.0, 0.0]), "half_length2": 0.015,
+                      "friction": 0.45, "motion": {"type": "linear", "velocity": [0.0, 0.0, 1.0], "start": 0.0,
+                                                   "stop": math.inf}}]}
+    a = registry.create("reference")
+    a.initialize(sec)
+    a.advance(2.5e-7, 1)
+    assert np.abs(a.state().v).max() < 1e-9
+
+
+def test_a_close_packed_start_is_bounded_with_its_touching_neighbours():
+    """dry_collapse_3d's hex pile starts with every neighbour touching to round-off: the critical
+    step at the start must already count those contacts, or dt_factor 0.9 of it exceeds the
+    critical step once gravity has settled the pile (it did, a few hundred steps in: 3.35e-7 s
+    at the start against 2.90e-7 s settled)."""
+    from coupler.scene.dem import build_dem_section
+    from coupler.scene.load import load_scene
+    from dem_adapters import registry
+    cases = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
+    a = registry.create("reference")
+    a.initialize(build_dem_section(load_scene(os.path.join(cases, "dry_collapse_3d.yaml"), [])))
+    start = a.critical_dt()
+    a.advance_steps(0.5 * start, 400)
+    assert a.critical_dt() >= start * (1.0 - 1e-9)

@@ -1,10 +1,12 @@
 """Kernels against closed forms: normalisation, gradient, support, 2D and 3D."""
+import os
 import math
 
 import numpy as np
 import pytest
 
 from sph.kernels import KERNELS, Kernel
+from tests.conftest import ROOT
 
 # numpy >= 2 calls it trapezoid; the project supports numpy >= 1.24 (Debian's, beside YADE)
 trapezoid = getattr(np, "trapezoid", None) or np.trapz
@@ -58,3 +60,22 @@ def test_wendland_lattice_sum_converges_with_h(dim):
     assert errs == sorted(errs, reverse=True)
     assert 0.008 < errs[0] < 0.011
     assert errs[-1] < 5e-4
+
+
+def test_the_compile_cache_is_keyed_by_every_source_file(tmp_path):
+    """numba checks a cached driver against its own file only; sph.jit keys the whole cache by a
+    hash of all sources, so editing a term in another file (dem_adapters/reference/terms.py,
+    inlined into loops.py's drivers) selects a fresh cache instead of the stale driver."""
+    import shutil
+
+    import numba
+
+    from sph import jit
+    assert numba.config.CACHE_DIR.endswith(jit.source_key()) or not jit.CACHE
+    for pkg in ("sph", "dem_adapters", "coupler"):
+        shutil.copytree(os.path.join(ROOT, pkg), tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    before = jit.source_key(str(tmp_path))
+    assert before == jit.source_key(ROOT)
+    terms = tmp_path / "dem_adapters" / "reference" / "terms.py"
+    terms.write_text(terms.read_text() + "\n# an edit\n")
+    assert jit.source_key(str(tmp_path)) != before

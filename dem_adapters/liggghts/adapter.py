@@ -131,9 +131,9 @@ class LiggghtsAdapter(DEMAdapter):
         script.refuse_unsupported(section)
         self.section = section
         self.dim = int(section["dim"])
-        _, self.ids, self.radius, self.mass, _ = script.data_file(section)
+        self.ids = np.arange(sum(np.asarray(b["x"]).shape[0] for b in section["particles"]))
         self.kind = np.full(self.ids.size, FREE, dtype=np.int8)
-        self.h = self._default_step()
+        self.h = 0.5 * self.critical_dt()      # until the first advance() says the step
         self._spawn()
         self._start(None)
 
@@ -148,9 +148,6 @@ class LiggghtsAdapter(DEMAdapter):
         """Run one LIGGGHTS input command in the engine (EngineError with LIGGGHTS' message)."""
         self._call("command", cmd, what=cmd)
         self._set_state(self._call("state"))
-
-    def _default_step(self):
-        return 0.5 * self.critical_dt()
 
     def _set_state(self, st):
         d = self.dim

@@ -24,6 +24,8 @@ from sph.cell_list import cell_coords, neighbour_row, slab_groups
 from sph.pair_loops import position        # row i of an (N, dim) array as 3 components
 from sph.jit import cached_driver, kernel, serial
 
+TOUCH_TOLERANCE = 1e-6     # stiffness_bound: relative gap below which an unbonded pair counts as a contact
+
 
 @kernel
 def pair_arms(ri, rj, ov, n0, n1, n2):
@@ -502,7 +504,7 @@ def stiffness_bound(x, mass, inertia, radius, pid, kind, kn, ks, kn_material, ks
                     bond_partner, bond_kn, bond_ks, bond_area, min_contacts, dim, omega2):
     """omega2[i] = Gershgorin bound on the squared angular frequencies of particle i's springs:
     Σ 2 (k_n + k_s)/m + Σ 2 k_s R²/I over its contacts and bonds [1/s²]; the stable leapfrog
-    step is 2/√max(omega2).  Each touching listed pair counts at the particle's own stiffness of
+    step is 2/√max(omega2).  Each touching listed pair (unbonded: within TOUCH_TOLERANCE) counts at the particle's own stiffness of
     that pair's kind (kn_material for two unbonded structure particles, as
     neighbours.slot_parameters, else kn), each wall contact (n_contacts less the touching pairs,
     at the last evaluation) at kn_material, and at least min_contacts contacts at kn.  k_i per
@@ -520,9 +522,14 @@ def stiffness_bound(x, mass, inertia, radius, pid, kind, kn, ks, kn_material, ks
             dd = 0.0
             for d in range(dim):
                 dd += (x[j, d] - x[i, d]) ** 2
-            if dd >= rsum * rsum:
+            bonded = bonded_to(bond_partner, i, pid[j])
+            # an unbonded pair that touches to round-off (a close-packed start) counts: it takes
+            # load as soon as gravity settles the pile, and a bound that left it out let dt_factor
+            # 0.9 of the start's step exceed the critical step a few hundred steps later
+            reach = rsum if bonded else rsum * (1.0 + TOUCH_TOLERANCE)
+            if dd >= reach * reach:
                 continue
-            if kind[i] == STRUCTURE and kind[j] == STRUCTURE and not bonded_to(bond_partner, i, pid[j]):
+            if kind[i] == STRUCTURE and kind[j] == STRUCTURE and not bonded:
                 kt[i] += kn_material[i] + ks_material[i]
                 kr[i] += ks_material[i]
                 kt[j] += kn_material[j] + ks_material[j]

@@ -99,7 +99,13 @@ def linear_contact(overlap, vn, t0, t1, t2, fs0, fs1, fs2, kn, ks, cn, cs, mu, d
         fs1 *= s
         fs2 *= s
         return fn, fs0, fs1, fs2, fs0, fs1, fs2
-    # shear dashpot only while sticking (a sliding contact dissipates by friction)
+    # shear dashpot only while sticking (a sliding contact dissipates by friction).  With dt = 0
+    # (the start-state evaluation, ReferenceDEM._prepare) the spring has had no increment, so a
+    # contact that slides from the first step on would count as sticking: its dashpot (c_s v_t,
+    # hundreds of N against a wall that starts moving) would act without any normal force.
+    # Whether it sticks is decided by the first step, so the start carries the spring only.
+    if dt == 0.0:
+        return fn, fs0, fs1, fs2, fs0, fs1, fs2
     return fn, fs0, fs1, fs2, fs0 - cs * t0, fs1 - cs * t1, fs2 - cs * t2
 
 
