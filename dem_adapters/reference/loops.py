@@ -504,13 +504,13 @@ def stiffness_bound(x, mass, inertia, radius, pid, kind, kn, ks, kn_material, ks
                     bond_partner, bond_kn, bond_ks, bond_area, min_contacts, dim, omega2):
     """omega2[i] = Gershgorin bound on the squared angular frequencies of particle i's springs:
     Σ 2 (k_n + k_s)/m + Σ 2 k_s R²/I over its contacts and bonds [1/s²]; the stable leapfrog
-    step is 2/√max(omega2).  Each touching listed pair (unbonded: within TOUCH_TOLERANCE) counts at the particle's own stiffness of
-    that pair's kind (kn_material for two unbonded structure particles, as
-    neighbours.slot_parameters, else kn), each wall contact (n_contacts less the touching pairs,
-    at the last evaluation) at kn_material, and at least min_contacts contacts at kn.  k_i per
-    contact is twice the Gershgorin row sum of a pair of equal particles (series(k, k) = k/2),
-    a margin the old form had too.  Serial: it adds to both ends of each pair, and runs only at
-    checks."""
+    step is 2/√max(omega2).  Each touching listed pair (unbonded ones within TOUCH_TOLERANCE of
+    touching) counts at the particle's own stiffness of that pair's kind (kn_material for two
+    unbonded structure particles, as neighbours.slot_parameters, else kn), each wall contact
+    (n_contacts less the touching pairs, at the last evaluation) at kn_material, and at least
+    min_contacts contacts at kn.  k_i per contact is twice the Gershgorin row sum of a pair of
+    equal particles (series(k, k) = k/2), a margin the old form had too.  Serial: it adds to
+    both ends of each pair, and runs only at checks."""
     n, nb = bond_partner.shape
     kt = np.zeros(n)
     kr = np.zeros(n)
