@@ -9,6 +9,11 @@ have one component in 2D (about z) and three in 3D.
 Time levels (leapfrog, as PFC): `state()` gives positions at t^n and velocities at t^{n-1/2}
 (the last half step), which is what the coupler reads before it computes fluid forces for the
 step t^n -> t^{n+1}.
+
+Prescribed walls (a lifted gate, a moving plate) are part of what `initialize` builds, motion
+included, and every engine moves them to each sub-step's time inside `advance`: a wall placed
+by the coupler once per coupling step would be at the wrong place on every sub-step but the last.
+So the contract has no `move_walls(t)` (DESIGN.md lists one; nothing could call it correctly).
 """
 import abc
 from dataclasses import dataclass, field
@@ -110,7 +115,8 @@ class DEMAdapter(abc.ABC):
 
     @abc.abstractmethod
     def initialize(self, scene_dem, comm=None):
-        """Build particles, walls and bonds from the scene's `dem` section."""
+        """Build particles, walls (with their prescribed motion) and bonds from the scene's `dem`
+        section."""
 
     @abc.abstractmethod
     def critical_dt(self):
@@ -137,10 +143,6 @@ class DEMAdapter(abc.ABC):
         for _ in range(n):
             self.advance(h, 1)
             self.steps_done += 1
-
-    @abc.abstractmethod
-    def move_walls(self, t):
-        """Place prescribed walls at time t [s]."""
 
     @abc.abstractmethod
     def checkpoint(self):

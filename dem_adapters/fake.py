@@ -102,9 +102,6 @@ class FakeDEM(DEMAdapter):
         self.calls.append(("advance", dt, n_sub))
         return self.ids.copy(), impulse
 
-    def move_walls(self, t):
-        self.calls.append(("move_walls", t))
-
     def checkpoint(self):
         return {"x": self.x.copy(), "v": self.v.copy(), "t": self.t}
 

@@ -102,7 +102,9 @@ def report():
         if why is None:
             caps = entry.capabilities
             can = [k.replace("supports_", "") for k, v in vars(caps).items() if v]
-            lines.append(f"  {name:10s} usable    {entry.summary}; supports: {', '.join(can)}")
+            cannot = [k.replace("supports_", "") for k, v in vars(caps).items() if not v]
+            lines.append(f"  {name:10s} usable    {entry.summary}; supports: {', '.join(can)}"
+                         + (f"; not: {', '.join(cannot)}" if cannot else ""))
         else:
             lines.append(f"  {name:10s} missing   {entry.summary}; {why}")
     return lines

@@ -52,6 +52,25 @@ def test_check_lists_the_engines(capsys):
     assert main(["check", "--engines"]) == 0
     out = capsys.readouterr().out
     assert "reference" in out and "usable" in out and "bonds" in out
+    ref = next(line for line in out.splitlines() if line.split()[:1] == ["reference"])
+    assert "not: mpi" in ref                  # what an engine lacks is listed too (supports_mpi)
+
+
+@pytest.mark.parametrize("scene_file, says", [("dam_break_2d.yaml", "the SPH solver has no domain decomposition"),
+                                              ("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
+                                              ("sedimentation_2d.yaml", "engines with it: none yet")])
+def test_a_run_started_on_several_mpi_ranks_stops_before_building_anything(scene_file, says, tmp_path, monkeypatch,
+                                                                           capsys):
+    """mpiexec -n 2 sphdem run would run the whole scene twice into one folder: it is refused,
+    naming the ranks, what cannot decompose and the engine's supports_mpi; one rank runs."""
+    from coupler.run import launched_ranks
+    assert launched_ranks({"OMPI_COMM_WORLD_SIZE": "1"}) == (1, None)
+    assert launched_ranks({"PMI_SIZE": "4"}) == (4, "PMI_SIZE")
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "2")
+    assert main(["run", case(scene_file), "--out", str(tmp_path / "out"), "--set", "output.progress=false"]) == 2
+    err = capsys.readouterr().err
+    assert "started on 2 MPI ranks (OMPI_COMM_WORLD_SIZE=2)" in err and says in err
+    assert not (tmp_path / "out" / "frames").exists()         # nothing was built or written
 
 
 def _settling_speed(engine, tmp_path):

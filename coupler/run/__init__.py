@@ -7,11 +7,52 @@ owns its state, checkpoint, outputs, checks and timers; the stepper (steppers.py
 clock advances.
 """
 import copy
+import os
 import time
 
 import numpy as np
 
 DEM_CHECK_EVERY = 20        # SPH steps between DEM stability checks (overlaps) in a coupled run
+# what mpiexec sets on every rank it starts: OpenMPI, then MPICH/Hydra and Intel MPI, MVAPICH
+MPI_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MV2_COMM_WORLD_SIZE")
+
+
+def launched_ranks(environ=None):
+    """(ranks, variable) this process was started on by mpiexec, read from the launcher's
+    environment (no MPI import); (1, None) outside mpiexec."""
+    environ = os.environ if environ is None else environ
+    for var in MPI_SIZE_VARIABLES:
+        try:
+            n = int(environ.get(var, "1"))
+        except ValueError:
+            continue
+        if n > 1:
+            return n, var
+    return 1, None
+
+
+def refuse_distributed(scene, environ=None):
+    """A run started on several MPI ranks stops before anything is built: each rank would run the
+    whole scene into the same folder.  Nothing here decomposes yet: the SPH solver has no domain
+    decomposition, and the message names the DEM engine's `supports_mpi` capability (read from
+    the engine registry) and the engines that have it."""
+    from coupler.scene.load import scene_kind
+    from coupler.scene.schema import SceneError
+    from dem_adapters import registry
+    ranks, var = launched_ranks(environ)
+    if ranks == 1:
+        return
+    parts = []
+    if scene_kind(scene) != "dem":
+        parts.append("the SPH solver has no domain decomposition")
+    if scene_kind(scene) != "fluid":
+        engine = scene["dem"]["engine"]
+        can = sorted(n for n, caps in registry.capabilities().items() if caps.supports_mpi)
+        parts.append(f"dem.engine '{engine}' has supports_mpi: {str(registry.get(engine).capabilities.supports_mpi).lower()}"
+                     f" (engines with it: {', '.join(can) or 'none yet'})")
+    raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}), but sphdem runs a scene in one "
+                     f"process: {'; '.join(parts)}. Run it without mpiexec (use --threads for the cores of one "
+                     "machine); distributed runs are planned (docs/architecture.md, 'MPI').")
 
 
 def with_dem_walls(scene):
@@ -51,6 +92,7 @@ def make_run(scene, out_dir, quiet=False):
     from coupler.run.loop import RunLoop
     from coupler.run.steppers import DEMStepper, SPHStepper
     from coupler.scene.load import build_fluid_problem, scene_kind
+    refuse_distributed(scene)
     kind = scene_kind(scene)
     tic = time.perf_counter()
     if kind == "fluid":

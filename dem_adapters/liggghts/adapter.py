@@ -218,10 +218,6 @@ class LiggghtsAdapter(DEMAdapter):
         self.h = h
         self.steps_done = n
 
-    def move_walls(self, t):
-        """Walls move as the scene prescribes inside the engine (fix move/mesh switched on and off
-        at their start and stop times), so there is nothing to place here."""
-
     def checkpoint(self):
         """LIGGGHTS' restart file (atoms, contact histories, as bytes) and the last step's forces
         and torques, which velocity Verlet's next half kick needs and a restart file lacks."""

@@ -163,9 +163,6 @@ class ReferenceAdapter(DEMAdapter):
                 numba.set_num_threads(threads)
         return p.id.copy(), p.impulse.copy()
 
-    def move_walls(self, t):
-        self.dem.walls.place(t)
-
     def checkpoint(self):
         data = {k: v.copy() for k, v in self.dem.p.arrays().items()}
         data.update({"t": self.dem.t, "step_count": self.dem.step_count,
