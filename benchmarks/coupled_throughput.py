@@ -10,12 +10,15 @@ driver vs the SPH solver alone, and the coupling share of the two-phase dam brea
    particle-step (particles = fluid + boundary + DEM, as the driver's summary counts them), the
    coupling share (the coupling stages incl. the DEM sub-steps, run.coupling.timers, over the
    wall time of the timed steps), the SPH share and the largest stages.
-2. The fluid-only dam break (cases/dam_break_2d.yaml): the driver (coupler.cli.make_run -> Run)
-   and a bare FluidSolver built from the same scene, in one process, timed in interleaved blocks
-   (driver block, bare block, ...).  The driver's block runs Run.execute's loop body (next_dt,
-   step, particle count, check, the output-due tests; output intervals set beyond the run, so
-   nothing is written); the bare block runs `dt = next_dt(); step(dt)`.  Reported: the median
-   of the per-pair ratios driver / bare (target: < 1.05).
+2. The fluid-only dam break (cases/dam_break_2d.yaml): the run loop of `sphdem run`
+   (coupler.cli.make_run, its body RunLoop.step_once: next_dt, step, the fluid part's check and
+   exclusions, the output-due tests; output intervals set beyond the run, so nothing is written)
+   against the solver alone (`dt = next_dt(); step(dt)`, whose last kick carries the stability
+   check) and against the solver with a plain last kick (no check at all), in blocks interleaved
+   on one solver in one process (separate solver instances differ by a few % in memory layout,
+   more than the loop's cost being measured).  Reported: the median of the per-block ratios loop /
+   solver (target: < 1.03, issue 12) and loop / unchecked solver (what the check and the loop
+   cost together).
 3. The two-phase dam break's coupling share (target: < 25 % of the step) is row
    two_phase_dam_break_2d of table 1.
 `--compare-root DIR [--after-root DIR2]` instead times the two-phase dam break with the code tree
@@ -142,53 +145,71 @@ def child_case(args):
 
 
 def child_fluid(args):
-    """Fluid-only dam break, driver vs bare solver, interleaved (module docstring, 2)."""
+    """Fluid-only dam break: the run loop vs the solver alone, and the solver without its check
+    (module docstring, 2), interleaved on one solver."""
     sys.path.insert(0, args.root)
     load0 = _load()
     _threads(args.threads)
+    import numba
     from coupler.cli import make_run
-    from coupler.scene.load import build_fluid_problem, load_scene
-    from sph.solver import FluidSolver
+    from coupler.scene.load import load_scene
     path = os.path.join(ROOT, "cases", "dam_break_2d.yaml")
     overrides = [f"{k}={v}" for k, v in NEVER.items()] + ["output.front_every=1e9"]
     scene = load_scene(path, overrides)
+
+    @numba.njit(parallel=True, nogil=True)
+    def plain_kick(v, acc, half_dt):
+        for i in numba.prange(v.shape[0]):
+            for d in range(v.shape[1]):
+                v[i, d] += half_dt * acc[i, d]
+
     with tempfile.TemporaryDirectory(prefix="sphdem-bench-") as out:
         run = make_run(scene, out, quiet=True)
         assert [p.name for p in run.parts] == ["fluid"], "a fluid-only scene must run without coupling"
         run.prepare_dirs()
-        cfg, x, rho, v, walls = build_fluid_problem(scene)
-        bare = FluidSolver(cfg, x, rho, v, walls)
         s = run.solver
+        checked = s._kick_and_check
 
-        def driver_block(k):
+        def loop_block(k):
             # the run loop's own body (coupler/run/loop.py RunLoop.step_once), output beyond the run
             for _ in range(k):
                 run.step_once()
 
         def bare_block(k):
             for _ in range(k):
-                dt, _, _ = bare.next_dt()
-                bare.step(dt)
+                dt, _, _ = s.next_dt()
+                s.step(dt)
+
+        def unchecked_block(k):
+            # the step with its last kick alone (the check fused into it left out)
+            s._kick_and_check = lambda half_dt: plain_kick(s.fluid.v, s.fluid.acc, half_dt)
+            try:
+                bare_block(k)
+            finally:
+                s._kick_and_check = checked
 
         run.next_frame = run.next_ckpt = run.part("fluid").next_front = 1e9
-        driver_block(args.warmup)
-        bare_block(args.warmup)
-        t_d, t_b = [], []
+        blocks = {"loop": loop_block, "bare": bare_block, "unchecked": unchecked_block}
+        for fn in blocks.values():
+            fn(args.warmup)
+        times = {k: [] for k in blocks}
+        names = list(blocks)
         for j in range(args.fluid_blocks):
-            order = (driver_block, bare_block) if j % 2 == 0 else (bare_block, driver_block)
-            for fn in order:
+            for name in names[j % 3:] + names[:j % 3]:      # rotate the order: no block always first
                 t0 = time.perf_counter()
-                fn(args.block)
-                (t_d if fn is driver_block else t_b).append((time.perf_counter() - t0) / args.block)
-        ratios = [a / b for a, b in zip(t_d, t_b)]
+                blocks[name](args.block)
+                times[name].append((time.perf_counter() - t0) / args.block)
+        ratio = [a / b for a, b in zip(times["loop"], times["bare"])]
+        ratio_unchecked = [a / b for a, b in zip(times["loop"], times["unchecked"])]
         n = s.fluid.n + s.walls.n
         print(json.dumps({
             "case": "dam_break_2d", "threads": args.threads, "particles": n, "fluid": s.fluid.n, "boundary": s.walls.n,
-            "block": args.block, "blocks": args.fluid_blocks, "driver_s_per_step": t_d, "bare_s_per_step": t_b,
-            "ratio_median": statistics.median(ratios), "ratios": ratios,
-            "driver_ns_per_particle_step": 1e9 * statistics.median(t_d) / n,
-            "bare_ns_per_particle_step": 1e9 * statistics.median(t_b) / n,
-            "same_trajectory": bool(s.step_count == bare.step_count and abs(s.t - bare.t) <= 1e-12 * max(s.t, 1.0)),
+            "block": args.block, "blocks": args.fluid_blocks, "driver_s_per_step": times["loop"],
+            "bare_s_per_step": times["bare"], "unchecked_s_per_step": times["unchecked"],
+            "ratio_median": statistics.median(ratio), "ratios": ratio,
+            "ratio_unchecked_median": statistics.median(ratio_unchecked),
+            "driver_ns_per_particle_step": 1e9 * statistics.median(times["loop"]) / n,
+            "bare_ns_per_particle_step": 1e9 * statistics.median(times["bare"]) / n,
             "load_before": load0, "load_after": _load()}))
 
 
@@ -223,12 +244,14 @@ def case_table(rows):
 
 
 def fluid_lines(f):
-    return [f"Fluid-only dam break ({f['particles']} particles, {f['threads']} thread(s)) through the driver "
-            f"(make_run -> Run, its loop body) vs FluidSolver.step alone, {f['blocks']} interleaved pairs of "
-            f"{f['block']}-step blocks: median ratio driver / bare = **{f['ratio_median']:.3f}** (target < 1.05; "
-            f"per pair {min(f['ratios']):.3f} .. {max(f['ratios']):.3f}); {f['driver_ns_per_particle_step']:.0f} vs "
-            f"{f['bare_ns_per_particle_step']:.0f} ns/particle-step; load {f['load_before'][0]:.1f} -> "
-            f"{f['load_after'][0]:.1f}."]
+    unchecked = (f"; loop / solver without its check {f['ratio_unchecked_median']:.3f}"
+                 if "ratio_unchecked_median" in f else "")
+    return [f"Fluid-only dam break ({f['particles']} particles, {f['threads']} thread(s)) through the run loop "
+            f"(make_run, RunLoop.step_once) vs FluidSolver.step alone, {f['blocks']} interleaved triples of "
+            f"{f['block']}-step blocks on one solver: median ratio loop / solver = **{f['ratio_median']:.3f}** "
+            f"(target < 1.03; per block {min(f['ratios']):.3f} .. {max(f['ratios']):.3f}){unchecked}; "
+            f"{f['driver_ns_per_particle_step']:.0f} vs {f['bare_ns_per_particle_step']:.0f} ns/particle-step; "
+            f"load {f['load_before'][0]:.1f} -> {f['load_after'][0]:.1f}."]
 
 
 def compare(args):

@@ -25,18 +25,10 @@ from sph.jit import cached_driver
 
 
 @cached_driver
-def kick(v, acc, half_dt):
-    """v += half_dt · acc."""
-    n, dim = v.shape
-    for i in numba.prange(n):
-        for d in range(dim):
-            v[i, d] += half_dt * acc[i, d]
-
-
-@cached_driver
 def kick_drift(x, v, acc, half_dt, dt, lo, period):
     """v += half_dt · acc, then x += dt · v wrapped on periodic axes (the first two lines of
-    the step in one pass over the particles)."""
+    the step in one pass over the particles; the last kick is fused with the stability check,
+    sph/stability.py kick_and_check)."""
     n, dim = x.shape
     for i in numba.prange(n):
         for d in range(dim):

@@ -139,6 +139,8 @@ class FluidSolver:
         self.timers = Timers()
         self.pair_count = 0          # pair interactions summed over all steps (throughput figures)
         self._flags = np.zeros(self.fluid.n, dtype=np.int8)
+        self._n_bad = 0                      # flagged particles at the last check
+        self._checked_step = -1              # the step whose last kick checked the state (check)
         self._ext = np.zeros(3)              # the step's min ρ, max ρ, max |v|² (stability.extremes)
         self._ext_at = np.zeros(3, dtype=np.int64)   # ... and the rows where each is reached
         # the run's extremes seen by check(): ρ/ρ0 and |v|/c_s (ensemble rows, the summary)
@@ -399,20 +401,35 @@ class FluidSolver:
             self._structure_forces()
         self.pair_count += int(f.n_pairs.sum())
         tic = time.perf_counter()
-        integrator.kick(f.v, f.acc, 0.5 * dt)
+        self._kick_and_check(0.5 * dt)         # the last kick, and the stability check of its state
+        self._checked_step = self.step_count
         self.timers.add("integrate", time.perf_counter() - tic)
 
     # ------------------------------------------------------------------ checks
-    def check(self):
-        """Raise InstabilityError naming the particles and the limit if the state is bad."""
+    def _kick_and_check(self, half_dt):
+        """v += half_dt · a (half_dt = 0: none) and the per-particle checks of the resulting state
+        (stability.kick_and_check); keeps the number of flagged particles."""
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
             self._flags = np.zeros(f.n, dtype=np.int8)
+        self._n_bad = stability.kick_and_check(f.v, f.acc, half_dt, f.x, f.rhat, f.eps, cfg.rho0,
+                                               cfg.density_band[0], cfg.density_band[1], self.grid.lo,
+                                               self.grid.hi, self.grid.period, self.box_lo, self.box_hi,
+                                               self._flags)
+
+    def check(self, after_step=False):
+        """Raise InstabilityError naming the particles and the limit if the state is bad.
+
+        after_step=True: the state is the one the last step() left, so the check step() made with
+        its last kick applies (the run loop calls it so, straight after the step); otherwise, or if
+        no step ran since the last check, the state is checked now (it may have been edited)."""
+        f = self.fluid
+        if not (after_step and self._checked_step == self.step_count):
+            self._kick_and_check(0.0)
+        self._checked_step = -1                # one check per step's flags
         stability.extremes(f.rho, f.v, self._ext, self._ext_at)
         self._track_extremes(self._ext, self._ext_at)
-        n_bad = stability.find_violations(f.x, f.v, f.rhat, f.eps, cfg.rho0, cfg.density_band[0],
-                                          cfg.density_band[1], self.grid.lo, self.grid.hi,
-                                          self.grid.period, self.box_lo, self.box_hi, self._flags)
+        cfg, n_bad = self.cfg, self._n_bad
         if n_bad == 0:
             return
         bad = np.flatnonzero(self._flags)
@@ -514,6 +531,7 @@ class FluidSolver:
             kind, name = key.split("/", 1)
             setattr(sets[kind], name, np.array(val))
         self.t, self.step_count, self.dt = float(t), int(step_count), float(dt)
+        self._checked_step = -1
         self._wall_boxes_at(self.t)
         self.cell_f = CellList(self.grid, self.fluid.n)
         self.cell_f.update(self.fluid.x)

@@ -123,3 +123,44 @@ def test_extremes_pass_locates_the_first_row_of_each_extreme_as_numpy_does():
         speed2 = (v * v).sum(axis=1)
         assert ext.tolist() == [rho.min(), rho.max(), speed2.max()]
         assert at.tolist() == [np.argmin(rho), np.argmax(rho), np.argmax(speed2)]
+
+
+def test_last_kick_and_check_in_one_pass_equal_the_kick_and_the_checks_apart():
+    """stability.kick_and_check (the step's last kick with the check of the state it leaves):
+    v + half_dt·a bit for bit, the flag of each planted violation and their count, on 1 and 2
+    threads; half_dt = 0 checks without touching v (even where a is not finite)."""
+    import numba
+    from sph import stability
+    rng = np.random.default_rng(11)
+    threads_before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            for dim in (2, 3):
+                n = 400
+                x = 0.2 + 0.6 * rng.random((n, dim))          # inside the unit domain, clear of the box
+                v, acc = rng.normal(0.0, 1.0, (n, dim)), rng.normal(0.0, 9.0, (n, dim))
+                rhat, eps = 1000.0 + rng.normal(0.0, 5.0, n), 0.5 + 0.5 * rng.random(n)
+                rhat *= eps                                     # ρ = ρ̂/ε near ρ0
+                want = np.zeros(n, dtype=np.int8)
+                x[5, 0] = np.nan
+                want[5] = stability.NONFINITE
+                rhat[6] = 1.3e3 * eps[6]
+                want[6] = stability.DENSITY
+                x[7, dim - 1] = 1.5
+                want[7] = stability.ESCAPED
+                x[8] = 0.05
+                want[8] = stability.CROSSED
+                box_lo, box_hi = np.zeros((1, dim)), np.full((1, dim), 0.1)
+                flags = np.zeros(n, dtype=np.int8)
+                v_want = v + 0.5e-3 * acc
+                count = stability.kick_and_check(v, acc, 0.5e-3, x, rhat, eps, 1000.0, 0.8, 1.2, np.zeros(dim),
+                                                 np.ones(dim), np.zeros(dim), box_lo, box_hi, flags)
+                assert np.array_equal(v, v_want)
+                assert flags.tolist() == want.tolist() and count == 4
+                v_before = v.copy()
+                count = stability.kick_and_check(v, acc * np.nan, 0.0, x, rhat, eps, 1000.0, 0.8, 1.2,
+                                                 np.zeros(dim), np.ones(dim), np.zeros(dim), box_lo, box_hi, flags)
+                assert np.array_equal(v, v_before) and count == 4
+    finally:
+        numba.set_num_threads(threads_before)

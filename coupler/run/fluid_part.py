@@ -81,7 +81,7 @@ class FluidPart(Part):
 
     def after_step(self):
         s = self.solver
-        s.check()
+        s.check(after_step=True)
         write_exclusions(self.loop.path("excluded.csv"), s)
         if self.front_series and ((self.front_every == 0.0 and s.step_count % 10 == 0) or
                                   (self.front_every > 0.0 and s.t >= self.next_front - 1e-12)):
