@@ -18,11 +18,12 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need_apt[@]}"
 fi
 
-# DEM engines from Debian: LIGGGHTS 3.8 (libliggghts.so.3, driven through ctypes). As root the
-# setup installs it; without root it says what to run, and sphdem runs on the reference engine
-# (the LIGGGHTS tests are then skipped with the same hint).
+# DEM engines from Debian: LIGGGHTS 3.8 (libliggghts.so.3, driven through ctypes), with OpenMPI
+# and mpi4py for LIGGGHTS on several MPI ranks (dem.liggghts_ranks). As root the setup installs
+# them; without root it says what to run, and sphdem runs on the reference engine (the LIGGGHTS
+# tests are then skipped with the same hint).
 engine_pkgs=()
-for p in liggghts libliggghts-dev; do
+for p in liggghts libliggghts-dev openmpi-bin python3-mpi4py; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || engine_pkgs+=("$p")
 done
 if [ ${#engine_pkgs[@]} -gt 0 ]; then

@@ -94,3 +94,13 @@ def test_a_coupled_scene_runs_on_the_fake_engine_at_the_reference_terminal_veloc
     v_ref = _settling_speed("reference", tmp_path)
     assert 0.03 < v_ref < 0.05
     assert v_fake == pytest.approx(v_ref, rel=1e-3)      # measured: 4e-5 apart
+
+
+def test_a_key_of_another_engine_is_refused_not_ignored():
+    """dem.liggghts_ranks / dem.liggghts_input are LIGGGHTS' own: on the reference engine they
+    would do nothing, so the scene is refused naming the key and the engine that reads it."""
+    with pytest.raises(SceneError, match=r"dem\.liggghts_ranks.*got 2.*engine 'liggghts' only.*'reference'"):
+        load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_ranks=2"])
+    with pytest.raises(SceneError, match=r"dem\.liggghts_input.*engine 'liggghts' only"):
+        load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_input=my.in"])
+    load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_ranks=1"])           # the default is fine

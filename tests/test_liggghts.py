@@ -220,3 +220,112 @@ def test_a_bonded_scene_on_liggghts_fails_before_step_one_naming_the_engines_wit
     scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=liggghts"])
     with pytest.raises(SceneError, match=r"engine 'liggghts' lacks supports_bonds \(available in: reference\)"):
         make_run(scene, str(tmp_path))
+
+
+MPI_WHY = None
+try:
+    from dem_adapters.liggghts.adapter import check_ranks
+    check_ranks({"liggghts_ranks": 2}, 2)
+except Exception as exc:                       # no mpiexec / mpi4py: the MPI tests skip with the hint
+    MPI_WHY = str(exc)
+needs_mpi = pytest.mark.skipif(MPI_WHY is not None, reason=f"LIGGGHTS on MPI ranks not usable: {MPI_WHY}")
+
+
+@needs_mpi
+def test_liggghts_on_two_mpi_ranks_gives_the_one_rank_dry_collapse(tmp_path):
+    """dem.liggghts_ranks: 2 runs LIGGGHTS under mpiexec on a duplicate of its own MPI world, split
+    into two subdomains (LIGGGHTS reports the 2 by 1 by 1 grid), the atoms found by tag on each
+    rank.  The dry collapse to 0.05 s, the plate lifted and the pile moving: the centre of mass
+    and the front of every series row equal the one-rank run to 1e-12 (measured identical to
+    0.2 s: LIGGGHTS sums each atom's contacts in the same order on either decomposition)."""
+    series, runs = {}, {}
+    for ranks in (1, 2):
+        run, sm = _case("dry_collapse_3d.yaml", tmp_path / f"r{ranks}",
+                        ["dem.engine=liggghts", f"dem.liggghts_ranks={ranks}", "time.end=0.05",
+                         "output.series_every=0.002", "output.every=0.05"])
+        assert sm["status"] == "completed"
+        series[ranks], runs[ranks] = _series(tmp_path / f"r{ranks}"), run
+    assert runs[2].adapter.processor_grid == "2 by 1 by 1 MPI processor grid"
+    assert runs[1].adapter.processor_grid == "1 by 1 by 1 MPI processor grid"
+    moved = series[1]["com_x_m"][-1] - series[1]["com_x_m"][0]
+    assert moved > 5e-5                      # the plate is lifting and the pile has begun to move (85 µm)
+    for col in ("com_x_m", "com_z_m", "front_x_m"):
+        np.testing.assert_allclose(series[2][col], series[1][col], rtol=1e-12, atol=0)
+
+
+@needs_mpi
+def test_a_coupled_run_on_two_liggghts_ranks_equals_one_rank(tmp_path):
+    """The coupled exchange on two ranks (forces broadcast, each rank kicking the atoms it owns,
+    impulses summed on rank 0): the two-phase dam break (108 beads under the fluid) to 0.008 s
+    gives the one-rank DEM series, with the exchange balanced to round-off."""
+    s = {}
+    for ranks in (1, 2):
+        _, sm = _case("two_phase_dam_break_2d.yaml", tmp_path / f"r{ranks}",
+                      ["dem.engine=liggghts", f"dem.liggghts_ranks={ranks}", "time.end=0.008", "output.every=0.008",
+                       "report.type=none"])
+        assert sm["status"] == "completed" and sm["max_exchange_residual"] < 1e-12
+        s[ranks] = _series(tmp_path / f"r{ranks}")
+    assert len(s[1]) >= 5 and s[1]["kinetic_energy_J"][-1] > 0.0         # rows to compare; the beads move
+    for col in s[1].dtype.names:
+        np.testing.assert_allclose(s[2][col], s[1][col], rtol=1e-12, atol=1e-15, err_msg=col)
+
+
+@needs_mpi
+def test_a_restart_written_on_two_ranks_continues_on_one_and_on_two_as_the_run_did():
+    """A checkpoint (LIGGGHTS' restart file and the last forces) taken on two ranks in the middle
+    of an oblique, sticking contact; the run goes on; then the checkpoint is restored on two
+    ranks and, in a fresh engine, on one: both continue with the same force history."""
+    def fresh(ranks):
+        sec = two_spheres([[0.2, 0.1, 0], [-0.2, -0.1, 0]], 0.3, 0.4 * R)
+        sec["liggghts_ranks"] = ranks
+        a = registry.create("liggghts")
+        a.initialize(sec)
+        return a
+
+    def go_on(a):
+        out = []
+        for _ in range(40):
+            a.advance(1e-6, 1)
+            out.append(a.state().force.copy())
+        return np.array(out)
+
+    a = fresh(2)
+    try:
+        for _ in range(80):
+            a.advance(1e-6, 1)
+        assert np.abs(a.state().force).max() > 0
+        saved = a.checkpoint()
+        first = go_on(a)
+        a.restore(saved)
+        again = go_on(a)
+    finally:
+        a.finalize()
+    b = fresh(1)
+    try:
+        b.restore(saved)
+        on_one = go_on(b)
+    finally:
+        b.finalize()
+    np.testing.assert_array_equal(again, first)
+    np.testing.assert_allclose(on_one, first, rtol=1e-12, atol=1e-12 * np.abs(first).max())
+
+
+@needs_mpi
+def test_an_error_on_mpi_ranks_comes_back_with_its_message_and_bad_rank_counts_are_refused():
+    """A LIGGGHTS input error on two ranks ends the engine's MPI job; the adapter raises EngineError
+    with the ERROR line and the command, as on one rank.  More ranks than particles, or than the
+    machine can carry, is refused before anything starts, naming dem.liggghts_ranks."""
+    sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
+    sec["liggghts_ranks"] = 2
+    sec["liggghts_commands"] = ["fix bogus all no_such_fix_style 1 2 3"]
+    a = registry.create("liggghts")
+    with pytest.raises(EngineError) as err:
+        a.initialize(sec)
+    a.finalize()
+    assert "ERROR" in str(err.value) and "no_such_fix_style" in err.value.diagnosis["command"]
+    from dem_adapters.base import DEMInputError
+    for ranks, says in ((3, "at most one rank per particle"), (10 ** 4, "ranks per core")):
+        sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
+        sec["liggghts_ranks"] = ranks
+        with pytest.raises(DEMInputError, match=rf"dem\.liggghts_ranks.*{ranks}.*{says}"):
+            registry.create("liggghts").initialize(sec)

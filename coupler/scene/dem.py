@@ -38,6 +38,20 @@ def _box(key, blk):
     return np.asarray(lo, float), np.asarray(hi, float)
 
 
+def _engine_keys_match_the_engine(d):
+    """A key named after an engine (`dem.liggghts_input`, `dem.liggghts_ranks`) set away from its
+    default on another engine would be ignored: a scene error naming the key and the engine."""
+    from coupler.scene.schema import SCHEMA
+    from dem_adapters import registry
+    for name in registry.names():
+        if name == d["engine"]:
+            continue
+        for key, field in SCHEMA["dem"].items():
+            if key.startswith(f"{name}_") and d.get(key) is not None and d[key] != field.default:
+                raise SceneError(f"scene key 'dem.{key}': got {d[key]!r}, but it is read by engine '{name}' only and "
+                                 f"dem.engine is '{d['engine']}'; allowed: set dem.engine: {name}, or drop the key.")
+
+
 def check_dem_scene(scene):
     """Checks of the DEM blocks that need more than one key (types and signs are schema checks)."""
     d = scene["dem"]
@@ -46,6 +60,7 @@ def check_dem_scene(scene):
                          "(the step as a fraction of the critical step).")
     if d["local_damping"] >= 1.0:
         raise SceneError(f"scene key 'dem.local_damping': got {d['local_damping']}; allowed 0 <= alpha < 1.")
+    _engine_keys_match_the_engine(d)
     for i, b in enumerate(scene["dem_particles"]):
         key = f"dem_particles[{i}]"
         if b["arrangement"] == "list":
@@ -207,7 +222,7 @@ def build_dem_section(scene):
             "gravity": gravity(scene).tolist(), "local_damping": scene["dem"]["local_damping"],
             "resort_every": scene["dem"]["resort_every"], "particles": parts, "bonded_blocks": structures,
             "walls": walls, "constraints": constraints, "loads": loads, "time_end": scene["time"]["end"],
-            "liggghts_input": scene["dem"].get("liggghts_input")}
+            "liggghts_input": scene["dem"].get("liggghts_input"), "liggghts_ranks": scene["dem"].get("liggghts_ranks", 1)}
 
 
 def group_members(ids, x, blocks, kind):

@@ -185,6 +185,9 @@ SCHEMA = {
         "liggghts_input": F(None, "str", doc="engine liggghts only: a LIGGGHTS input file whose commands run "
                             "after the ones sphdem writes for the scene, before the first step (extra fixes, "
                             "computes, dumps); a path as given, relative to the working directory"),
+        "liggghts_ranks": F(1, "int", doc="engine liggghts only: MPI ranks the LIGGGHTS process runs on (its own "
+                            "MPI world under mpiexec, LIGGGHTS on a duplicate of it, with its own domain "
+                            "decomposition; the SPH part stays in this process); 1 = no MPI", positive=True),
         "walls_from_sph": F(True, "bool", doc="scenes with fluid: add DEM walls on the wetted faces of the SPH "
                             "walls (the inner faces of each tank, the faces of each slab), moving with them, so "
                             "solids and structures meet the same container as the fluid"),

@@ -30,12 +30,45 @@ from dem_adapters.liggghts import script
 from dem_adapters.liggghts.server import SPHERE_INERTIA
 
 SCREEN_LINES = 400       # LIGGGHTS screen lines kept for an error report
+CONNECT_SECONDS = 120    # how long the MPI-launched engine may take to connect
+MAX_RANKS_PER_CORE = 4   # dem.liggghts_ranks beyond this many per core is refused (unusably slow)
 
 
 def available():
     """None if LIGGGHTS' library is installed, else why not (the registry's probe)."""
     from dem_adapters.liggghts.library import LIBRARY, find_library
     return None if find_library() else f"{LIBRARY} not found"
+
+
+def mpi_launcher():
+    """Path of mpiexec, or DEMInputError saying how to install it."""
+    path = shutil.which("mpiexec")
+    if path is None:
+        from dem_adapters.base import DEMInputError
+        raise DEMInputError("scene key 'dem.liggghts_ranks': more than 1 rank needs mpiexec and mpi4py (Debian: "
+                            "apt-get install openmpi-bin python3-mpi4py; make setup does it as root); allowed without "
+                            "them: 1")
+    return path
+
+
+def check_ranks(section, n_particles):
+    """dem.liggghts_ranks against the machine and the scene: a clear error, not a hang."""
+    from dem_adapters.base import DEMInputError
+    ranks = int(section.get("liggghts_ranks", 1) or 1)
+    cores = os.cpu_count() or 1
+    if ranks < 1 or ranks > MAX_RANKS_PER_CORE * cores:
+        raise DEMInputError(f"scene key 'dem.liggghts_ranks': got {ranks}; allowed: 1 .. {MAX_RANKS_PER_CORE * cores} "
+                            f"on this machine ({cores} cores, at most {MAX_RANKS_PER_CORE} ranks per core)")
+    if ranks > n_particles:
+        raise DEMInputError(f"scene key 'dem.liggghts_ranks': got {ranks} for {n_particles} DEM particle(s); allowed: "
+                            f"at most one rank per particle")
+    if ranks > 1:
+        mpi_launcher()
+        import importlib.util
+        if importlib.util.find_spec("mpi4py") is None:
+            raise DEMInputError("scene key 'dem.liggghts_ranks': more than 1 rank needs mpi4py in this Python "
+                                "(Debian: apt-get install python3-mpi4py, seen by the venv); allowed without it: 1")
+    return ranks
 
 
 def user_commands(section):
@@ -71,25 +104,68 @@ class LiggghtsAdapter(DEMAdapter):
         self.t = 0.0
         self.h = None
         self.last_command = ""
+        self.processor_grid = None   # LIGGGHTS' decomposition, as it reports it
 
     # ------------------------------------------------------------------ the engine process
-    def _spawn(self):
-        parent, child = socket.socketpair()
+    def _spawn(self, ranks=1):
+        """Start the engine process: one child over a socket pair, or (ranks > 1) `mpiexec -n
+        ranks` whose rank 0 connects to a Unix socket in the engine's private folder (mpiexec
+        does not pass inherited descriptors on to its ranks)."""
         self.workdir = tempfile.mkdtemp(prefix="sphdem-liggghts-")
         env = dict(os.environ)
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-        self.proc = subprocess.Popen([sys.executable, "-m", "dem_adapters.liggghts.server", str(child.fileno())],
-                                     pass_fds=(child.fileno(),), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, env=env, cwd=self.workdir)
-        child.close()
-        self.conn = Connection(parent.detach())
+        server = [sys.executable, "-m", "dem_adapters.liggghts.server"]
+        if ranks == 1:
+            parent, child = socket.socketpair()
+            self.proc = subprocess.Popen(server + [str(child.fileno())], pass_fds=(child.fileno(),),
+                                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                         stdin=subprocess.DEVNULL, env=env, cwd=self.workdir)
+            child.close()
+            self.conn = Connection(parent.detach())
+            self._start_reader()
+            return
+        if os.geteuid() == 0:                  # OpenMPI refuses root without both
+            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        path = os.path.join(self.workdir, "engine.sock")
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        listener.bind(path)
+        listener.listen(1)
+        listener.settimeout(1.0)
+        # unbound ranks that yield when idle: they share the cores with the sphdem process
+        launch = [mpi_launcher(), "-n", str(ranks), "--bind-to", "none", "--mca", "mpi_yield_when_idle", "1"]
+        if ranks > (os.cpu_count() or 1):
+            launch.append("--oversubscribe")
+        self.proc = subprocess.Popen(launch + server + ["--connect", path], stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env, cwd=self.workdir)
+        self._start_reader()
+        try:
+            for _ in range(CONNECT_SECONDS):
+                try:
+                    sock, _ = listener.accept()
+                    break
+                except socket.timeout:
+                    if self.proc.poll() is not None:
+                        raise self._died() from None
+            else:
+                self.proc.kill()
+                raise self._died()
+        finally:
+            listener.close()
+        sock.settimeout(None)
+        self.conn = Connection(sock.detach())
+
+    def _start_reader(self):
         self._reader = threading.Thread(target=self._read_screen, daemon=True)
         self._reader.start()
 
     def _read_screen(self):
         for line in iter(self.proc.stdout.readline, b""):
-            self.screen.append(line.decode(errors="replace").rstrip("\n"))
+            text = line.decode(errors="replace").rstrip("\n")
+            self.screen.append(text)
+            if "MPI processor grid" in text:          # e.g. "2 by 1 by 1 MPI processor grid"
+                self.processor_grid = text.strip()
 
     def _call(self, *req, what=""):
         self.last_command = what or req[0]
@@ -134,7 +210,8 @@ class LiggghtsAdapter(DEMAdapter):
         self.ids = np.arange(sum(np.asarray(b["x"]).shape[0] for b in section["particles"]))
         self.kind = np.full(self.ids.size, FREE, dtype=np.int8)
         self.h = 0.5 * self.critical_dt()      # until the first advance() says the step
-        self._spawn()
+        self.ranks = check_ranks(section, self.ids.size)
+        self._spawn(self.ranks)
         self._start(None)
 
     def _start(self, restart, t=0.0, forces=None):

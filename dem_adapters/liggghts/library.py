@@ -31,9 +31,11 @@ def find_library():
 
 
 class Liggghts:
-    """One LIGGGHTS instance (`lammps_open_no_mpi`); `args` are its command-line arguments."""
+    """One LIGGGHTS instance; `args` are its command-line arguments.  comm: an mpi4py
+    communicator to open it on (`lammps_open`, every rank of comm calls this), None:
+    `lammps_open_no_mpi` (one process)."""
 
-    def __init__(self, args=()):
+    def __init__(self, args=(), comm=None):
         path = find_library()
         if path is None:
             raise OSError(f"{LIBRARY} not found (Debian: apt-get install liggghts libliggghts-dev)")
@@ -52,7 +54,14 @@ class Liggghts:
         argv = [b"liggghts"] + [a.encode() for a in args]
         c_argv = (ctypes.c_char_p * len(argv))(*argv)
         self.handle = ctypes.c_void_p()
-        lib.lammps_open_no_mpi(len(argv), c_argv, ctypes.byref(self.handle))
+        if comm is None:
+            lib.lammps_open_no_mpi(len(argv), c_argv, ctypes.byref(self.handle))
+        else:
+            from mpi4py import MPI
+            # OpenMPI's MPI_Comm is a pointer: the handle's value is what lammps_open takes
+            lib.lammps_open.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_char_p), ctypes.c_void_p,
+                                        ctypes.POINTER(ctypes.c_void_p)]
+            lib.lammps_open(len(argv), c_argv, ctypes.c_void_p(MPI._handleof(comm)), ctypes.byref(self.handle))
 
     def command(self, cmd):
         """Run one input command (LIGGGHTS exits the process if it is wrong)."""
