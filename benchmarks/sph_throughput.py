@@ -58,7 +58,7 @@ def child(args):
             t_block = time.perf_counter()
         dt, _, _ = s.next_dt()
         s.step(dt)
-        s.check()
+        s.check(after_step=True)
         if k % 20 == 19:
             blocks.append((time.perf_counter() - t_block) / 20)
     wall = time.perf_counter() - tic

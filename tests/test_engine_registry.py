@@ -103,4 +103,6 @@ def test_a_key_of_another_engine_is_refused_not_ignored():
         load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_ranks=2"])
     with pytest.raises(SceneError, match=r"dem\.liggghts_input.*engine 'liggghts' only"):
         load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_input=my.in"])
+    with pytest.raises(SceneError, match=r"dem\.liggghts_ranks.*engine 'liggghts' only"):
+        load_scene(case("dam_break_2d.yaml"), ["dem.liggghts_ranks=2"])               # a fluid-only scene too
     load_scene(case("dry_collapse_3d.yaml"), ["dem.liggghts_ranks=1"])           # the default is fine

@@ -233,11 +233,12 @@ needs_mpi = pytest.mark.skipif(MPI_WHY is not None, reason=f"LIGGGHTS on MPI ran
 
 @needs_mpi
 def test_liggghts_on_two_mpi_ranks_gives_the_one_rank_dry_collapse(tmp_path):
-    """dem.liggghts_ranks: 2 runs LIGGGHTS under mpiexec on a duplicate of its own MPI world, split
-    into two subdomains (LIGGGHTS reports the 2 by 1 by 1 grid), the atoms found by tag on each
-    rank.  The dry collapse to 0.05 s, the plate lifted and the pile moving: the centre of mass
-    and the front of every series row equal the one-rank run to 1e-12 (measured identical to
-    0.2 s: LIGGGHTS sums each atom's contacts in the same order on either decomposition)."""
+    """A scene with dem.liggghts_ranks: 2 runs LIGGGHTS under mpiexec on a world of its own, the
+    box cut in two (LIGGGHTS reports the 2 by 1 by 1 grid).  The dry collapse to 0.05 s, the
+    plate lifted and the pile moving: centre of mass and front of every series row equal the
+    one-rank run to 1e-12.  LIGGGHTS-PUBLIC 3.8 cuts the box uniformly (it has no `balance`), and
+    this pile lies in the half of rank 0: the run path is tested here, the exchange with atoms on
+    both ranks and changing rank in the next test."""
     series, runs = {}, {}
     for ranks in (1, 2):
         run, sm = _case("dry_collapse_3d.yaml", tmp_path / f"r{ranks}",
@@ -246,6 +247,7 @@ def test_liggghts_on_two_mpi_ranks_gives_the_one_rank_dry_collapse(tmp_path):
         assert sm["status"] == "completed"
         series[ranks], runs[ranks] = _series(tmp_path / f"r{ranks}"), run
     assert runs[2].adapter.processor_grid == "2 by 1 by 1 MPI processor grid"
+    assert sum(runs[2].adapter.atoms_per_rank) == 99 and len(runs[2].adapter.atoms_per_rank) == 2
     assert runs[1].adapter.processor_grid == "1 by 1 by 1 MPI processor grid"
     moved = series[1]["com_x_m"][-1] - series[1]["com_x_m"][0]
     assert moved > 5e-5                      # the plate is lifting and the pile has begun to move (85 µm)
@@ -253,21 +255,60 @@ def test_liggghts_on_two_mpi_ranks_gives_the_one_rank_dry_collapse(tmp_path):
         np.testing.assert_allclose(series[2][col], series[1][col], rtol=1e-12, atol=0)
 
 
+def _crossing_rows():
+    """16 spheres in two rows of 8 along x (y = ±9 mm) straddling the box's middle x = 0, where
+    two ranks split it; the rows move along x in opposite directions (atoms change rank) and
+    toward each other in y (they touch before the end)."""
+    k = np.arange(8)
+    x = np.concatenate([np.stack([-0.0375 + 0.01 * k, np.full(8, 0.009), np.zeros(8)], axis=1),
+                        np.stack([-0.0375 + 0.01 * k, np.full(8, -0.009), np.zeros(8)], axis=1)])
+    blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": 0.3, "beta_n": 0.2, "beta_s": 0.0}
+    # the box is longest along x, so that LIGGGHTS cuts it there (2 by 1 by 1)
+    return {"dim": 3, "domain": {"min": [-0.06, -0.05, -0.02], "max": [0.06, 0.05, 0.02]}, "gravity": None,
+            "particles": [dict(blk, x=x[:8], v=np.array([0.5, -0.5, 0.0])),
+                          dict(blk, x=x[8:], v=np.array([-0.5, 0.5, 0.0]))]}
+
+
 @needs_mpi
-def test_a_coupled_run_on_two_liggghts_ranks_equals_one_rank(tmp_path):
-    """The coupled exchange on two ranks (forces broadcast, each rank kicking the atoms it owns,
-    impulses summed on rank 0): the two-phase dam break (108 beads under the fluid) to 0.008 s
-    gives the one-rank DEM series, with the exchange balanced to round-off."""
-    s = {}
+def test_fluid_forces_and_impulses_on_two_ranks_follow_atoms_that_change_rank():
+    """The coupled exchange on two ranks, exercised where it can go wrong: atoms on both ranks
+    from the start, atoms moving from one rank to the other, rows meeting in contact, and the
+    fluid's force, torque and implicit drag (β, u) different for every particle.  Every coupling
+    step's impulse and the state (x, v, ω) equal the one-rank engine's to 1e-12."""
+    from dem_adapters.base import FluidCoupling
+    rng = np.random.default_rng(5)
+    n = 16
+    mass = RHO * 4.0 / 3.0 * math.pi * R ** 3
+    couplings = [FluidCoupling(np.arange(n), rng.normal(0.0, mass, (n, 3)), rng.normal(0.0, 1e-7, (n, 3)),
+                               rng.uniform(0.5, 2.0, n) * mass, rng.normal(0.0, 0.5, (n, 3))) for _ in range(150)]
+    runs = {}
     for ranks in (1, 2):
-        _, sm = _case("two_phase_dam_break_2d.yaml", tmp_path / f"r{ranks}",
-                      ["dem.engine=liggghts", f"dem.liggghts_ranks={ranks}", "time.end=0.008", "output.every=0.008",
-                       "report.type=none"])
-        assert sm["status"] == "completed" and sm["max_exchange_residual"] < 1e-12
-        s[ranks] = _series(tmp_path / f"r{ranks}")
-    assert len(s[1]) >= 5 and s[1]["kinetic_energy_J"][-1] > 0.0         # rows to compare; the beads move
-    for col in s[1].dtype.names:
-        np.testing.assert_allclose(s[2][col], s[1][col], rtol=1e-12, atol=1e-15, err_msg=col)
+        sec = _crossing_rows()
+        sec["liggghts_ranks"] = ranks
+        a = registry.create("liggghts")
+        a.initialize(sec)
+        rows, counts, touch = [], [list(a.atoms_per_rank)], 0.0
+        try:
+            for c in couplings:
+                a.apply_fluid_coupling(c)
+                ids, impulse = a.advance(1e-4, 4)
+                st = a.state()
+                order = np.argsort(st.id)
+                rows.append(np.concatenate([impulse[np.argsort(ids)].ravel(), st.x[order].ravel(),
+                                            st.v[order].ravel(), st.omega[order].ravel()]))
+                counts.append(list(a.atoms_per_rank))
+                touch = max(touch, float(np.abs(st.force).max()))
+            assert touch > 1e-3                                   # the rows met (contact forces)
+            runs_grid = a.processor_grid
+        finally:
+            a.finalize()
+        runs[ranks] = (np.array(rows), counts)
+    counts = runs[2][1]
+    assert runs_grid == "2 by 1 by 1 MPI processor grid"
+    assert all(c > 0 for c in counts[0]) and len(counts[0]) == 2      # both ranks own atoms from the start
+    assert len({tuple(c) for c in counts}) > 1                         # and atoms moved between them
+    scale = np.abs(runs[1][0]).max(axis=0) + 1e-300
+    assert np.all(np.abs(runs[2][0] - runs[1][0]) <= 1e-12 * scale)
 
 
 @needs_mpi

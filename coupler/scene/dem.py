@@ -38,18 +38,19 @@ def _box(key, blk):
     return np.asarray(lo, float), np.asarray(hi, float)
 
 
-def _engine_keys_match_the_engine(d):
-    """A key named after an engine (`dem.liggghts_input`, `dem.liggghts_ranks`) set away from its
-    default on another engine would be ignored: a scene error naming the key and the engine."""
+def engine_keys_match_the_engine(scene):
+    """A key only one DEM engine reads (schema field `engine`: `dem.liggghts_input`,
+    `dem.liggghts_ranks`) set away from its default while dem.engine is another would be ignored:
+    a scene error naming the key and the engine (any scene, fluid-only included)."""
     from coupler.scene.schema import SCHEMA
-    from dem_adapters import registry
-    for name in registry.names():
-        if name == d["engine"]:
+    d = scene["dem"]
+    for key, field in SCHEMA["dem"].items():
+        if field.engine is None or field.engine == d["engine"]:
             continue
-        for key, field in SCHEMA["dem"].items():
-            if key.startswith(f"{name}_") and d.get(key) is not None and d[key] != field.default:
-                raise SceneError(f"scene key 'dem.{key}': got {d[key]!r}, but it is read by engine '{name}' only and "
-                                 f"dem.engine is '{d['engine']}'; allowed: set dem.engine: {name}, or drop the key.")
+        if d.get(key) is not None and d[key] != field.default:
+            raise SceneError(f"scene key 'dem.{key}': got {d[key]!r}, but it is read by engine '{field.engine}' only "
+                             f"and dem.engine is '{d['engine']}'; allowed: set dem.engine: {field.engine}, or drop "
+                             "the key.")
 
 
 def check_dem_scene(scene):
@@ -60,7 +61,6 @@ def check_dem_scene(scene):
                          "(the step as a fraction of the critical step).")
     if d["local_damping"] >= 1.0:
         raise SceneError(f"scene key 'dem.local_damping': got {d['local_damping']}; allowed 0 <= alpha < 1.")
-    _engine_keys_match_the_engine(d)
     for i, b in enumerate(scene["dem_particles"]):
         key = f"dem_particles[{i}]"
         if b["arrangement"] == "list":

@@ -12,7 +12,7 @@ import re
 import numpy as np
 import yaml
 
-from coupler.scene.dem import check_dem_scene, has_dem
+from coupler.scene.dem import check_dem_scene, engine_keys_match_the_engine, has_dem
 from coupler.scene.derived import coupling_h, gravity, pressure_form, sound_speed, sph_h, wall_layers
 from coupler.scene.schema import SceneError, check_motion, motion_params, resolve
 from sph import geometry
@@ -243,6 +243,7 @@ def check_scene(scene):
                          "names the run's files inside the output folder).")
     _check_report(scene)
     _check_time_and_output(scene)
+    engine_keys_match_the_engine(scene)
     hdx = scene["sph"]["h_over_dx"]
     if not 1.0 <= hdx <= 3.0:
         raise SceneError(f"scene key 'sph.h_over_dx': got {hdx:g}; allowed 1 <= h/dx <= 3 (the kernel support 2h "

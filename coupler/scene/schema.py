@@ -21,9 +21,11 @@ class F:
     """One scene key.  kind: float | int | str | bool | choice | vector | pair | bools | faces |
     points (list of vectors) | floats (list of numbers) | dofs (subset of x, y, z, spin)."""
 
-    def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False, choices=None, auto=False):
+    def __init__(self, default, kind, unit="-", doc="", positive=False, nonneg=False, choices=None, auto=False,
+                 engine=None):
         self.default, self.kind, self.unit, self.doc = default, kind, unit, doc
         self.positive, self.nonneg, self._choices, self.auto = positive, nonneg, choices, auto
+        self.engine = engine     # a key only this DEM engine reads (set on another: a scene error)
 
     @property
     def choices(self):
@@ -182,10 +184,10 @@ SCHEMA = {
         "resort_every": F(100, "int", doc="DEM steps between re-sorts of the particle arrays by cell", positive=True),
         "overlap_limit": F(0.5, "float", doc="a contact overlap above this fraction of the smaller radius "
                            "stops the run (too soft contacts or too large a step)", positive=True),
-        "liggghts_input": F(None, "str", doc="engine liggghts only: a LIGGGHTS input file whose commands run "
+        "liggghts_input": F(None, "str", engine="liggghts", doc="engine liggghts only: a LIGGGHTS input file whose commands run "
                             "after the ones sphdem writes for the scene, before the first step (extra fixes, "
                             "computes, dumps); a path as given, relative to the working directory"),
-        "liggghts_ranks": F(1, "int", doc="engine liggghts only: MPI ranks the LIGGGHTS process runs on (its own "
+        "liggghts_ranks": F(1, "int", engine="liggghts", doc="engine liggghts only: MPI ranks the LIGGGHTS process runs on (its own "
                             "MPI world under mpiexec, LIGGGHTS on a duplicate of it, with its own domain "
                             "decomposition; the SPH part stays in this process); 1 = no MPI", positive=True),
         "walls_from_sph": F(True, "bool", doc="scenes with fluid: add DEM walls on the wetted faces of the SPH "

@@ -42,12 +42,20 @@ def available():
 
 def mpi_launcher():
     """Path of mpiexec, or DEMInputError saying how to install it."""
+    from dem_adapters.base import DEMInputError
+    hint = "(Debian: apt-get install openmpi-bin python3-mpi4py; make setup does it as root)"
     path = shutil.which("mpiexec")
     if path is None:
-        from dem_adapters.base import DEMInputError
-        raise DEMInputError("scene key 'dem.liggghts_ranks': more than 1 rank needs mpiexec and mpi4py (Debian: "
-                            "apt-get install openmpi-bin python3-mpi4py; make setup does it as root); allowed without "
-                            "them: 1")
+        raise DEMInputError(f"scene key 'dem.liggghts_ranks': more than 1 rank needs OpenMPI's mpiexec and mpi4py "
+                            f"{hint}; allowed without them: 1")
+    try:
+        version = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        version = ""
+    if "Open MPI" not in version and "OpenRTE" not in version:
+        first = version.strip().splitlines()[0] if version.strip() else "no version"
+        raise DEMInputError(f"scene key 'dem.liggghts_ranks': {path} is not OpenMPI's mpiexec ({first}); the engine "
+                            f"job uses OpenMPI's options {hint}; allowed without it: 1")
     return path
 
 
@@ -59,7 +67,7 @@ def check_ranks(section, n_particles):
     if ranks < 1 or ranks > MAX_RANKS_PER_CORE * cores:
         raise DEMInputError(f"scene key 'dem.liggghts_ranks': got {ranks}; allowed: 1 .. {MAX_RANKS_PER_CORE * cores} "
                             f"on this machine ({cores} cores, at most {MAX_RANKS_PER_CORE} ranks per core)")
-    if ranks > n_particles:
+    if ranks > 1 and ranks > n_particles:
         raise DEMInputError(f"scene key 'dem.liggghts_ranks': got {ranks} for {n_particles} DEM particle(s); allowed: "
                             f"at most one rank per particle")
     if ranks > 1:
@@ -105,6 +113,8 @@ class LiggghtsAdapter(DEMAdapter):
         self.h = None
         self.last_command = ""
         self.processor_grid = None   # LIGGGHTS' decomposition, as it reports it
+        self.atoms_per_rank = []     # atoms each LIGGGHTS rank owned at the last state
+        self.ranks = 1
 
     # ------------------------------------------------------------------ the engine process
     def _spawn(self, ranks=1):
@@ -125,9 +135,11 @@ class LiggghtsAdapter(DEMAdapter):
             self.conn = Connection(parent.detach())
             self._start_reader()
             return
+        for var in [v for v in env if v.startswith(("OMPI_", "PMIX_", "PMI_"))]:
+            del env[var]                       # a launcher's own variables would confuse a nested mpiexec
         if os.geteuid() == 0:                  # OpenMPI refuses root without both
-            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+            env["OMPI_ALLOW_RUN_AS_ROOT"] = os.environ.get("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            env["OMPI_ALLOW_RUN_AS_ROOT_CONFIRM"] = os.environ.get("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         path = os.path.join(self.workdir, "engine.sock")
         listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         listener.bind(path)
@@ -137,8 +149,10 @@ class LiggghtsAdapter(DEMAdapter):
         launch = [mpi_launcher(), "-n", str(ranks), "--bind-to", "none", "--mca", "mpi_yield_when_idle", "1"]
         if ranks > (os.cpu_count() or 1):
             launch.append("--oversubscribe")
+        # a session of its own, so that the whole job (mpiexec and its ranks) can be signalled
         self.proc = subprocess.Popen(launch + server + ["--connect", path], stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env, cwd=self.workdir)
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env, cwd=self.workdir,
+                                     start_new_session=True)
         self._start_reader()
         try:
             for _ in range(CONNECT_SECONDS):
@@ -149,12 +163,37 @@ class LiggghtsAdapter(DEMAdapter):
                     if self.proc.poll() is not None:
                         raise self._died() from None
             else:
-                self.proc.kill()
-                raise self._died()
+                self._end_job()
+                raise EngineError(f"liggghts engine: its {ranks} MPI ranks did not connect within {CONNECT_SECONDS} s "
+                                  f"(command: {' '.join(launch)}); last output: "
+                                  + " | ".join(ln for ln in list(self.screen)[-5:] if ln.strip()),
+                                  {"reason": "DEM engine failed", "engine": "liggghts", "time": self.t,
+                                   "message": "MPI ranks did not connect", "particles": []})
         finally:
             listener.close()
         sock.settimeout(None)
         self.conn = Connection(sock.detach())
+
+    def _end_job(self):
+        """Stop the engine process; an MPI job by its session (mpiexec passes SIGTERM on to its
+        ranks; a SIGKILL to mpiexec alone would leave them running)."""
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        import signal
+        if self.ranks > 1:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=10)
+                return
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                pass
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        else:
+            self.proc.kill()
+        self.proc.wait(timeout=10)
 
     def _start_reader(self):
         self._reader = threading.Thread(target=self._read_screen, daemon=True)
@@ -211,8 +250,12 @@ class LiggghtsAdapter(DEMAdapter):
         self.kind = np.full(self.ids.size, FREE, dtype=np.int8)
         self.h = 0.5 * self.critical_dt()      # until the first advance() says the step
         self.ranks = check_ranks(section, self.ids.size)
-        self._spawn(self.ranks)
-        self._start(None)
+        try:
+            self._spawn(self.ranks)
+            self._start(None)
+        except BaseException:
+            self.finalize()                    # no engine job or folder left behind
+            raise
 
     def _start(self, restart, t=0.0, forces=None):
         self._set_state(self._call("start", self.section, self.workdir, self.h, t, restart, forces,
@@ -229,6 +272,7 @@ class LiggghtsAdapter(DEMAdapter):
     def _set_state(self, st):
         d = self.dim
         self.t = st["t"]
+        self.atoms_per_rank = list(st["atoms_per_rank"])   # LIGGGHTS' atoms on each of its ranks
         lo, hi = np.asarray(self.section["domain"]["min"], float), np.asarray(self.section["domain"]["max"], float)
         out = np.flatnonzero(((st["x"][:, :d] < lo) | (st["x"][:, :d] > hi)).any(axis=1))
         if out.size:
@@ -317,7 +361,7 @@ class LiggghtsAdapter(DEMAdapter):
             try:
                 self.proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
+                self._end_job()
         if getattr(self, "workdir", None):
             shutil.rmtree(self.workdir, ignore_errors=True)
             self.workdir = None

@@ -32,8 +32,8 @@ def find_library():
 
 class Liggghts:
     """One LIGGGHTS instance; `args` are its command-line arguments.  comm: an mpi4py
-    communicator to open it on (`lammps_open`, every rank of comm calls this), None:
-    `lammps_open_no_mpi` (one process)."""
+    communicator whose ranks run it (`lammps_open` on a duplicate of comm; every rank of comm
+    calls this), None: `lammps_open_no_mpi` (one process)."""
 
     def __init__(self, args=(), comm=None):
         path = find_library()
@@ -58,10 +58,13 @@ class Liggghts:
             lib.lammps_open_no_mpi(len(argv), c_argv, ctypes.byref(self.handle))
         else:
             from mpi4py import MPI
+            # LIGGGHTS uses the communicator it is given as its world without duplicating it: give
+            # it a duplicate of its own, apart from the caller's messages on comm
+            self.comm = comm.Dup()
             # OpenMPI's MPI_Comm is a pointer: the handle's value is what lammps_open takes
             lib.lammps_open.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_char_p), ctypes.c_void_p,
                                         ctypes.POINTER(ctypes.c_void_p)]
-            lib.lammps_open(len(argv), c_argv, ctypes.c_void_p(MPI._handleof(comm)), ctypes.byref(self.handle))
+            lib.lammps_open(len(argv), c_argv, ctypes.c_void_p(MPI._handleof(self.comm)), ctypes.byref(self.handle))
 
     def command(self, cmd):
         """Run one input command (LIGGGHTS exits the process if it is wrong)."""
@@ -93,3 +96,6 @@ class Liggghts:
         if self.handle:
             self.lib.lammps_close(self.handle)
             self.handle = ctypes.c_void_p()
+        if getattr(self, "comm", None) is not None:
+            self.comm.Free()
+            self.comm = None

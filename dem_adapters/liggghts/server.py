@@ -84,17 +84,23 @@ class Engine:
         data_path = os.path.join(workdir, "particles.data")
         stl = {k: os.path.join(workdir, f"wall{k}.stl") for k in script.mesh_walls(section)}
         restart_path = os.path.join(workdir, "restore.restart") if restart is not None else None
+        failed = None
         if self.rank == 0:                               # one writer; the ranks share the folder
-            with open(data_path, "w") as fh:
-                fh.write(data)
-            for k, path in stl.items():
-                with open(path, "w") as fh:
-                    fh.write(script.wall_stl(section["walls"][k], section))
-            if restart is not None:
-                with open(restart_path, "wb") as fh:
-                    fh.write(restart)
+            try:
+                with open(data_path, "w") as fh:
+                    fh.write(data)
+                for k, path in stl.items():
+                    with open(path, "w") as fh:
+                        fh.write(script.wall_stl(section["walls"][k], section))
+                if restart is not None:
+                    with open(restart_path, "wb") as fh:
+                        fh.write(restart)
+            except Exception as exc:                     # every rank must learn of it, not wait
+                failed = f"{type(exc).__name__}: {exc}"
         if self.comm is not None:
-            self.comm.Barrier()
+            failed = self.comm.bcast(failed, root=0)
+        if failed is not None:
+            raise RuntimeError(f"writing the engine's input files: {failed}")
         if self.lmp is not None:
             self.lmp.command("clear")
         else:
@@ -148,10 +154,11 @@ class Engine:
     def state(self):
         self.count_atoms()
         a = self._by_id(("x", "v", "omega", "radius", "rmass", "f"))
+        per_rank = [self.lmp.nlocal()] if self.comm is None else self.comm.gather(self.lmp.nlocal(), root=0)
         if a is None:
             return None
         return {"x": a["x"], "v": a["v"], "omega": a["omega"], "radius": a["radius"], "mass": a["rmass"],
-                "force": a["f"], "t": self.t}
+                "force": a["f"], "t": self.t, "atoms_per_rank": per_rank}
 
     def advance(self, h, n_sub, t, force, torque, beta, u):
         L = self.lmp
@@ -255,14 +262,21 @@ def serve(conn, comm=None):
     eng = Engine(comm)
     root = eng.rank == 0
     while True:
-        req = conn.recv() if root else None
+        if root:
+            try:
+                req = conn.recv()
+            except (EOFError, OSError):          # the sphdem process is gone: stop every rank
+                req = ("stop",)
+                conn = None
+        else:
+            req = None
         if comm is not None:
             req = _share_request(comm, req)
         op = req[0]
         if op == "stop":
             if eng.lmp is not None:
                 eng.lmp.close()
-            if root:
+            if root and conn is not None:
                 conn.send(("ok", None))
             return
         try:
@@ -295,7 +309,7 @@ def main(argv):
         serve(Connection(int(argv[1])))
         return
     from mpi4py import MPI
-    comm = MPI.COMM_WORLD.Dup()            # LIGGGHTS gets a communicator of its own
+    comm = MPI.COMM_WORLD.Dup()            # the request relay and our own collectives
     conn = None
     if comm.Get_rank() == 0:
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
