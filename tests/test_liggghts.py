@@ -187,16 +187,23 @@ def test_restart_file_carries_the_contact_history():
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
-def test_a_bad_liggghts_command_comes_back_as_its_own_error_message():
-    """LIGGGHTS exits its process on an input error; the adapter raises EngineError with
-    LIGGGHTS' ERROR line and the command, and this process lives on."""
+def _bad_command_comes_back(ranks):
+    """A wrong LIGGGHTS command on `ranks` ranks: EngineError with LIGGGHTS' ERROR line and the
+    command, and this process lives on."""
     sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
+    sec["liggghts_ranks"] = ranks
     sec["liggghts_commands"] = ["fix bogus all no_such_fix_style 1 2 3"]
     a = registry.create("liggghts")
     with pytest.raises(EngineError) as err:
         a.initialize(sec)
     a.finalize()
     assert "ERROR" in str(err.value) and "no_such_fix_style" in err.value.diagnosis["command"]
+
+
+def test_a_bad_liggghts_command_comes_back_as_its_own_error_message():
+    """LIGGGHTS exits its process on an input error; the adapter raises EngineError with
+    LIGGGHTS' ERROR line and the command, and this process lives on."""
+    _bad_command_comes_back(1)
 
 
 def test_a_particle_leaving_the_domain_stops_the_run_and_keeps_the_output(tmp_path):
@@ -356,14 +363,7 @@ def test_an_error_on_mpi_ranks_comes_back_with_its_message_and_bad_rank_counts_a
     """A LIGGGHTS input error on two ranks ends the engine's MPI job; the adapter raises EngineError
     with the ERROR line and the command, as on one rank.  More ranks than particles, or than the
     machine can carry, is refused before anything starts, naming dem.liggghts_ranks."""
-    sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
-    sec["liggghts_ranks"] = 2
-    sec["liggghts_commands"] = ["fix bogus all no_such_fix_style 1 2 3"]
-    a = registry.create("liggghts")
-    with pytest.raises(EngineError) as err:
-        a.initialize(sec)
-    a.finalize()
-    assert "ERROR" in str(err.value) and "no_such_fix_style" in err.value.diagnosis["command"]
+    _bad_command_comes_back(2)
     from dem_adapters.base import DEMInputError
     for ranks, says in ((3, "at most one rank per particle"), (10 ** 4, "ranks per core")):
         sec = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
