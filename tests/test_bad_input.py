@@ -168,6 +168,25 @@ def test_each_instability_is_diagnosed(tmp_path, what, reason):
     assert exc.value.diagnosis["particles"][0]["id"] == int(s.fluid.id[i])
 
 
+def test_the_loop_stops_on_a_violation_the_step_itself_flags(tmp_path):
+    """The run loop uses the flags the step's last kick computed (check(after_step=True)), not a
+    second scan: a density pushed out of band before a step is caught at that step's check, with
+    the particle named; and the flags of one step are not reused after the state is edited."""
+    scene = load_scene(DB, ["output.progress=false", "stability.on_violation=stop"])
+    run = Run(scene, str(tmp_path), quiet=True)
+    run.prepare_dirs()
+    s = run.solver
+    run.step_once()                                        # a sound step: nothing flagged
+    i = 17
+    s.fluid.rhat[i] = 1300.0                               # out of the band [0.8, 1.2] rho0
+    with pytest.raises(InstabilityError, match="density outside") as exc:
+        run.step_once()
+    assert exc.value.diagnosis["particles"][0]["id"] == int(s.fluid.id[i])
+    assert exc.value.diagnosis["step"] == 2
+    s.fluid.rhat[i] = 1000.0                               # edited back after the step's flags
+    s.check(after_step=True)                               # no step since: scanned afresh, sound
+
+
 def test_a_particle_at_the_wall_surface_has_not_crossed_it(tmp_path):
     """Between the wall's surface (y = 0) and the centres of its first particle layer (y = -Δx/2)
     a fluid particle touches the wall; past those centres it is inside the wall material."""
