@@ -34,7 +34,8 @@ ENGINES = _engines()
 def engine(request):
     a = ENGINES[request.param].load()()
     a.initialize(SECTION)
-    return a
+    yield a
+    a.finalize()
 
 
 def test_every_registered_engine_is_checked():

@@ -370,3 +370,32 @@ def test_an_error_on_mpi_ranks_comes_back_with_its_message_and_bad_rank_counts_a
         sec["liggghts_ranks"] = ranks
         with pytest.raises(DEMInputError, match=rf"dem\.liggghts_ranks.*{ranks}.*{says}"):
             registry.create("liggghts").initialize(sec)
+
+
+def test_an_engine_left_running_at_exit_leaves_no_folder_behind(tmp_path):
+    """A script that starts the engine and exits without finalize() (an exception, a forgotten
+    call): the engine's private folder under the temp dir is gone afterwards, and so is the
+    engine process."""
+    import subprocess
+    import sys
+    code = ("import json, numpy as np\n"
+            "from dem_adapters import registry\n"
+            "a = registry.create('liggghts')\n"
+            "a.initialize({'dim': 3, 'domain': {'min': [-0.05]*3, 'max': [0.05]*3}, 'gravity': None,\n"
+            "  'particles': [{'x': np.zeros((1, 3)), 'radius': 0.005, 'density': 2500.0, 'kn': 1e6,\n"
+            "                 'ks': 8e5, 'mu': 0.3}]})\n"
+            "print(json.dumps([a.workdir, a.proc.pid]))\n")
+    root = os.path.dirname(CASES)
+    env = dict(os.environ, TMPDIR=str(tmp_path), PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    folder, pid = json.loads(out.stdout.strip().splitlines()[-1])
+    assert folder.startswith(str(tmp_path)) and not os.path.exists(folder)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("sphdem")] == []
+    for _ in range(100):                                    # the engine sees its socket close and stops
+        if not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z":
+            break
+        import time
+        time.sleep(0.1)
+    else:
+        raise AssertionError(f"engine process {pid} still running after its parent exited")

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import weakref
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -122,6 +123,8 @@ class LiggghtsAdapter(DEMAdapter):
         ranks` whose rank 0 connects to a Unix socket in the engine's private folder (mpiexec
         does not pass inherited descriptors on to its ranks)."""
         self.workdir = tempfile.mkdtemp(prefix="sphdem-liggghts-")
+        # the folder goes with the adapter: at finalize(), when it is collected, or at exit
+        self._remove_workdir = weakref.finalize(self, shutil.rmtree, self.workdir, ignore_errors=True)
         env = dict(os.environ)
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
@@ -363,7 +366,7 @@ class LiggghtsAdapter(DEMAdapter):
             except subprocess.TimeoutExpired:
                 self._end_job()
         if getattr(self, "workdir", None):
-            shutil.rmtree(self.workdir, ignore_errors=True)
+            self._remove_workdir()
             self.workdir = None
 
     def __del__(self):
