@@ -27,9 +27,28 @@ def rng():
     return np.random.default_rng(12345)
 
 
-# Module fixtures that run whole cases: under pytest-xdist (`make test` runs two workers,
-# --dist loadgroup) every test that uses one goes to the same worker, so the case runs once.
-SHARED_RUNS = ("fpsi_runs", "fpsi_ensembles", "neutral_pressure_gradient")
+@pytest.fixture(scope="session")
+def sedimentation_reference(tmp_path_factory):
+    """sedimentation_2d on the reference DEM, the whole 1 s (one run for the tests that read it:
+    the settling disc down to the floor, and LIGGGHTS' terminal velocity against it).  Returns
+    the run folder."""
+    out = tmp_path_factory.mktemp("sedimentation_reference")
+    scene = load_scene(case("sedimentation_2d.yaml"), ["output.snapshots=[]", "output.every=1.0",
+                                                       "output.checkpoint_every=1.0", "output.progress=false"])
+    summary = Run(scene, str(out), quiet=True).execute()
+    assert summary["status"] == "completed", summary
+    return out
+
+
+# Fixtures that run whole cases: under pytest-xdist (`make test` runs two workers, --dist
+# loadgroup) every test that uses one goes to the same worker, so the case runs once.
+SHARED_RUNS = ("fpsi_runs", "fpsi_ensembles", "neutral_pressure_gradient", "sedimentation_reference")
+
+# The longest single tests (measured cold, 2 workers), scheduled right after the shared runs so
+# that neither worker is left with one of them at the end while the other idles.
+LONG_TESTS = ("test_dry_collapse_runs_to_half_a_second", "test_cantilever_within_5_percent",
+              "test_drivers_equal_plain_python", "test_hydrostatic_pressure_after_settling",
+              "test_hydrostatic_force_on_an_external_wall", "test_liggghts_on_two_mpi_ranks")
 
 
 def pytest_collection_modifyitems(config, items):
@@ -44,4 +63,5 @@ def pytest_collection_modifyitems(config, items):
                 grouped.append(item)
                 break
     rest = [item for item in items if item not in grouped]
-    items[:] = grouped + rest
+    long = [item for item in rest if item.name.startswith(LONG_TESTS)]
+    items[:] = grouped + long + [item for item in rest if item not in long]

@@ -244,13 +244,13 @@ def test_engine_without_implicit_drag_checks_the_response_time(tmp_path):
         c._check_response_time(2e-4, st)
 
 
-def test_settling_disc_keeps_its_speed_down_to_the_floor(tmp_path):
+def test_settling_disc_keeps_its_speed_down_to_the_floor(sedimentation_reference):
     """sedimentation_2d, the whole 1 s: from 3 d above the floor until it lands the disc settles
     no faster than 5% above its plateau speed.  The floor cuts the disc's kernel there (S_p falls
     to ~0.8), and the forces use the fluid's share of the support the wall leaves open; with
     S_p alone the drag fell with it and the disc sped up to 0.074 m/s (1.78x) in the last 2 d.
     Measured: at most 0.99 of the plateau."""
-    run("sedimentation_2d.yaml", tmp_path, ["output.snapshots=[]", "output.every=1.0", "output.checkpoint_every=1.0"])
+    tmp_path = sedimentation_reference
     with open(tmp_path / "sedimentation.csv") as fh:
         rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
     t = np.array([float(r["time_s"]) for r in rows])

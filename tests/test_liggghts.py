@@ -115,6 +115,7 @@ def _series(path):
 DRY_COLLAPSE_STEPS = ("2.5e-7", "2.45e-7", "2.4e-7", "2.35e-7")
 
 
+@pytest.mark.validate
 def test_dry_collapse_3d_centre_of_mass_follows_the_reference(tmp_path):
     """dry_collapse_3d (99 spheres, a plate lifted at 1 m/s) to 0.2 s on both engines, each at
     four DEM steps (2.5 ... 2.35e-7 s).  The collapse is chaotic: over six steps 2.5 ... 2.25e-7 s
@@ -123,7 +124,11 @@ def test_dry_collapse_3d_centre_of_mass_follows_the_reference(tmp_path):
     and for x and z: the difference of the ensemble means within 3% of the pile's travel, or
     within 3 standard errors of that difference where the ensembles cannot resolve 3%.
     Measured with six members each: 0.9% (x) and 1.1% (z) of the travel; over all 3-member
-    subsets of those runs this criterion fails in 0.75% (z), never in x."""
+    subsets of those runs this criterion fails in 0.75% (z), never in x.
+    In `make validate`: eight runs of 800,000 steps, 4-7.5 min on 2 cores, a quarter of the
+    default suite's wall time.  A softer copy (E / 10 or / 100, 3-10x cheaper) was measured as a
+    stand-in and rejected: its members spread less (5-8% of the travel) while the engines'
+    means differ by 2-4%, so 2 or 4 of the 15 four-member subsets failed."""
     com = {}
     for engine in ("reference", "liggghts"):
         for dt in DRY_COLLAPSE_STEPS:
@@ -145,17 +150,17 @@ def test_dry_collapse_3d_centre_of_mass_follows_the_reference(tmp_path):
     assert np.all(diff <= 0.03 * np.abs(mean["reference"]))            # and the position itself within 3%
 
 
-def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path):
-    """sedimentation_2d (a disc settling under the SPH fluid) to 0.4 s: the median settling
-    velocity over 0.15-0.4 s on LIGGGHTS within 1% of the same run on the reference DEM
-    (measured 0.042585 vs 0.042562 m/s, 5e-4)."""
+def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, sedimentation_reference):
+    """sedimentation_2d (a disc settling under the SPH fluid) to 0.4 s on LIGGGHTS: the median
+    settling velocity over 0.15-0.4 s within 1% of the same run on the reference DEM (the shared
+    1 s run, tests/conftest.py; measured 0.042585 vs 0.042562 m/s, 5e-4)."""
+    mass = 1250.0 * math.pi * 0.00125 ** 2
+    _, sm = _case("sedimentation_2d.yaml", tmp_path, ["dem.engine=liggghts", "time.end=0.4", "output.every=1.0",
+                                                      "output.checkpoint_every=1.0"])
+    assert sm["status"] == "completed"
     v = {}
-    for engine in ("reference", "liggghts"):
-        out = tmp_path / engine
-        _, sm = _case("sedimentation_2d.yaml", out, [f"dem.engine={engine}", "time.end=0.4", "output.every=0.1"])
-        assert sm["status"] == "completed"
+    for engine, out in (("reference", sedimentation_reference), ("liggghts", tmp_path)):
         s = _series(out)
-        mass = 1250.0 * math.pi * 0.00125 ** 2
         late = (s["time_s"] >= 0.15) & (s["time_s"] <= 0.4)
         v[engine] = np.median(s["momentum_y_Ns"][late]) / mass
     assert v["reference"] < -0.04
