@@ -116,3 +116,7 @@ register("liggghts", "dem_adapters.liggghts.adapter:LiggghtsAdapter",
          "LIGGGHTS 3.8 (library interface, in its own process): spheres, Hooke contacts, walls; no bonds",
          install="apt-get install liggghts libliggghts-dev (Debian 12; make setup does it as root)",
          probe=lambda: __import__("dem_adapters.liggghts.adapter", fromlist=["available"]).available())
+register("yade", "dem_adapters.yade.adapter:YadeAdapter",
+         "YADE 2023.02a (its Python module, in the sphdem process): spheres, viscoelastic contacts, walls; no bonds yet",
+         install="apt-get install yade python3-yade (Debian 12; make setup does it as root)",
+         probe=lambda: __import__("dem_adapters.yade.adapter", fromlist=["available"]).available())

@@ -19,11 +19,12 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 
 # DEM engines from Debian: LIGGGHTS 3.8 (libliggghts.so.3, driven through ctypes), with OpenMPI
-# and mpi4py for LIGGGHTS on several MPI ranks (dem.liggghts_ranks). As root the setup installs
-# them; without root it says what to run, and sphdem runs on the reference engine (the LIGGGHTS
-# tests are then skipped with the same hint).
+# and mpi4py for LIGGGHTS on several MPI ranks (dem.liggghts_ranks), and YADE 2023.02a (its
+# Python module, python3-yade, imported in the sphdem process). As root the setup installs them;
+# without root it says what to run, and sphdem runs on the reference engine (the LIGGGHTS and
+# YADE tests are then skipped with the same hint).
 engine_pkgs=()
-for p in liggghts libliggghts-dev openmpi-bin python3-mpi4py; do
+for p in liggghts libliggghts-dev openmpi-bin python3-mpi4py yade python3-yade; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || engine_pkgs+=("$p")
 done
 if [ ${#engine_pkgs[@]} -gt 0 ]; then
@@ -32,7 +33,7 @@ if [ ${#engine_pkgs[@]} -gt 0 ]; then
     apt-get update -q
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${engine_pkgs[@]}"
   else
-    echo "setup: LIGGGHTS not installed and not root: run 'sudo apt-get install ${engine_pkgs[*]}' to use dem.engine: liggghts" >&2
+    echo "setup: DEM engine packages not installed and not root: run 'sudo apt-get install ${engine_pkgs[*]}' to use dem.engine: liggghts / yade" >&2
   fi
 fi
 

@@ -79,9 +79,20 @@ def test_impulse_equals_the_fluid_force_times_dt(engine, rng):
 
 def test_drag_is_stable_at_any_beta(engine, rng):
     """β h/m = 25 per sub-step (h = dt/4, below the critical step): an explicit update would
-    overshoot and diverge; the contract asks for the implicit one, so v relaxes towards u_f
-    without passing it and the impulse is m Δv."""
+    overshoot and diverge; the contract asks an engine with `supports_implicit_drag` for the
+    implicit one, so v relaxes towards u_f without passing it and the impulse is m Δv.  An
+    engine without it holds β (u_f - v) at the step's start over the step (the coupler then
+    checks the response time m/β against the step): impulse β (u_f - v_0) dt, here from rest."""
     u = np.array([1.0, -0.5])
+    if not type(engine).capabilities.supports_implicit_drag:
+        beta = 0.3 * MASS / 1e-3
+        c, _ = coupling(engine.state(), 0.0, beta, u, rng)
+        engine.apply_fluid_coupling(c)
+        ids, impulse = engine.advance(1e-3, 4)
+        np.testing.assert_allclose(by_id(ids, impulse), np.broadcast_to(beta * u * 1e-3, (3, 2)), rtol=1e-12)
+        s = engine.state()
+        np.testing.assert_allclose(by_id(s.id, s.v), by_id(ids, impulse) / MASS, rtol=1e-9)
+        return
     beta = 100.0 * MASS / 1e-3
     c, _ = coupling(engine.state(), 0.0, beta, u, rng)
     engine.apply_fluid_coupling(c)

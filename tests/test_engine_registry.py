@@ -21,10 +21,10 @@ def fake_engine():
 
 
 def test_the_schema_offers_the_registered_engines(fake_engine):
-    with pytest.raises(SceneError, match=r"dem\.engine.*'nosuch'.*allowed: reference, liggghts, fake"):
+    with pytest.raises(SceneError, match=r"dem\.engine.*'nosuch'.*allowed: reference, liggghts, yade, fake"):
         load_scene(case("sedimentation_2d.yaml"), ["dem.engine=nosuch"])
     registry.unregister("fake")
-    with pytest.raises(SceneError, match=r"dem\.engine.*'fake'.*allowed: reference, liggghts$|allowed: reference, liggghts\b"):
+    with pytest.raises(SceneError, match=r"dem\.engine.*'fake'.*allowed: reference, liggghts, yade\.$"):
         load_scene(case("sedimentation_2d.yaml"), ["dem.engine=fake"])
 
 

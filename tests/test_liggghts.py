@@ -16,38 +16,11 @@ from coupler.scene.load import load_scene
 from coupler.scene.schema import SceneError
 from dem_adapters import registry
 from dem_adapters.base import EngineError
+from tests.engine_checks import KN, KS, R, RHO, history, restart_in_contact, resting_on_a_wall, settle, two_spheres
 
 CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
 WHY = registry.get("liggghts").unavailable()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"LIGGGHTS not usable: {WHY}")
-
-R, RHO, KN, KS = 0.005, 2500.0, 1e6, 0.8e6
-
-
-def two_spheres(v, beta_n, offset):
-    """Two equal spheres 0.2% of R apart approaching with velocities v (one block each)."""
-    half = 0.5 * math.sqrt((2.002 * R) ** 2 - offset ** 2)       # centres 2.002 R apart
-    x = np.array([[-half, 0.0, 0.0], [half, offset, 0.0]])
-    blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": 0.3, "beta_n": beta_n, "beta_s": 0.0}
-    return {"dim": 3, "domain": {"min": [-0.05] * 3, "max": [0.05] * 3}, "gravity": None,
-            "particles": [dict(blk, x=x[:1], v=np.array(v[0])), dict(blk, x=x[1:], v=np.array(v[1]))]}
-
-
-def history(engine, section, h, steps):
-    """Contact force on particle 0 and both spins after each step, by id."""
-    a = registry.create(engine)
-    a.initialize(section)
-    f, w = [], []
-    try:
-        for _ in range(steps):
-            a.advance(h, 1)
-            s = a.state()
-            order = np.argsort(s.id)
-            f.append(s.force[order][0])
-            w.append(s.omega[order])
-    finally:
-        a.finalize()
-    return np.array(f), np.array(w)
 
 
 @pytest.mark.parametrize("case", ["head-on", "oblique"])
@@ -75,31 +48,11 @@ def test_particle_rests_on_a_wall_at_the_static_overlap_mg_over_k(dim):
     """A damped particle dropped on the floor (a finite segment in 2D: a LIGGGHTS mesh; an
     unbounded plane in 3D: a primitive wall) comes to rest at δ = m g / k_n, with the reference
     engine's mass (2D: the disc of unit thickness, ρ π r²)."""
-    r, rho, kn = 0.004, 2000.0, 2e4 if dim == 2 else 2e3
-    mass = rho * (math.pi * r * r if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3)
-    x = [[0.0, r * 1.001]] if dim == 2 else [[0.0, 0.0, r * 1.001]]
-    up = dim - 1
-    wall = ({"name": "floor", "centre": np.array([0.0, 0.0]), "axis": np.array([1.0, 0.0]), "half_length": 0.02,
-             "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}} if dim == 2 else
-            {"name": "floor", "centre": np.zeros(3), "axis": np.array([0.0, 1.0, 0.0]), "half_length": math.inf,
-             "axis2": np.array([-1.0, 0.0, 0.0]), "half_length2": math.inf, "friction": 0.5, "motion": {"type": "fixed"}})
-    g = [0.0] * dim
-    g[up] = -9.81
-    sec = {"dim": dim, "domain": {"min": [-0.03] * dim, "max": [0.03] * dim}, "gravity": g,
-           "particles": [{"x": np.array(x), "radius": r, "density": rho, "kn": kn, "ks": 0.8 * kn, "mu": 0.5,
-                          "beta_n": 0.7, "beta_s": 0.0}], "walls": [wall]}
-    want = mass * 9.81 / kn
+    sec, mass, want, up = resting_on_a_wall(dim)
     for engine in ("reference", "liggghts"):
-        a = registry.create(engine)
-        a.initialize(sec)
-        try:
-            h = 0.2 * a.critical_dt()
-            a.advance_steps(h, int(0.3 / h))
-            s = a.state()
-        finally:
-            a.finalize()
+        s = settle(engine, sec)
         assert s.mass[0] == pytest.approx(mass, rel=1e-12)
-        assert r - s.x[0, up] == pytest.approx(want, rel=1e-6), engine
+        assert s.radius[0] - s.x[0, up] == pytest.approx(want, rel=1e-6), engine
 
 
 def _case(name, tmp, overrides):
@@ -170,26 +123,8 @@ def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, 
 def test_restart_file_carries_the_contact_history():
     """Checkpoint two spheres in the middle of an oblique, sticking contact, go on, restore and go
     on again: the same force history to the last bit (the shear spring survives the restart)."""
-    sec = two_spheres([[0.2, 0.1, 0], [-0.2, -0.1, 0]], 0.3, 0.4 * R)
-    a = registry.create("liggghts")
-    a.initialize(sec)
-    try:
-        for _ in range(80):
-            a.advance(1e-6, 1)
-        assert np.abs(a.state().force).max() > 0
-        saved = a.checkpoint()
-        first = []
-        for _ in range(40):
-            a.advance(1e-6, 1)
-            first.append(a.state().force.copy())
-        a.restore(saved)
-        again = []
-        for _ in range(40):
-            a.advance(1e-6, 1)
-            again.append(a.state().force.copy())
-    finally:
-        a.finalize()
-    np.testing.assert_array_equal(np.array(first), np.array(again))
+    first, again = restart_in_contact("liggghts")
+    np.testing.assert_array_equal(first, again)
 
 
 def _bad_command_comes_back(ranks):

@@ -1,0 +1,327 @@
+"""YADE 2023.02a (Debian `yade python3-yade`) behind the adapter contract (dem_adapters/base.py),
+in the sphdem process through YADE's Python module.
+
+Each adapter builds its own YADE scene (`O.addScene()`) and switches to it before every call, so
+that several adapters (a test comparing engines, a restart check) do not share bodies.  Bodies
+0..N-1 are the particles in the section's order (their id is the body id); walls follow.  The
+engines are YADE's own: `ForceResetter`, the collider, `InteractionLoop` with the linear
+viscoelastic contact (dem_adapters/yade/model.py says how the parameters map) and
+`NewtonIntegrator` (leapfrog, no numerical damping).  `advance` runs the sub-steps inside YADE
+(`O.run(n, True)`), split only where a moving wall changes velocity; per-body Python work (the
+fluid forces in, the state out) happens once per coupling step, not per sub-step.
+"""
+import contextlib
+import importlib.util
+import io
+import math
+import os
+import sys
+import warnings
+
+import numpy as np
+
+from dem_adapters.base import FREE, Capabilities, DEMAdapter, DEMState, EngineError
+from dem_adapters.yade import model
+from sph.boundaries import Fixed, Linear, make_motion
+
+YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"     # python3-yade's module folder (Debian 12)
+_YADE = None
+
+
+def _on_path():
+    if os.path.isdir(YADE_PY) and YADE_PY not in sys.path:
+        sys.path.append(YADE_PY)
+
+
+def available():
+    """None if YADE's Python module can be imported here, else why not (cheap: no import)."""
+    _on_path()
+    try:
+        spec = importlib.util.find_spec("yade")
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None:
+        return f"YADE's Python module is not installed (looked in {YADE_PY} and sys.path)"
+    return None
+
+
+def yade():
+    """The imported `yade` module (first call: imports it, keeping its start-up banner off stdout)."""
+    global _YADE
+    if _YADE is None:
+        _on_path()
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)    # YADE's own docstrings
+            import yade as y
+            import yade.wrapper  # noqa: F401  (the engine and functor classes)
+            import yade.utils  # noqa: F401
+        _YADE = y
+    return _YADE
+
+
+class YadeAdapter(DEMAdapter):
+    name = "yade"
+    # supports_2d_discs: a 2D scene runs as spheres held in the plane with the discs' mass and
+    # moment of inertia; the drag is held over a coupling step (no implicit drag); no bonds yet
+    capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
+                                supports_checkpoint=True)
+
+    def __init__(self):
+        self.sid = None
+        self.coupling = None
+        self.n = 0
+
+    # ------------------------------------------------------------------ the YADE scene
+    def _use(self):
+        O = yade().O
+        if O.thisScene != self.sid:
+            O.switchToScene(self.sid)
+        return O
+
+    def initialize(self, section, comm=None):
+        model.refuse_unsupported(section)
+        y = yade()
+        w, O, utils = y.wrapper, y.O, y.utils
+        self.section = section
+        self.dim = dim = int(section["dim"])
+        self.sid = O.addScene()
+        O = self._use()
+        blocks = section.get("particles", [])
+        lo = np.asarray(section["domain"]["min"], float)
+        hi = np.asarray(section["domain"]["max"], float)
+        span = float(np.linalg.norm(hi - lo))
+        radius, mass, inertia, kind = [], [], [], []
+        for blk in blocks:
+            mat = O.materials.append(w.ViscElMat(**model.block_material(dim, blk)))
+            x = np.asarray(blk["x"], float)
+            n = x.shape[0]
+            v = np.zeros((n, 3))
+            if blk.get("v") is not None:
+                v[:, :dim] = np.broadcast_to(np.asarray(blk["v"], float), (n, dim))
+            m = model.particle_mass(dim, blk["radius"], blk["density"])
+            inert = (model.DISC_INERTIA if dim == 2 else model.SPHERE_INERTIA) * m * blk["radius"] ** 2
+            for i in range(n):
+                p = np.zeros(3)
+                p[:dim] = x[i]
+                b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
+                b.state.mass = m
+                b.state.inertia = (inert, inert, inert)
+                b.state.vel = tuple(v[i])
+                if dim == 2:
+                    b.state.blockedDOFs = "zXY"
+                O.bodies.append(b)
+            radius.append(np.full(n, float(blk["radius"])))
+            mass.append(np.full(n, m))
+            inertia.append(np.full(n, inert))
+            kind.append(np.full(n, FREE, dtype=np.int8))
+        self.n = sum(r.size for r in radius)
+        self.fluid_force = np.zeros((self.n, 3))     # what YADE holds as permanent forces [N]
+        self.ids = np.arange(self.n, dtype=np.int32)
+        self.radius = np.concatenate(radius) if radius else np.zeros(0)
+        self.mass = np.concatenate(mass) if mass else np.zeros(0)
+        self.inertia = np.concatenate(inertia) if inertia else np.zeros(0)
+        self.kind = np.concatenate(kind) if kind else np.zeros(0, np.int8)
+        self.walls = []                              # (body id, centre (3), motion) of every wall
+        for wall in section.get("walls", []):
+            mat = O.materials.append(w.ViscElMat(**model.wall_material(wall, blocks)))
+            shape = model.wall_body(dim, wall, span)
+            if shape[0] == "wall":
+                body = utils.wall(tuple(shape[1]), shape[2], material=mat)
+            else:
+                _, c, half, rot = shape
+                q = y.minieigenHP.Quaternion(y.minieigenHP.Matrix3(*rot.ravel()))
+                body = utils.box(tuple(c), tuple(half), orientation=q, fixed=True, material=mat)
+            bid = O.bodies.append(body)
+            self.walls.append((bid, np.array(O.bodies[bid].state.pos), make_motion(dim, wall.get("motion"))))
+        g = np.zeros(3)
+        if section.get("gravity") is not None:
+            g[:dim] = section["gravity"]
+        self.gravity = g
+        # the integrator first: each step kicks and drifts with the forces at its start, then
+        # evaluates the forces at the new positions, so that state() gives the force of the
+        # positions it reports (as the reference engine does) and a step needs nothing else
+        forces = [w.ForceResetter(),
+                  w.InsertionSortCollider([w.Bo1_Sphere_Aabb(), w.Bo1_Wall_Aabb(), w.Bo1_Box_Aabb()]),
+                  w.InteractionLoop([w.Ig2_Sphere_Sphere_ScGeom(), w.Ig2_Wall_Sphere_ScGeom(),
+                                     w.Ig2_Box_Sphere_ScGeom()],
+                                    [w.Ip2_ViscElMat_ViscElMat_ViscElPhys()], [w.Law2_ScGeom_ViscElPhys_Basic()])]
+        O.engines = [w.NewtonIntegrator(damping=0.0, gravity=tuple(g), warnNoForceReset=False)] + forces
+        O.dt = 0.5 * self.critical_dt()
+        for e in forces:                             # the forces at t = 0, for the first kick
+            e()
+        self.t = 0.0
+
+    def critical_dt(self):
+        return model.critical_dt(self.dim, self.section.get("particles", []))
+
+    # ------------------------------------------------------------------ state
+    def state(self):
+        O = self._use()
+        d = self.dim
+        bodies = O.bodies
+        pos = np.array([tuple(bodies[i].state.pos) for i in range(self.n)]).reshape(self.n, 3)
+        vel = np.array([tuple(bodies[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
+        ang = np.array([tuple(bodies[i].state.angVel) for i in range(self.n)]).reshape(self.n, 3)
+        f = O.forces
+        force = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3) - self.fluid_force
+        return DEMState(self.ids.copy(), pos[:, :d].copy(), vel[:, :d].copy(),
+                        (ang[:, 2:3] if d == 2 else ang).copy(), self.radius.copy(), self.mass.copy(),
+                        self.kind.copy(), None, [], force=force[:, :d].copy(), inertia=self.inertia.copy())
+
+    def worst_overlap(self):
+        """(largest overlap / smaller radius, id_a, id_b) over the touching particle pairs."""
+        O = self._use()
+        worst = (0.0, -1, -1)
+        for i in O.interactions:
+            a, b = i.id1, i.id2
+            if a >= self.n or b >= self.n or not i.isReal:
+                continue
+            ratio = i.geom.penetrationDepth / min(self.radius[a], self.radius[b])
+            if ratio > worst[0]:
+                worst = (ratio, a, b)
+        return worst
+
+    # ------------------------------------------------------------------ stepping
+    def apply_fluid_coupling(self, c):
+        self.coupling = c
+
+    def _fluid_forces(self, vel):
+        """(N, 3) force of the fluid for the coming step: the given force plus the drag
+        β (u_f - v) at the velocity now, held over the step (no per-sub-step re-evaluation)."""
+        f = np.zeros((self.n, 3))
+        c = self.coupling
+        if c is None:
+            return f
+        d = self.dim
+        ids = np.asarray(c.id)
+        f[ids, :d] = c.force + c.beta[:, None] * (c.u_fluid - vel[ids, :d])
+        return f
+
+    def _set_fluid_force(self, O, f):
+        """The fluid's force on each particle [N], as YADE's permanent force (kept over steps)."""
+        forces = O.forces
+        for i in range(self.n):
+            forces.setPermF(i, tuple(f[i]))
+        self.fluid_force = f
+
+    def advance(self, dt, n_sub):
+        O = self._use()
+        bodies = O.bodies
+        vel = np.array([tuple(bodies[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
+        f = self._fluid_forces(vel)
+        self._set_fluid_force(O, f)
+        self._run(dt / n_sub, n_sub)
+        return self.ids.copy(), f[:, :self.dim] * dt
+
+    def advance_steps(self, h, n):
+        self.coupling = None
+        O = self._use()
+        if self.fluid_force.any():
+            self._set_fluid_force(O, np.zeros((self.n, 3)))
+        self._run(h, n)
+        self.steps_done = n
+
+    def _half_kick(self, O, h, sign):
+        """v += sign h/2 (F + m g)/m, ω += sign h/2 T/I on every particle, with the forces and
+        torques now in YADE's container (contacts and the fluid's permanent forces).  Between
+        calls the particles carry the synchronised velocities v^n of velocity Verlet (as the
+        reference engine reports them); YADE's integrator is leapfrog (v^{n+1/2} = v^{n-1/2} +
+        h a^n), so a batch of steps starts half a kick back (sign -1) and ends half a kick on (+1):
+        the same trajectory and velocities as the reference's half kicks."""
+        if self.n == 0:
+            return
+        f, b = O.forces, O.bodies
+        F = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3)
+        T = np.array([tuple(f.t(i)) for i in range(self.n)]).reshape(self.n, 3)
+        v = np.array([tuple(b[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
+        w = np.array([tuple(b[i].state.angVel) for i in range(self.n)]).reshape(self.n, 3)
+        v += (sign * 0.5 * h) * (F / self.mass[:, None] + self.gravity)
+        w += (sign * 0.5 * h) * T / self.inertia[:, None]
+        if self.dim == 2:
+            v[:, 2] = 0.0
+            w[:, :2] = 0.0
+        for i in range(self.n):
+            st = b[i].state
+            st.vel = tuple(v[i])
+            st.angVel = tuple(w[i])
+
+    def _run(self, h, n):
+        """n sub-steps of h [s] inside YADE.  Moving walls are placed at their exact position and
+        velocity at the start of each stretch of steps over which their velocity is constant."""
+        O = self._use()
+        O.dt = h
+        self._half_kick(O, h, -1.0)
+        try:
+            self._steps(O, h, n)
+        finally:
+            self._half_kick(O, h, +1.0)
+
+    def _steps(self, O, h, n):
+        t0 = self.t
+        k = 0
+        while k < n:
+            t = t0 + k * h
+            m = n - k
+            for bid, c0, motion in self.walls:
+                if type(motion) is Fixed:
+                    continue
+                st = O.bodies[bid].state
+                disp = np.zeros(3)
+                disp[:self.dim] = motion.displacement(t)
+                vel = np.zeros(3)
+                vel[:self.dim] = motion.velocity(t)
+                st.pos = tuple(c0 + disp)
+                st.vel = tuple(vel)
+                m = min(m, self._constant_for(motion, t, h, n - k))
+            try:
+                O.run(m, True)
+            except Exception as exc:      # YADE raises RuntimeError from its engines
+                raise EngineError(f"yade engine failed at t = {t:.6g} s: {exc}",
+                                  {"reason": "DEM engine failed", "engine": "yade", "message": str(exc),
+                                   "time": t, "particles": []}) from exc
+            k += m
+        self.t = t0 + n * h
+
+    @staticmethod
+    def _constant_for(motion, t, h, left):
+        """How many sub-steps from t the wall keeps its present velocity (at least 1)."""
+        if type(motion) is not Linear:
+            return 1
+        edge = motion.start if t < motion.start else motion.stop if t < motion.stop else math.inf
+        if not math.isfinite(edge):
+            return left
+        return max(1, min(left, int(math.ceil((edge - t) / h - 1e-9))))
+
+    # ------------------------------------------------------------------ checkpoint
+    def checkpoint(self):
+        """The whole YADE scene (bodies, interactions with their contact histories, engines) as
+        YADE serialises it, the time, and the contact forces and torques at the present
+        positions, which the next kick needs and YADE does not serialise (evaluating them again
+        would add a second shear increment)."""
+        O = self._use()
+        f = O.forces
+        force = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3) - self.fluid_force
+        torque = np.array([tuple(f.t(i)) for i in range(self.n)]).reshape(self.n, 3)
+        return {"scene": np.frombuffer(O.sceneToString(), dtype=np.uint8).copy(), "t": self.t, "timestep": O.dt,
+                "force": force, "torque": torque}
+
+    def restore(self, data):
+        O = self._use()
+        O.stringToScene(np.asarray(data["scene"], dtype=np.uint8).tobytes())
+        if O.thisScene != self.sid:
+            raise EngineError("yade engine: the restored scene did not replace this adapter's own",
+                              {"reason": "DEM engine failed", "engine": "yade", "time": self.t, "particles": []})
+        self.t = float(data["t"])
+        O.dt = float(data["timestep"])
+        self.coupling = None
+        self.fluid_force = np.zeros((self.n, 3))     # YADE does not serialise permanent forces
+        f = O.forces
+        for i, (fi, ti) in enumerate(zip(np.asarray(data["force"], float), np.asarray(data["torque"], float))):
+            f.addF(i, tuple(fi))
+            f.addT(i, tuple(ti))
+
+    def finalize(self):
+        if self.sid is not None and _YADE is not None:
+            O = self._use()
+            O.resetThisScene()
+            self.sid = None

@@ -1,0 +1,123 @@
+"""How a scene's DEM section becomes a YADE scene: materials, wall bodies, the stable step.
+Pure Python and numpy: nothing here imports YADE (the adapter does), so the mapping is tested on
+any machine.
+
+The contact is the reference DEM's linear spring-dashpot with Coulomb friction (PAPER.md §3,
+dem_adapters/reference/terms.py), as YADE's `ViscElMat` + `Law2_ScGeom_ViscElPhys_Basic`.  YADE
+combines two materials' k_n, k_s and c_n in series (a b / (a + b)), c_s in series when both are
+non-zero (else it takes the non-zero one), and friction as min(μ_a, μ_b).  So each particle block
+gets its own k_n, k_s and the dashpot c = 2 β √(m k) (its mass m), and a wall a material far
+stiffer than any particle (WALL_STIFF): a wall contact then has exactly the particle's k and c,
+and a pair of one block exactly the reference's c = (β + β) √(m_eff k_pair).
+
+Known differences from the reference (docs/engines.md):
+- a pair from two blocks of different mass or stiffness gets c_a c_b / (c_a + c_b), not the
+  reference's (β_a + β_b) √(m_eff k); the same when only one block has shear damping;
+- YADE limits the tangential force by μ |F_n| with the normal dashpot included (the reference:
+  μ k_n δ, the elastic part), as LIGGGHTS does;
+- the fluid drag is held over a coupling step (explicit, `supports_implicit_drag` False): the
+  coupler then checks the particle response time against the step;
+- a 2D scene runs as spheres held in the z = 0 plane (translation z and rotations about x and y
+  blocked) with the disc's mass and moment of inertia (0.5 m r²) per metre of thickness.
+"""
+import math
+
+import numpy as np
+
+from dem_adapters.base import DEMInputError
+
+WALL_STIFF = 1e250        # a wall's k and c [N/m, N s/m]: in series with any particle's, the particle's
+DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
+SPHERE_INERTIA = 0.4      # I = 0.4 m r²
+MOTIONS = ("fixed", "linear", "sinusoidal")
+
+
+def particle_mass(dim, radius, density):
+    """Mass of one particle [kg] (2D: a disc of unit thickness, kg/m)."""
+    return density * (math.pi * radius ** 2 if dim == 2 else 4.0 / 3.0 * math.pi * radius ** 3)
+
+
+def refuse_unsupported(section):
+    """DEMInputError naming the first scene key this backend cannot run yet."""
+    if section.get("bonded_blocks"):
+        raise DEMInputError("scene key 'dem_structures': bonded structures are not supported on the yade engine "
+                            "yet (its cohesive contact is not mapped); run them on the reference engine "
+                            "(dem: {engine: reference}).")
+    if section.get("local_damping", 0.0) > 0.0:
+        raise DEMInputError(f"scene key 'dem.local_damping': got {section['local_damping']}; the yade engine runs "
+                            "without local damping yet (allowed there: 0).")
+    for key in ("constraints", "loads"):
+        if section.get(key):
+            raise DEMInputError(f"scene key 'dem_{key}': not supported on the yade engine yet; allowed there: "
+                                "free particles and walls (lines, segments, planes, rectangles) with a motion.")
+    for k, blk in enumerate(section.get("particles", [])):
+        if blk.get("fixed") is not None and np.any(blk["fixed"]):
+            raise DEMInputError(f"scene key 'dem_particles[{k}].fixed': held particles are not supported on the "
+                                "yade engine yet.")
+    for w in section.get("walls", []):
+        m = (w.get("motion") or {"type": "fixed"})["type"]
+        if m not in MOTIONS:
+            raise DEMInputError(f"scene key 'dem_walls.{w['name']}.motion.type': got '{m}'; the yade engine moves "
+                                f"walls with: {', '.join(MOTIONS)}.")
+
+
+def block_material(dim, blk):
+    """ViscElMat parameters of one particle block (see the module docstring)."""
+    m = particle_mass(dim, blk["radius"], blk["density"])
+    return {"kn": float(blk["kn"]), "ks": float(blk["ks"]),
+            "cn": 2.0 * blk.get("beta_n", 0.0) * math.sqrt(m * blk["kn"]),
+            "cs": 2.0 * blk.get("beta_s", 0.0) * math.sqrt(m * blk["ks"]),
+            "frictionAngle": math.atan(blk["mu"]), "density": float(blk["density"])}
+
+
+def wall_material(wall, blocks):
+    """ViscElMat parameters of a wall: stiff and viscous beyond any particle; its friction, or
+    (none given) the largest of the blocks' so that min(μ, μ_wall) is the particle's."""
+    mu = wall.get("friction", math.inf)
+    if not math.isfinite(mu):
+        mu = max(b["mu"] for b in blocks) if blocks else 0.5
+    return {"kn": WALL_STIFF, "ks": WALL_STIFF, "cn": WALL_STIFF, "cs": WALL_STIFF,
+            "frictionAngle": math.atan(mu), "density": 1000.0}
+
+
+def wall_body(dim, wall, span):
+    """How to build a wall: ('wall', position (3), axis) for an unbounded axis-aligned one (YADE's
+    infinite `Wall`, two-sided), else ('box', centre (3), half extents (3), rotation (3x3)) for
+    a zero-thickness box whose closest point to a centre is the reference's clamped point on the
+    segment or rectangle.  Unbounded walls off the axes become boxes 4 domain spans long; a 2D
+    wall reaches ±span in z (the spheres sit at z = 0)."""
+    c = np.zeros(3)
+    c[:dim] = wall["centre"]
+    e1 = np.zeros(3)
+    e1[:dim] = wall["axis"]
+    e1 /= np.linalg.norm(e1)
+    h1 = wall.get("half_length", math.inf)
+    if dim == 2:
+        e2, h2 = np.array([0.0, 0.0, 1.0]), math.inf
+    else:
+        e2 = np.asarray(wall["axis2"], float) / np.linalg.norm(wall["axis2"])
+        h2 = wall.get("half_length2", math.inf)
+    n = np.cross(e1, e2)
+    n /= np.linalg.norm(n)
+    k = int(np.argmax(np.abs(n)))
+    if not math.isfinite(h1) and (dim == 2 or not math.isfinite(h2)) and abs(abs(n[k]) - 1.0) < 1e-12:
+        return ("wall", c, k)
+    h1 = min(h1, 2.0 * span)
+    h2 = min(h2, 2.0 * span)
+    rot = np.stack([e1, e2, n], axis=1)          # columns: the box's x, y, z axes in the scene
+    return ("box", c, np.array([h1, h2, 0.0]), rot)
+
+
+def critical_dt(dim, blocks):
+    """2/ω_max with ω² bounded by Gershgorin as for a close-packed particle (6 contacts in 2D, 12
+    in 3D) at its own (wall) stiffness, k_n and k_s through the contact lever (1/m + r²/I) —
+    the same bound as the LIGGGHTS adapter's, with the disc's inertia in 2D."""
+    contacts = 6 if dim == 2 else 12
+    shape = DISC_INERTIA if dim == 2 else SPHERE_INERTIA
+    lim = math.inf
+    for b in blocks:
+        m = particle_mass(dim, b["radius"], b["density"])
+        inertia = shape * m * b["radius"] ** 2
+        omega2 = 2.0 * contacts * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
+        lim = min(lim, 2.0 / math.sqrt(omega2))
+    return lim

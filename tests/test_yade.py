@@ -1,0 +1,136 @@
+"""YADE behind the adapter contract (dem_adapters/yade): the reference DEM's contact physics to
+round-off where the two models are the same, the known differences where they are not
+(docs/engines.md), the disc's inertia in 2D, walls that move on time, restarts that carry the
+contact history, and the coupled SPH run.  CI installs YADE (scripts/setup.sh); without it these
+are skipped with the install hint."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from coupler.run import make_run
+from coupler.scene.load import load_scene
+from coupler.scene.schema import SceneError
+from dem_adapters import registry
+from tests.engine_checks import R, history, restart_in_contact, resting_on_a_wall, settle, two_spheres
+
+CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
+WHY = registry.get("yade").unavailable()
+pytestmark = pytest.mark.skipif(WHY is not None, reason=f"YADE not usable: {WHY}")
+
+
+def test_oblique_contact_with_friction_equals_the_reference_at_every_step():
+    """Two spheres meeting off-centre with μ = 0.3 (sticking, then sliding), no dashpot: the
+    contact force and both spins agree with the reference engine to 1e-8 of their peaks at every
+    one of 300 steps (measured 2e-10 and 6e-10)."""
+    sec = two_spheres([[0.2, 0.1, 0], [-0.2, -0.1, 0]], 0.0, 0.4 * R)
+    fr, wr = history("reference", sec, 1e-6, 300)
+    fy, wy = history("yade", sec, 1e-6, 300)
+    touching = np.abs(fr).sum(axis=1) > 0
+    assert touching.sum() > 50 and not touching[-1]
+    assert np.abs(wr).max() > 1.0                              # friction spun the spheres up
+    assert np.abs(fy - fr).max() <= 1e-8 * np.abs(fr).max()
+    assert np.abs(wy - wr).max() <= 1e-8 * np.abs(wr).max()
+
+
+def test_head_on_contact_with_a_dashpot_equals_the_reference_until_yade_clips_the_pull():
+    """Head-on with β_n = 0.3: while the reference's normal force k δ + c v_n pushes, YADE's is
+    the same to 1e-8 of the peak; near the end the dashpot makes the reference's force pull
+    (the reference does not clip it, so its restitution is exp(-πβ/√(1-β²)) exactly), and
+    YADE's ViscEl law clips it at zero: there YADE's force is 0 and its spheres leave faster."""
+    sec = two_spheres([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0)
+    fr, _ = history("reference", sec, 1e-6, 300)
+    fy, _ = history("yade", sec, 1e-6, 300)
+    push = fr[:, 0] < 0.0                                      # on sphere 0, from its partner at +x
+    pull = fr[:, 0] > 0.0
+    assert push.sum() > 50 and pull.sum() > 3
+    first_pull = int(np.argmax(pull))
+    assert np.abs(fy[:first_pull] - fr[:first_pull]).max() <= 1e-8 * np.abs(fr).max()
+    assert np.all(fy[pull, 0] <= 0.0)                          # YADE never pulls
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_particle_rests_on_a_wall_at_the_static_overlap_mg_over_k(dim):
+    """A damped particle dropped on the floor (2D: a finite segment, YADE's zero-thickness box;
+    3D: an unbounded plane, YADE's Wall) rests at δ = m g / k_n with the reference's mass (2D:
+    the disc of unit thickness, ρ π r²)."""
+    sec, mass, want, up = resting_on_a_wall(dim)
+    s = settle("yade", sec)
+    assert s.mass[0] == pytest.approx(mass, rel=1e-12)
+    assert s.radius[0] - s.x[0, up] == pytest.approx(want, rel=1e-6)
+
+
+def _sliding_disc(engine, v0):
+    """A disc resting on the floor at its static overlap, set sliding at v0 without spin
+    (μ = 0.3, shear damping β_s = 0.5 so that the tangential spring does not ring on after the
+    disc rolls: undamped, v swings by ±6% at 0.05 s): its velocity and spin after 0.05 s (it
+    rolls after v0 / (3 μ g) = 0.011 s)."""
+    sec, mass, delta, up = resting_on_a_wall(2)
+    blk = sec["particles"][0]
+    blk.update(x=np.array([[0.0, blk["radius"] - delta]]), v=np.array([v0, 0.0]), mu=0.3, beta_s=0.5)
+    sec["walls"][0]["half_length"] = 0.5
+    sec["domain"] = {"min": [-0.5, -0.1], "max": [0.5, 0.1]}
+    s = settle(engine, sec, 0.05)
+    return s.v[0], s.omega[0, 0], s.radius[0]
+
+
+def test_a_sliding_disc_rolls_at_two_thirds_of_its_speed():
+    """Friction brakes the slide and spins the disc up until it rolls: v = v0 / (1 + I/(m r²))
+    = 2/3 v0 for a disc (5/7 for a sphere), so YADE's plane-held spheres carry the disc's
+    moment of inertia.  Within 1% of 2/3 v0 on both engines (measured 0.9959 of it), rolling
+    (ω r = -v) to 1%, and the two engines within 1e-9 of each other (measured 3e-13)."""
+    v0 = 0.1
+    out = {e: _sliding_disc(e, v0) for e in ("reference", "yade")}
+    for engine, (v, w, r) in out.items():
+        assert v[0] == pytest.approx(2.0 / 3.0 * v0, rel=0.01), engine
+        assert -w * r == pytest.approx(v[0], rel=0.01), engine
+    assert out["yade"][0][0] == pytest.approx(out["reference"][0][0], rel=1e-9)
+    assert out["yade"][1] == pytest.approx(out["reference"][1], rel=1e-9)
+
+
+def test_a_floor_that_rises_for_a_while_carries_the_particle_with_it():
+    """A 3D sphere resting on a plane floor; the floor rises at 0.05 m/s from t = 0.05 s to
+    0.1 s (a linear wall motion with a start and a stop).  At 0.2 s the sphere rests again 2.5 mm
+    higher: its height equals the reference engine's to 1e-9 m and r - m g / k_n above the
+    floor's new place."""
+    sec, mass, delta, up = resting_on_a_wall(3)
+    sec["particles"][0]["x"] = np.array([[0.0, 0.0, sec["particles"][0]["radius"] - delta]])
+    sec["walls"][0]["motion"] = {"type": "linear", "velocity": [0.0, 0.0, 0.05], "start": 0.05, "stop": 0.1}
+    heights = {e: settle(e, sec, 0.2).x[0, up] for e in ("reference", "yade")}
+    assert heights["yade"] == pytest.approx(heights["reference"], abs=1e-9)
+    assert heights["yade"] == pytest.approx(0.0025 + sec["particles"][0]["radius"] - delta, abs=1e-7)
+
+
+def test_a_restart_carries_the_contact_history():
+    """Checkpoint in the middle of an oblique, sticking contact, go on, restore and go on again:
+    the same force history to the last bit (YADE's serialised scene holds the shear spring; the
+    forces of the present positions travel beside it)."""
+    first, again = restart_in_contact("yade")
+    np.testing.assert_array_equal(first, again)
+
+
+def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, sedimentation_reference):
+    """sedimentation_2d (a disc settling under the SPH fluid) to 0.4 s on YADE, whose drag is held
+    over each coupling step (explicit): the median settling velocity over 0.15-0.4 s within 1% of
+    the reference DEM's (the shared 1 s run, tests/conftest.py)."""
+    scene = load_scene(os.path.join(CASES, "sedimentation_2d.yaml"),
+                       ["dem.engine=yade", "time.end=0.4", "output.every=1.0", "output.checkpoint_every=1.0",
+                        "output.snapshots=[]", "output.progress=false"])
+    sm = make_run(scene, str(tmp_path), quiet=True).execute()
+    assert sm["status"] == "completed"
+    mass = 1250.0 * math.pi * 0.00125 ** 2
+    v = {}
+    for engine, out in (("reference", sedimentation_reference), ("yade", tmp_path)):
+        s = np.genfromtxt(os.path.join(out, "dem_series.csv"), delimiter=",", names=True, skip_header=1)
+        late = (s["time_s"] >= 0.15) & (s["time_s"] <= 0.4)
+        v[engine] = np.median(s["momentum_y_Ns"][late]) / mass
+    print("terminal velocity", v)
+    assert v["reference"] < -0.04
+    assert v["yade"] == pytest.approx(v["reference"], rel=0.01)
+
+
+def test_a_bonded_scene_on_yade_fails_before_step_one_naming_the_engines_with_bonds(tmp_path):
+    scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=yade"])
+    with pytest.raises(SceneError, match=r"engine 'yade' lacks supports_bonds \(available in: reference\)"):
+        make_run(scene, str(tmp_path))
