@@ -10,9 +10,11 @@
 # vertical displacement vs time (gate_displacement.csv/png), the peak and when it happens.
 # Measured (dx = 1 mm): the free end peaks at 0.043 m horizontally (0.016 m vertically) at t = 0.125 s and is back
 # to 0.032 m (0.75 of the peak) at 0.3 s.  (The tank walls reach 0.29 m: the jet splashes up the far wall.)
+# The domain reaches 0.6 m: with 0.30 m, one member of the 8-member ensemble lost a splash particle
+# over the top at t = 0.309 s (y = 0.300 m, rising at 1.37 m/s: v^2/2g = 0.095 m more).
 name: elastic_gate_2d
 dim: 2
-domain: {min: [-0.006, -0.006], max: [0.30, 0.30]}
+domain: {min: [-0.006, -0.006], max: [0.30, 0.6]}
 time: {end: 0.4}
 fluid: {density: 1000.0, viscosity: 1.0e-3}
 sph:

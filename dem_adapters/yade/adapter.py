@@ -6,9 +6,10 @@ that several adapters (a test comparing engines, a restart check) do not share b
 0..N-1 are the particles in the section's order (their id is the body id); walls follow.  The
 engines are YADE's own: `ForceResetter`, the collider, `InteractionLoop` with the linear
 viscoelastic contact (dem_adapters/yade/model.py says how the parameters map) and
-`NewtonIntegrator` (leapfrog, no numerical damping).  `advance` runs the sub-steps inside YADE
-(`O.run(n, True)`), split only where a moving wall changes velocity; per-body Python work (the
-fluid forces in, the state out) happens once per coupling step, not per sub-step.
+`NewtonIntegrator` (leapfrog, no numerical damping).  `advance` runs the sub-steps as YADE steps
+(`O.step()`; `O.run(n, True)` costs ~40 ms a call whatever n), placing moving walls only where
+their velocity changes; per-body Python work (the fluid forces in, the state out) happens once
+per coupling step, not per sub-step.
 """
 import contextlib
 import importlib.util
@@ -146,6 +147,8 @@ class YadeAdapter(DEMAdapter):
                                      w.Ig2_Box_Sphere_ScGeom()],
                                     [w.Ip2_ViscElMat_ViscElMat_ViscElPhys()], [w.Law2_ScGeom_ViscElPhys_Basic()])]
         O.engines = [w.NewtonIntegrator(damping=0.0, gravity=tuple(g), warnNoForceReset=False)] + forces
+        for e in O.engines:         # one thread: YADE's threads sum forces in an order that changes
+            e.ompThreads = 1        # from run to run (dry_collapse_2d's runout: 0.149-0.167 m)
         O.dt = 0.5 * self.critical_dt()
         for e in forces:                             # the forces at t = 0, for the first kick
             e()
@@ -274,7 +277,9 @@ class YadeAdapter(DEMAdapter):
                 st.vel = tuple(vel)
                 m = min(m, self._constant_for(motion, t, h, n - k))
             try:
-                O.run(m, True)
+                step = O.step              # measured: 9 us a step from a Python loop; O.run(m, True)
+                for _ in range(m):         # waits ~40 ms for its thread however short the run
+                    step()
             except Exception as exc:      # YADE raises RuntimeError from its engines
                 raise EngineError(f"yade engine failed at t = {t:.6g} s: {exc}",
                                   {"reason": "DEM engine failed", "engine": "yade", "message": str(exc),
