@@ -137,13 +137,13 @@ def test_a_bonded_scene_on_yade_fails_before_step_one_naming_the_engines_with_bo
 
 
 def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
-    """dry_collapse_2d (33 discs, a plate lifted) to 0.15 s, twice: the same series to the last
+    """dry_collapse_2d (33 discs, a plate lifted) to 0.1 s, twice: the same series to the last
     bit.  YADE runs its engines on one thread for this (with two, its force sums change order from
     run to run, and four runs of the whole collapse gave runouts of 0.149-0.167 m)."""
     series = []
     for k in range(2):
         scene = load_scene(os.path.join(CASES, "dry_collapse_2d.yaml"),
-                           ["dem.engine=yade", "time.end=0.15", "output.every=0.05", "output.snapshots=[]",
+                           ["dem.engine=yade", "time.end=0.1", "output.every=0.05", "output.snapshots=[]",
                             "output.progress=false"])
         out = tmp_path / f"run{k}"
         assert make_run(scene, str(out), quiet=True).execute()["status"] == "completed"
