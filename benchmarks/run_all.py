@@ -19,6 +19,10 @@
    coupling stages (incl. the DEM) and the largest stages; the fluid-only dam break through the
    driver vs the SPH solver alone (interleaved, median ratio); benchmarks/results/coupled_throughput.{md,json}.
 
+7. The DEM engines behind sphdem's adapter in the same run (benchmarks/engines_in_sphdem.py): a
+   dry collapse and a coupled case on the reference engine and on YADE, and YADE's per-particle
+   exchange cost; benchmarks/results/engines_in_sphdem.{md,json}.
+
 Set SPHDEM_BENCH_SKIP_PEERS=1 to skip the peers (PySPH, LIGGGHTS, YADE; PySPH's first build
 takes several minutes); `--skip-throughput` reuses benchmarks/results/sph_throughput.json;
 `--dem-peers-table` only rebuilds dem_peers.{md,json} from the JSON already in results/.
@@ -119,6 +123,7 @@ def main():
         # the driver is stdlib only; each pile runs in `yade -n -x -j1` (YADE's own python3.11)
         run([sys.executable, os.path.join(HERE, "peers", "yade_pile.py")], check=True)
         dem_peer_table()
+        run([sys.executable, os.path.join(HERE, "engines_in_sphdem.py")], check=True)
 
 
 if __name__ == "__main__":

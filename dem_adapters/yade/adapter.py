@@ -60,6 +60,12 @@ def yade():
     return _YADE
 
 
+def rows(vectors, n):
+    """(n, 3) array of YADE Vector3s.  Indexed explicitly: tuple(v) iterates a Vector3 through
+    Python's fallback protocol, 5 us a vector against 1 us (measured, 1000 bodies)."""
+    return np.array([(v[0], v[1], v[2]) for v in vectors], dtype=float).reshape(n, 3)
+
+
 class YadeAdapter(DEMAdapter):
     name = "yade"
     # supports_2d_discs: a 2D scene runs as spheres held in the plane with the discs' mass and
@@ -162,11 +168,12 @@ class YadeAdapter(DEMAdapter):
         O = self._use()
         d = self.dim
         bodies = O.bodies
-        pos = np.array([tuple(bodies[i].state.pos) for i in range(self.n)]).reshape(self.n, 3)
-        vel = np.array([tuple(bodies[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
-        ang = np.array([tuple(bodies[i].state.angVel) for i in range(self.n)]).reshape(self.n, 3)
+        states = [bodies[i].state for i in range(self.n)]
+        pos = rows((st.pos for st in states), self.n)
+        vel = rows((st.vel for st in states), self.n)
+        ang = rows((st.angVel for st in states), self.n)
         f = O.forces
-        force = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3) - self.fluid_force
+        force = rows((f.f(i) for i in range(self.n)), self.n) - self.fluid_force
         return DEMState(self.ids.copy(), pos[:, :d].copy(), vel[:, :d].copy(),
                         (ang[:, 2:3] if d == 2 else ang).copy(), self.radius.copy(), self.mass.copy(),
                         self.kind.copy(), None, [], force=force[:, :d].copy(), inertia=self.inertia.copy())
@@ -202,15 +209,15 @@ class YadeAdapter(DEMAdapter):
 
     def _set_fluid_force(self, O, f):
         """The fluid's force on each particle [N], as YADE's permanent force (kept over steps)."""
-        forces = O.forces
-        for i in range(self.n):
-            forces.setPermF(i, tuple(f[i]))
+        setter = O.forces.setPermF
+        for i, fi in enumerate(f.tolist()):
+            setter(i, fi)
         self.fluid_force = f
 
     def advance(self, dt, n_sub):
         O = self._use()
         bodies = O.bodies
-        vel = np.array([tuple(bodies[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
+        vel = rows((bodies[i].state.vel for i in range(self.n)), self.n)
         f = self._fluid_forces(vel)
         self._set_fluid_force(O, f)
         self._run(dt / n_sub, n_sub)
@@ -234,19 +241,19 @@ class YadeAdapter(DEMAdapter):
         if self.n == 0:
             return
         f, b = O.forces, O.bodies
-        F = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3)
-        T = np.array([tuple(f.t(i)) for i in range(self.n)]).reshape(self.n, 3)
-        v = np.array([tuple(b[i].state.vel) for i in range(self.n)]).reshape(self.n, 3)
-        w = np.array([tuple(b[i].state.angVel) for i in range(self.n)]).reshape(self.n, 3)
+        states = [b[i].state for i in range(self.n)]
+        F = rows((f.f(i) for i in range(self.n)), self.n)
+        T = rows((f.t(i) for i in range(self.n)), self.n)
+        v = rows((st.vel for st in states), self.n)
+        w = rows((st.angVel for st in states), self.n)
         v += (sign * 0.5 * h) * (F / self.mass[:, None] + self.gravity)
         w += (sign * 0.5 * h) * T / self.inertia[:, None]
         if self.dim == 2:
             v[:, 2] = 0.0
             w[:, :2] = 0.0
-        for i in range(self.n):
-            st = b[i].state
-            st.vel = tuple(v[i])
-            st.angVel = tuple(w[i])
+        for st, vi, wi in zip(states, v.tolist(), w.tolist()):
+            st.vel = vi
+            st.angVel = wi
 
     def _run(self, h, n):
         """n sub-steps of h [s] inside YADE.  Moving walls are placed at their exact position and
@@ -305,8 +312,8 @@ class YadeAdapter(DEMAdapter):
         would add a second shear increment)."""
         O = self._use()
         f = O.forces
-        force = np.array([tuple(f.f(i)) for i in range(self.n)]).reshape(self.n, 3) - self.fluid_force
-        torque = np.array([tuple(f.t(i)) for i in range(self.n)]).reshape(self.n, 3)
+        force = rows((f.f(i) for i in range(self.n)), self.n) - self.fluid_force
+        torque = rows((f.t(i) for i in range(self.n)), self.n)
         return {"scene": np.frombuffer(O.sceneToString(), dtype=np.uint8).copy(), "t": self.t, "timestep": O.dt,
                 "force": force, "torque": torque}
 
@@ -322,8 +329,8 @@ class YadeAdapter(DEMAdapter):
         self.fluid_force = np.zeros((self.n, 3))     # YADE does not serialise permanent forces
         f = O.forces
         for i, (fi, ti) in enumerate(zip(np.asarray(data["force"], float), np.asarray(data["torque"], float))):
-            f.addF(i, tuple(fi))
-            f.addT(i, tuple(ti))
+            f.addF(i, fi.tolist())
+            f.addT(i, ti.tolist())
 
     def finalize(self):
         if self.sid is not None and _YADE is not None:
