@@ -13,7 +13,6 @@ given as a LIGGGHTS input file, `dem: {engine: liggghts, liggghts_input: my.in}`
 ours, before step 1).
 """
 import collections
-import math
 import os
 import shutil
 import socket
@@ -27,6 +26,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from dem_adapters.base import FREE, Capabilities, DEMAdapter, DEMState, EngineError
+from dem_adapters.blocks import close_packed_dt
 from dem_adapters.liggghts import script
 from dem_adapters.liggghts.server import SPHERE_INERTIA
 
@@ -294,14 +294,7 @@ class LiggghtsAdapter(DEMAdapter):
         (6 contacts in 2D, 12 in 3D) at its own (wall) stiffness, k_n and k_s through the
         contact lever (1/m + r²/I).  LIGGGHTS does not say which contacts exist, so this is the
         bound of the densest packing (the reference engine bounds the contacts it has)."""
-        contacts = 6 if self.dim == 2 else 12
-        lim = math.inf
-        for b in self.section["particles"]:
-            m = script.particle_mass(self.dim, b["radius"], b["density"])
-            inertia = SPHERE_INERTIA * m * b["radius"] ** 2
-            omega2 = 2.0 * contacts * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
-            lim = min(lim, 2.0 / math.sqrt(omega2))
-        return lim
+        return close_packed_dt(self.dim, self.section["particles"], SPHERE_INERTIA)
 
     def state(self):
         s = self._state

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
+from dem_adapters.blocks import particle_mass
 
 BIG = 1e30
 
@@ -34,11 +35,6 @@ def _f(x):
 
 def _series(a, b):
     return a * b / (a + b) if a + b > 0.0 else 0.0
-
-
-def particle_mass(dim, radius, density):
-    """Mass of one particle [kg] (2D: a disc of unit thickness, kg/m)."""
-    return density * (math.pi * radius ** 2 if dim == 2 else 4.0 / 3.0 * math.pi * radius ** 3)
 
 
 def refuse_unsupported(section):

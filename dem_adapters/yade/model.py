@@ -25,16 +25,12 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
+from dem_adapters.blocks import close_packed_dt, particle_mass
 
 WALL_STIFF = 1e250        # a wall's k and c [N/m, N s/m]: in series with any particle's, the particle's
 DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
 SPHERE_INERTIA = 0.4      # I = 0.4 m r²
 MOTIONS = ("fixed", "linear", "sinusoidal")
-
-
-def particle_mass(dim, radius, density):
-    """Mass of one particle [kg] (2D: a disc of unit thickness, kg/m)."""
-    return density * (math.pi * radius ** 2 if dim == 2 else 4.0 / 3.0 * math.pi * radius ** 3)
 
 
 def refuse_unsupported(section):
@@ -109,15 +105,6 @@ def wall_body(dim, wall, span):
 
 
 def critical_dt(dim, blocks):
-    """2/ω_max with ω² bounded by Gershgorin as for a close-packed particle (6 contacts in 2D, 12
-    in 3D) at its own (wall) stiffness, k_n and k_s through the contact lever (1/m + r²/I) —
-    the same bound as the LIGGGHTS adapter's, with the disc's inertia in 2D."""
-    contacts = 6 if dim == 2 else 12
-    shape = DISC_INERTIA if dim == 2 else SPHERE_INERTIA
-    lim = math.inf
-    for b in blocks:
-        m = particle_mass(dim, b["radius"], b["density"])
-        inertia = shape * m * b["radius"] ** 2
-        omega2 = 2.0 * contacts * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
-        lim = min(lim, 2.0 / math.sqrt(omega2))
-    return lim
+    """The close-packed bound of dem_adapters/blocks.py (as the LIGGGHTS adapter's), with the
+    disc's inertia in 2D."""
+    return close_packed_dt(dim, blocks, DISC_INERTIA if dim == 2 else SPHERE_INERTIA)
