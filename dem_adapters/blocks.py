@@ -1,7 +1,33 @@
-"""What every engine adapter derives alike from the particle blocks of a scene's DEM section
-(coupler/scene/dem.py): a particle's mass, and the stable step of an engine that cannot say
-which contacts its particles have."""
+"""What the engine adapters other than the reference derive alike from a scene's DEM section
+(coupler/scene/dem.py): what of it they refuse, a particle's mass, and the stable step of an
+engine that cannot say which contacts its particles have."""
 import math
+
+import numpy as np
+
+from dem_adapters.base import DEMInputError
+
+
+def refuse_for_engine(section, engine, motions, no_bonds):
+    """DEMInputError naming the first scene key engine `engine` cannot run: bonded structures
+    (`no_bonds` says why), dem_constraints, dem_loads, held particles, or a wall motion not in
+    `motions`."""
+    if section.get("bonded_blocks"):
+        raise DEMInputError(f"scene key 'dem_structures': {no_bonds}; run bonded structures on the reference "
+                            "engine (dem: {engine: reference}).")
+    for key in ("constraints", "loads"):
+        if section.get(key):
+            raise DEMInputError(f"scene key 'dem_{key}': not supported on the {engine} engine yet; allowed there: "
+                                f"free particles and walls (motions: {', '.join(motions)}).")
+    for k, blk in enumerate(section.get("particles", [])):
+        if blk.get("fixed") is not None and np.any(blk["fixed"]):
+            raise DEMInputError(f"scene key 'dem_particles[{k}].fixed': held particles are not supported on the "
+                                f"{engine} engine yet.")
+    for w in section.get("walls", []):
+        m = (w.get("motion") or {"type": "fixed"})["type"]
+        if m not in motions:
+            raise DEMInputError(f"scene key 'dem_walls.{w['name']}.motion.type': got '{m}'; the {engine} engine "
+                                f"moves walls with: {', '.join(motions)}.")
 
 
 def particle_mass(dim, radius, density):

@@ -90,3 +90,19 @@ def restart_in_contact(engine):
     finally:
         a.finalize()
     return np.array(first), np.array(again)
+
+
+def refusals():
+    """(section, the key the refusal must name) for what the engines other than the reference do
+    not run yet (dem_adapters/blocks.py, refuse_for_engine): a DEM constraint, a DEM load, a held
+    particle."""
+    base = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
+    out = []
+    for key, extra, name in (("constraints", [{"name": "c", "min": [-1] * 3, "max": [1] * 3, "fix": ["x"]}],
+                              "dem_constraints"),
+                             ("loads", [{"name": "l", "min": [-1] * 3, "max": [1] * 3, "force": [1, 0, 0],
+                                         "start": 0.0}], "dem_loads")):
+        out.append((dict(base, **{key: extra}), name))
+    held = dict(base, particles=[dict(base["particles"][0], fixed=np.array([1], np.int8)), base["particles"][1]])
+    out.append((held, "dem_particles[0].fixed"))
+    return out

@@ -7,6 +7,7 @@ are skipped with the install hint."""
 import json
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -339,3 +340,15 @@ def test_an_engine_left_running_at_exit_leaves_no_folder_behind(tmp_path):
         time.sleep(0.1)
     else:
         raise AssertionError(f"engine process {pid} still running after its parent exited")
+
+
+def test_what_liggghts_does_not_run_is_refused_naming_the_key():
+    """A DEM constraint, a DEM load, a held particle: each refused before LIGGGHTS starts, with a
+    DEMInputError naming the scene key and the engine."""
+    from dem_adapters.base import DEMInputError
+    from tests.engine_checks import refusals
+    for section, key in refusals():
+        a = registry.create("liggghts")
+        with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*liggghts engine"):
+            a.initialize(section)
+        a.finalize()

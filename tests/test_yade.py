@@ -5,6 +5,7 @@ contact history, and the coupled SPH run.  CI installs YADE (scripts/setup.sh); 
 are skipped with the install hint."""
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -149,3 +150,18 @@ def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
         assert make_run(scene, str(out), quiet=True).execute()["status"] == "completed"
         series.append((out / "dem_series.csv").read_bytes())
     assert series[0] == series[1]
+
+
+def test_what_yade_does_not_run_yet_is_refused_naming_the_key():
+    """A DEM constraint, a DEM load, a held particle and local damping: each refused at
+    initialize with a DEMInputError naming the scene key and the engine (no traceback from
+    inside YADE, no run that silently ignores them)."""
+    from dem_adapters.base import DEMInputError
+    from tests.engine_checks import refusals
+    cases = refusals() + [(dict(two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0), local_damping=0.1),
+                                 "dem.local_damping")]
+    for section, key in cases:
+        a = registry.create("yade")
+        with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*yade engine"):
+            a.initialize(section)
+        a.finalize()

@@ -22,8 +22,7 @@ import math
 
 import numpy as np
 
-from dem_adapters.base import DEMInputError
-from dem_adapters.blocks import particle_mass
+from dem_adapters.blocks import particle_mass, refuse_for_engine
 
 BIG = 1e30
 
@@ -39,22 +38,7 @@ def _series(a, b):
 
 def refuse_unsupported(section):
     """DEMInputError naming the first scene key this backend cannot run."""
-    if section.get("bonded_blocks"):
-        raise DEMInputError("scene key 'dem_structures': LIGGGHTS 3.8 (public) has no breakable granular bonds; "
-                            "run bonded structures on the reference engine (dem: {engine: reference}).")
-    for key in ("constraints", "loads"):
-        if section.get(key):
-            raise DEMInputError(f"scene key 'dem_{key}': not supported on the liggghts engine yet; allowed there: "
-                                "free particles, walls (planes, segments, rectangles) with linear motion.")
-    for k, blk in enumerate(section.get("particles", [])):
-        if blk.get("fixed") is not None and np.any(blk["fixed"]):
-            raise DEMInputError(f"scene key 'dem_particles[{k}].fixed': held particles are not supported on the "
-                                "liggghts engine yet.")
-    for w in section.get("walls", []):
-        m = w.get("motion") or {"type": "fixed"}
-        if m["type"] not in ("fixed", "linear"):
-            raise DEMInputError(f"scene key 'dem_walls.{w['name']}.motion.type': got '{m['type']}'; the liggghts engine "
-                                "moves walls linearly only (allowed: fixed, linear).")
+    refuse_for_engine(section, "liggghts", ("fixed", "linear"), "LIGGGHTS 3.8 (public) has no breakable granular bonds")
 
 
 def box(section):

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
-from dem_adapters.blocks import close_packed_dt, particle_mass
+from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
 WALL_STIFF = 1e250        # a wall's k and c [N/m, N s/m]: in series with any particle's, the particle's
 DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
@@ -35,26 +35,11 @@ MOTIONS = ("fixed", "linear", "sinusoidal")
 
 def refuse_unsupported(section):
     """DEMInputError naming the first scene key this backend cannot run yet."""
-    if section.get("bonded_blocks"):
-        raise DEMInputError("scene key 'dem_structures': bonded structures are not supported on the yade engine "
-                            "yet (its cohesive contact is not mapped); run them on the reference engine "
-                            "(dem: {engine: reference}).")
     if section.get("local_damping", 0.0) > 0.0:
         raise DEMInputError(f"scene key 'dem.local_damping': got {section['local_damping']}; the yade engine runs "
                             "without local damping yet (allowed there: 0).")
-    for key in ("constraints", "loads"):
-        if section.get(key):
-            raise DEMInputError(f"scene key 'dem_{key}': not supported on the yade engine yet; allowed there: "
-                                "free particles and walls (lines, segments, planes, rectangles) with a motion.")
-    for k, blk in enumerate(section.get("particles", [])):
-        if blk.get("fixed") is not None and np.any(blk["fixed"]):
-            raise DEMInputError(f"scene key 'dem_particles[{k}].fixed': held particles are not supported on the "
-                                "yade engine yet.")
-    for w in section.get("walls", []):
-        m = (w.get("motion") or {"type": "fixed"})["type"]
-        if m not in MOTIONS:
-            raise DEMInputError(f"scene key 'dem_walls.{w['name']}.motion.type': got '{m}'; the yade engine moves "
-                                f"walls with: {', '.join(MOTIONS)}.")
+    refuse_for_engine(section, "yade", MOTIONS,
+                      "bonded structures are not supported on the yade engine yet (its cohesive contact is not mapped)")
 
 
 def block_material(dim, blk):
