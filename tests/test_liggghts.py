@@ -8,6 +8,9 @@ import json
 import math
 import os
 import re
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -317,8 +320,6 @@ def test_an_engine_left_running_at_exit_leaves_no_folder_behind(tmp_path):
     """A script that starts the engine and exits without finalize() (an exception, a forgotten
     call): the engine's private folder under the temp dir is gone afterwards, and so is the
     engine process."""
-    import subprocess
-    import sys
     code = ("import json, numpy as np\n"
             "from dem_adapters import registry\n"
             "a = registry.create('liggghts')\n"
@@ -336,7 +337,6 @@ def test_an_engine_left_running_at_exit_leaves_no_folder_behind(tmp_path):
     for _ in range(100):                                    # the engine sees its socket close and stops
         if not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z":
             break
-        import time
         time.sleep(0.1)
     else:
         raise AssertionError(f"engine process {pid} still running after its parent exited")
