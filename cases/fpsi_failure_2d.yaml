@@ -11,15 +11,21 @@
 # Artificial viscosity 0.1 (as two_phase_dam_break_2d): at 0.05 the water jetting through the moving bead bed
 # after the wall toppled (about 3 m/s at 0.158 s) took a fluid particle in the bed to rho = 0.68 rho0 within a
 # few steps; at 0.1 both strengths run to 0.2 s, also with dem.dt_factor 0.45.  Measured at 0.2 s with the tension
-# floor (sph.tension clip, docs/validation.md "Robustness"), 8-member ensembles: 2.0e4 Pa first break 0.0177 s,
-# 38-39 breaks; 4.0e4 Pa first break 0.0416 s, 10 breaks (8 of 8 members alike); first breaks in the bottom rows.
+# floor (sph.tension clip, docs/validation.md "Robustness"), 8-member ensembles: 2.0e4 Pa first break 0.0178 s,
+# 149-367 breaks; 4.0e4 Pa first break 0.0410 s, 11-24 breaks (8 of 8 completed each); first breaks in the
+# bottom rows.
+# Sound speed from the measured flow, not from the column: fluid.max_velocity 3 m/s (c_s = 30 m/s) instead of
+# the default 2 sqrt(g H) = 2.0 m/s.  When the weak wall's pieces land (after 0.16 s) they squeeze the water
+# under them out at up to 7 m/s; at c_s = 19.9 m/s that jet was 0.36 c_s and one member's particle reached
+# rho/rho0 1.194 against the right wall (band 1.2).  With c_s = 30 m/s the jets stay below 0.11 c_s (3.1 m/s)
+# and rho/rho0 <= 1.051 in all 16 ensemble members of both strengths (docs/validation.md, Robustness).
 # Reported: broken bonds vs time, time and height of the first breaks (crack initiation near the base), the
 # debris and bead motion (snapshots), fluid particles entering the structure.
 name: fpsi_failure_2d
 dim: 2
 domain: {min: [-0.006, -0.006], max: [0.256, 0.16]}
 time: {end: 0.2}
-fluid: {density: 1000.0, viscosity: 8.9e-4}
+fluid: {density: 1000.0, viscosity: 8.9e-4, max_velocity: 3.0}
 sph:
   dx: 0.0015
   h_over_dx: 1.3

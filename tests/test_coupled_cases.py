@@ -57,7 +57,7 @@ def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
     bs, bw = breaks(ds), breaks(dw)
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
     t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
-    assert t_w < t_s, (t_w, t_s)                       # measured 0.0177 s vs 0.0416 s
+    assert t_w < t_s, (t_w, t_s)                       # measured 0.0178 s vs 0.0410 s
     assert len(bw) > len(bs), (len(bw), len(bs))       # 8-member ensembles: 197–250 vs 20–39 at 0.2 s
     assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
     # the crack starts at the base, where the bending moment of the water load is largest
@@ -271,7 +271,7 @@ def test_settling_disc_keeps_its_speed_down_to_the_floor(sedimentation_reference
 def fpsi_ensembles(tmp_path_factory):
     """Both strengths as ensembles of 4 perturbed members (sphdem ensemble: lattice jitter 1e-6 dx,
     1 and 2 threads, time.cfl and dem.dt_factor within 2%), to 0.06 s: past the first breaks of
-    both (measured 0.0177 s weak, 0.042 s strong)."""
+    both (measured 0.0178 s weak, 0.041 s strong)."""
     from coupler.studies import ensemble
     root = tmp_path_factory.mktemp("fpsi_ensemble")
     quick = ["time.end=0.06", "output.snapshots=[]", "output.every=0.02", "output.progress=false"]

@@ -90,6 +90,33 @@ def test_stop_policy_stops_at_the_first_violation(tmp_path):
     assert not os.path.exists(os.path.join(tmp_path, "excluded.csv"))
 
 
+def _coarse_dam_break(tmp_path, extra):
+    """dam_break_2d at a/20 to 0.12 s, printing its summary (front at T* ~ 2.3, |v| ~ 2 sqrt(g H))."""
+    scene = load_scene(case("dam_break_2d.yaml"), ["sph.dx=0.0028575", "time.end=0.12", "output.every=0.12",
+                                                   "output.checkpoint_every=0.12", "output.progress=false",
+                                                   "report.type=none"] + extra)
+    return Run(scene, str(tmp_path), quiet=False).execute()
+
+
+def test_a_flow_faster_than_its_sound_speed_allows_is_warned_about(tmp_path, capsys):
+    """Weak compressibility needs |v| <= c_s / 10.  A dam break given c_s = 5 m/s (fluid.max_velocity
+    0.5 m/s) runs past sqrt(g H) = 1.06 m/s, above 0.2 c_s: the summary says so and names the key to
+    raise; at the default c_s (10 x 2 sqrt(g H)) it stays below 0.2 c_s and says nothing."""
+    from coupler.run.records import MACH_WARNING
+    sqrt_gh = (9.81 * 0.1143) ** 0.5
+    slow = _coarse_dam_break(tmp_path / "slow", ["fluid.max_velocity=0.5"])
+    err = capsys.readouterr().err
+    mach = slow["fluid_extremes"]["speed_over_c_max"]
+    assert mach * 5.0 > sqrt_gh and mach > MACH_WARNING, mach
+    warning = [ln for ln in err.splitlines() if ln.startswith("warning: the flow reached")]
+    assert len(warning) == 1 and "fluid.max_velocity" in warning[0], err
+    assert f"|v| = {mach * 5.0:.3g} m/s" in warning[0]
+    default = _coarse_dam_break(tmp_path / "default", [])
+    err = capsys.readouterr().err
+    assert default["fluid_extremes"]["speed_over_c_max"] < MACH_WARNING
+    assert "warning: the flow reached" not in err
+
+
 def test_output_folder_of_another_scene_needs_overwrite(tmp_path):
     tank = load_scene(case("static_tank_2d.yaml"))
     dam = load_scene(case("dam_break_2d.yaml"))

@@ -9,7 +9,7 @@ output.front_axis every output.front_every, or every 10 steps); the checkpoint a
 import math
 import os
 
-from coupler.run.records import excluded_line, write_exclusions
+from coupler.run.records import excluded_line, mach_line, write_exclusions
 from coupler.run.part import Part
 from coupler.scene.derived import expected_velocity, initial_dt_limits
 from coupler.scene.schema import SceneError
@@ -143,5 +143,5 @@ class FluidPart(Part):
         return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded}
 
     def summary_lines(self, sm):
-        line = excluded_line(sm["excluded"])
-        return [line] if line else []
+        lines = [excluded_line(sm["excluded"]), mach_line(sm["fluid_extremes"], self.solver.cfg.sound_speed)]
+        return [line for line in lines if line]

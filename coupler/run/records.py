@@ -56,3 +56,21 @@ def excluded_line(excluded):
     share = excluded["mass"] / excluded["mass_start"] if excluded["mass_start"] else 0.0
     return (f"excluded {excluded['particles']} fluid particle(s), {100 * share:.3g}% of the fluid mass "
             "(excluded.csv)")
+
+
+MACH_WARNING = 0.2   # |v|/c_s above which the summary warns (twice the weakly compressible design value)
+
+
+def mach_line(extremes, sound_speed):
+    """The summary's warning when the flow outran its numerical sound speed, '' otherwise.
+    Weak compressibility (eq. 46) assumes |v| <= c_s / 10: the density error grows as (|v|/c_s)^2
+    in steady flow and as |v|/c_s where a fast jet meets a wall (the acoustic estimate ρ c v), so
+    a run whose largest speed passed MACH_WARNING c_s needs a larger fluid.max_velocity."""
+    mach = extremes.get("speed_over_c_max") or 0.0
+    if mach <= MACH_WARNING:
+        return ""
+    v = mach * sound_speed
+    return (f"warning: the flow reached |v| = {v:.3g} m/s = {mach:.2f} c_s (c_s = {sound_speed:.3g} m/s); weak "
+            f"compressibility holds for |v| <= 0.1 c_s (density errors grow as (|v|/c_s)^2, and as |v|/c_s where a "
+            f"jet meets a wall): set fluid.max_velocity to at least {v:.2g} m/s "
+            "(c_s = fluid.sound_speed_factor x fluid.max_velocity)")
