@@ -14,8 +14,9 @@ demo: setup
 	$(PY) -m coupler.cli compare out/demo_fpsi_strong out/demo_fpsi_weak --out out/demo_fpsi_comparison.png
 
 # two workers (pytest-xdist) share the cores and the compile work; tests that share a module
-# fixture stay on one worker (tests/conftest.py).  OpenMP threads wait passively, so a worker's
-# idle numba pool does not spin against the other worker's compute.
+# fixture stay on one worker (tests/conftest.py).  Each worker computes on one numba thread
+# (tests/conftest.py, pytest_configure; tests of the thread count set their own), and OpenMP
+# threads wait passively, so an idle pool does not spin against the other worker's compute.
 TEST_WORKERS ?= 2
 test: setup
 	OMP_WAIT_POLICY=PASSIVE $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15 tests

@@ -22,6 +22,17 @@ def run_scene(path, out_dir, overrides=()):
     return run
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (`make test`: two workers on two cores) each worker computes on one numba
+    thread: two workers of two threads each oversubscribe the cores (measured warm, one run each:
+    6 min 39 s and 57 s of system time against 7 min 32 s and 124 s).  Tests of the thread count
+    set it themselves (numba.set_num_threads up to NUMBA_NUM_THREADS, which stays the core count);
+    sphdem processes a test starts choose theirs with --threads."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import numba
+        numba.set_num_threads(1)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -191,11 +191,15 @@ def granular_flow(dim, n, seed, steps):
 def _thread_results(dim):
     import numba
     out = []
-    for threads in (1, 2):
-        numba.set_num_threads(threads)
-        dem = granular_flow(dim, 2000 if dim == 2 else 1500, 7, 300)
-        assert dem.nlist.grid.slabs.size > 5 and dem.nlist.builds > 3
-        out.append({k: v.copy() for k, v in dem.p.arrays().items()})
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            dem = granular_flow(dim, 2000 if dim == 2 else 1500, 7, 300)
+            assert dem.nlist.grid.slabs.size > 5 and dem.nlist.builds > 3
+            out.append({k: v.copy() for k, v in dem.p.arrays().items()})
+    finally:
+        numba.set_num_threads(before)
     return out
 
 
