@@ -407,15 +407,16 @@ class FluidSolver:
 
     # ------------------------------------------------------------------ checks
     def _kick_and_check(self, half_dt):
-        """v += half_dt · a (half_dt = 0: none) and the per-particle checks of the resulting state
-        (stability.kick_and_check); keeps the number of flagged particles."""
+        """v += half_dt · a (half_dt = 0: none) and the per-particle checks of the resulting state,
+        then its extremes (stability.kick_check_and_extremes); keeps the number of flagged particles
+        and the extremes (self._ext, self._ext_at) for check()."""
         cfg, f = self.cfg, self.fluid
         if self._flags.size != f.n:
             self._flags = np.zeros(f.n, dtype=np.int8)
-        self._n_bad = stability.kick_and_check(f.v, f.acc, half_dt, f.x, f.rhat, f.eps, cfg.rho0,
-                                               cfg.density_band[0], cfg.density_band[1], self.grid.lo,
-                                               self.grid.hi, self.grid.period, self.box_lo, self.box_hi,
-                                               self._flags)
+        self._n_bad = stability.kick_check_and_extremes(
+            f.v, f.acc, half_dt, f.x, f.rhat, f.eps, cfg.rho0, cfg.density_band[0], cfg.density_band[1],
+            self.grid.lo, self.grid.hi, self.grid.period, self.box_lo, self.box_hi, self._flags, f.rho,
+            self._ext, self._ext_at)
 
     def check(self, after_step=False):
         """Raise InstabilityError naming the particles and the limit if the state is bad.
@@ -427,8 +428,7 @@ class FluidSolver:
         if not (after_step and self._checked_step == self.step_count):
             self._kick_and_check(0.0)
         self._checked_step = -1                # one check per step's flags
-        stability.extremes(f.rho, f.v, self._ext, self._ext_at)
-        self._track_extremes(self._ext, self._ext_at)
+        self._track_extremes(self._ext, self._ext_at)    # located by the same pass as the flags
         cfg, n_bad = self.cfg, self._n_bad
         if n_bad == 0:
             return

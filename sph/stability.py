@@ -73,7 +73,8 @@ def kick_and_check(v, acc, half_dt, x, rhat, eps, rho0, band_lo, band_hi, lo, hi
 def extremes(rho, v, ext, at):
     """ext = [min ρ, max ρ, max |v|²] over the fluid in one pass, at = the rows where each is
     first reached (the run's extremes in summary.json are folded from these every step, so a new
-    extreme is located without another pass).  A separate serial pass: folding it into
+    extreme is located without another pass).  A serial pass after the check
+    (kick_check_and_extremes): folding it into
     the parallel check (kick_and_check) measured slower: numba's min/max reductions and per-thread
     chunks both doubled that pass."""
     n, dim = v.shape
@@ -91,6 +92,19 @@ def extremes(rho, v, ext, at):
             best, i_best = s, i
     ext[0], ext[1], ext[2] = lo, hi, best
     at[0], at[1], at[2] = i_lo, i_hi, i_best
+
+
+@serial
+def kick_check_and_extremes(v, acc, half_dt, x, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box_lo, box_hi,
+                            flags, rho, ext, at):
+    """kick_and_check, then `extremes` of the state it leaves (ext, at), in one compiled call:
+    the extremes pass runs while ρ and v are still in the cache from the check (measured: the
+    same pass called from Python after the step took 16-31 µs on 3200 particles against 7 µs,
+    the step's kernels having evicted them).  Returns the number of flagged particles."""
+    count = kick_and_check(v, acc, half_dt, x, rhat, eps, rho0, band_lo, band_hi, lo, hi, period, box_lo, box_hi,
+                           flags)
+    extremes(rho, v, ext, at)
+    return count
 
 
 class InstabilityError(RuntimeError):

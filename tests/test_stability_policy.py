@@ -191,3 +191,24 @@ def test_last_kick_and_check_in_one_pass_equal_the_kick_and_the_checks_apart():
                 assert np.array_equal(v, v_before) and count == 4
     finally:
         numba.set_num_threads(threads_before)
+
+
+def test_run_extremes_from_the_step_equal_a_pass_after_every_step(tmp_path):
+    """The step locates its extremes in the same compiled call as its check
+    (stability.kick_check_and_extremes); the run's extremes (min and max ρ/ρ0, max |v|/c_s) equal
+    those of the serial pass run from Python after every step, over 150 steps of the dam break."""
+    from sph import stability
+    scene = load_scene(case("dam_break_2d.yaml"), ["output.progress=false"])
+    s = Run(scene, str(tmp_path), quiet=True).solver
+    lo, hi, v2 = np.inf, -np.inf, 0.0
+    ext, at = np.zeros(3), np.zeros(3, dtype=np.int64)
+    for _ in range(150):
+        dt, _, _ = s.next_dt()
+        s.step(dt)
+        stability.extremes(s.fluid.rho, s.fluid.v, ext, at)
+        assert np.array_equal(ext, s._ext) and np.array_equal(at, s._ext_at)
+        lo, hi, v2 = min(lo, ext[0]), max(hi, ext[1]), max(v2, ext[2])
+        s.check(after_step=True)
+    ex, rho0 = s.extremes, scene["fluid"]["density"]
+    assert ex["rho_min"] == lo / rho0 and ex["rho_max"] == hi / rho0
+    assert ex["speed_over_c_max"] == np.sqrt(v2) / s.cfg.sound_speed
