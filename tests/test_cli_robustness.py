@@ -2,7 +2,6 @@
 2 (never a traceback), or for SIGINT / SIGTERM a checkpoint, summary.json (status interrupted) and
 the resume command, and a resume that finishes the run."""
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -53,7 +53,7 @@ def fpsi_runs(tmp_path_factory):
 
 
 def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
-    (ds, (rs, ss)), (dw, (rw, sw)) = fpsi_runs["strong"], fpsi_runs["weak"]
+    (ds, (_, ss)), (dw, (_, sw)) = fpsi_runs["strong"], fpsi_runs["weak"]
     bs, bw = breaks(ds), breaks(dw)
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
     t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])

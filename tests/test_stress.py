@@ -4,7 +4,6 @@
 import os
 
 import numpy as np
-import pytest
 
 from coupler.studies import stress
 from coupler.cli import main
