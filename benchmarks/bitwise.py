@@ -30,6 +30,11 @@ CHANGED_ON_PURPOSE = {
     "dry_collapse_2d": "reference DEM start state: no shear dashpot on a contact with no spring yet, and touching "
                        "pairs in the critical-step bound (the case's dt changed with it)",
     "dry_collapse_3d": "as dry_collapse_2d",
+    "elastic_gate_2d": "the case's domain reaches 0.6 m (was 0.3 m; a splash particle left over the top in an "
+                       "ensemble member): the cell grid, and so the order of the pair sums, changed (round-off: after "
+                       "300 steps bond stresses differ by <= 1.1e-7 Pa, boundary pressures by <= 1.6e-7 Pa)",
+    "fpsi_failure_2d": "the case's sound speed: fluid.max_velocity 3 m/s (c_s 30 m/s), the speed its squeeze jets "
+                       "reach (docs/validation.md, Robustness)",
 }
 
 # t after 300 steps at BASELINE (fluid and coupled: adaptive SPH steps; DEM-only: 300 x dem dt)
