@@ -14,8 +14,8 @@ driver vs the SPH solver alone, and the coupling share of the two-phase dam brea
    (coupler.cli.make_run, its body RunLoop.step_once: next_dt, step, the fluid part's check and
    exclusions, the output-due tests; output intervals set beyond the run, so nothing is written)
    against the solver alone (`dt = next_dt(); step(dt)`, whose last kick carries the stability
-   check and the extremes pass, stability.kick_check_and_extremes) and against the solver with a plain last kick (no check at all), in blocks interleaved
-   on one solver in one process (separate solver instances differ by a few % in memory layout,
+   check and the extremes pass, stability.kick_check_and_extremes) and against the solver with a
+   plain last kick (no check at all), in blocks interleaved on one solver in one process (separate solver instances differ by a few % in memory layout,
    more than the loop's cost being measured).  Reported: the median of the per-block ratios loop /
    solver (target: < 1.03, issue 12) and loop / unchecked solver (what the check and the loop
    cost together).

@@ -58,7 +58,7 @@ def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
     t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
     assert t_w < t_s, (t_w, t_s)                       # measured 0.0178 s vs 0.0410 s
-    assert len(bw) > len(bs), (len(bw), len(bs))       # 8-member ensembles: 197–250 vs 20–39 at 0.2 s
+    assert len(bw) > len(bs), (len(bw), len(bs))       # 8-member ensembles: 149–367 vs 11–24 at 0.2 s
     assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
     # the crack starts at the base, where the bending moment of the water load is largest
     # (the breaks in the first 10% of the time after the first one: 0.033 of the height)
