@@ -6,21 +6,22 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
+from dem_adapters.lattice import in_box
 
 
-def refuse_for_engine(section, engine, motions, no_bonds):
+def refuse_for_engine(section, engine, motions, no_bonds, holds=False):
     """DEMInputError naming the first scene key engine `engine` cannot run: bonded structures
-    (`no_bonds` says why), dem_constraints, dem_loads, held particles, or a wall motion not in
-    `motions`."""
+    (`no_bonds` says why), dem_loads, a wall motion not in `motions`, and unless the engine
+    `holds` particles, dem_constraints and held particles."""
     if section.get("bonded_blocks"):
         raise DEMInputError(f"scene key 'dem_structures': {no_bonds}; run bonded structures on the reference "
                             "engine (dem: {engine: reference}).")
-    for key in ("constraints", "loads"):
+    for key in ("loads",) if holds else ("constraints", "loads"):
         if section.get(key):
             raise DEMInputError(f"scene key 'dem_{key}': not supported on the {engine} engine yet; allowed there: "
                                 f"free particles and walls (motions: {', '.join(motions)}).")
     for k, blk in enumerate(section.get("particles", [])):
-        if blk.get("fixed") is not None and np.any(blk["fixed"]):
+        if not holds and blk.get("fixed") is not None and np.any(blk["fixed"]):
             raise DEMInputError(f"scene key 'dem_particles[{k}].fixed': held particles are not supported on the "
                                 f"{engine} engine yet.")
     for w in section.get("walls", []):
@@ -47,3 +48,26 @@ def close_packed_dt(dim, blocks, inertia_factor):
         omega2 = 2.0 * contacts * max(b["kn"] / m, b["ks"] * (1.0 / m + b["radius"] ** 2 / inertia))
         lim = min(lim, 2.0 / math.sqrt(omega2))
     return lim
+
+
+FIX_BITS = {"x": 1, "y": 2, "z": 4, "spin": 8}      # the reference engine's kinematic bits
+
+
+def constraint_holds(constraints, x):
+    """(bits (N,) int8, velocity (N, dim)) that the `constraints` boxes give the particles at
+    centres x: each box adds its `fix` components (bits 1 x, 2 y, 4 z velocity, 8 spin) to the
+    particles whose centre lies inside [min, max], held at its `velocity` (default 0; a later
+    box overrides an earlier one).  `velocity` is NaN where no box prescribes one."""
+    dim = x.shape[1]
+    bits = np.zeros(x.shape[0], dtype=np.int8)
+    vel = np.full(x.shape, np.nan)
+    for c in constraints:
+        inside = in_box(x, c["min"], c["max"])
+        v = np.zeros(dim) if c.get("velocity") is None else np.asarray(c["velocity"], float)
+        for d, name in enumerate("xyz"[:dim]):
+            if name in c["fix"]:
+                bits[inside] |= FIX_BITS[name]
+                vel[inside, d] = v[d]
+        if "spin" in c["fix"]:
+            bits[inside] |= FIX_BITS["spin"]
+    return bits, vel

@@ -92,17 +92,56 @@ def restart_in_contact(engine):
     return np.array(first), np.array(again)
 
 
-def refusals():
+def refusals(holds=False):
     """(section, the key the refusal must name) for what the engines other than the reference do
-    not run yet (dem_adapters/blocks.py, refuse_for_engine): a DEM constraint, a DEM load, a held
-    particle."""
+    not run yet (dem_adapters/blocks.py, refuse_for_engine): a DEM load, and unless the engine
+    `holds` particles, a DEM constraint and a held particle."""
     base = two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0)
-    out = []
-    for key, extra, name in (("constraints", [{"name": "c", "min": [-1] * 3, "max": [1] * 3, "fix": ["x"]}],
-                              "dem_constraints"),
-                             ("loads", [{"name": "l", "min": [-1] * 3, "max": [1] * 3, "force": [1, 0, 0],
-                                         "start": 0.0}], "dem_loads")):
-        out.append((dict(base, **{key: extra}), name))
-    held = dict(base, particles=[dict(base["particles"][0], fixed=np.array([1], np.int8)), base["particles"][1]])
-    out.append((held, "dem_particles[0].fixed"))
+    out = [(dict(base, loads=[{"name": "l", "min": [-1] * 3, "max": [1] * 3, "force": [1, 0, 0], "start": 0.0}]),
+            "dem_loads")]
+    if not holds:
+        out.append((dict(base, constraints=[{"name": "c", "min": [-1] * 3, "max": [1] * 3, "fix": ["x"]}]),
+                    "dem_constraints"))
+        held = dict(base, particles=[dict(base["particles"][0], fixed=np.array([1], np.int8)), base["particles"][1]])
+        out.append((held, "dem_particles[0].fixed"))
     return out
+
+
+def on_a_held_sphere(dim, lift=0.0):
+    """(section, m g / k_n / 2): a sphere (a disc in 2D) dropped from 0.1% of R above another held
+    by a dem_constraints box in every component and its spin (fix x, y[, z], spin), under
+    gravity, without dashpots; the held one rises at `lift` m/s (the box's velocity).  The
+    pair's spring is the two blocks' k_n in series, k_n / 2."""
+    up = dim - 1
+    x = np.zeros((2, dim))
+    x[1, up] = 2.002 * R
+    g = [0.0] * dim
+    g[up] = -9.81
+    vel = [0.0] * dim
+    vel[up] = lift
+    blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": 0.3, "beta_n": 0.0, "beta_s": 0.0}
+    box = 0.5 * R
+    sec = {"dim": dim, "domain": {"min": [-0.05] * dim, "max": [0.05] * dim}, "gravity": g,
+           "particles": [dict(blk, x=x[:1]), dict(blk, x=x[1:])],
+           "constraints": [{"name": "base", "min": [-box] * dim, "max": [box] * dim,
+                            "fix": ["x", "y", "z", "spin"] if dim == 3 else ["x", "y", "spin"],
+                            "velocity": vel}]}
+    mass = RHO * (math.pi * R * R if dim == 2 else 4.0 / 3.0 * math.pi * R ** 3)
+    return sec, mass * 9.81 / (0.5 * KN)
+
+
+def trajectory(engine, section, h, steps):
+    """Positions and velocities of both particles (by id) after each step."""
+    a = registry.create(engine)
+    a.initialize(section)
+    x, v = [], []
+    try:
+        for _ in range(steps):
+            a.advance(h, 1)
+            s = a.state()
+            order = np.argsort(s.id)
+            x.append(s.x[order])
+            v.append(s.v[order])
+    finally:
+        a.finalize()
+    return np.array(x), np.array(v)

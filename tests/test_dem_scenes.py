@@ -29,8 +29,10 @@ def test_dem_scene_does_no_sph_work(tmp_path, monkeypatch):
 
     def refuse(*a, **k):
         raise AssertionError("the SPH solver was built for a DEM-only scene")
-    monkeypatch.setattr(sph.solver, "FluidSolver", refuse)
+    # the run module first: imported here for the first time (a worker that starts with this
+    # test), it must bind the real class, or the patch would record `refuse` as the value to restore
     monkeypatch.setattr("coupler.run.fluid_part.FluidSolver", refuse)
+    monkeypatch.setattr(sph.solver, "FluidSolver", refuse)
     run, summary = run_case("impact_2d.yaml", tmp_path, ["time.end=0.0005"])
     assert summary["status"] == "completed" and summary["steps"] > 0
 

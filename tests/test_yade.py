@@ -153,15 +153,48 @@ def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
 
 
 def test_what_yade_does_not_run_yet_is_refused_naming_the_key():
-    """A DEM constraint, a DEM load, a held particle and local damping: each refused at
-    initialize with a DEMInputError naming the scene key and the engine (no traceback from
-    inside YADE, no run that silently ignores them)."""
+    """A DEM load and local damping: each refused at initialize with a DEMInputError naming the
+    scene key and the engine (no traceback from inside YADE, no run that silently ignores them).
+    Constraints and held particles run (blocked DOFs, the test below)."""
     from dem_adapters.base import DEMInputError
     from tests.engine_checks import refusals
-    cases = refusals() + [(dict(two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0), local_damping=0.1),
+    cases = refusals(holds=True) + [(dict(two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0), local_damping=0.1),
                                  "dem.local_damping")]
     for section, key in cases:
         a = registry.create("yade")
         with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*yade engine"):
             a.initialize(section)
         a.finalize()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("lift, how", [(0.0, "constraint"), (0.02, "constraint"), (0.0, "fixed bits")])
+def test_a_sphere_on_a_held_sphere_moves_as_on_the_reference(dim, lift, how):
+    """dem_constraints on YADE are blocked DOFs: a sphere dropped on one held in every component
+    and its spin (standing, or rising at 0.02 m/s; by a dem_constraints box, or by its block's
+    `fixed` bits) bounces on it as on the reference engine,
+    positions and velocities equal to 1e-9 of R and of the largest speed at every step of 3000;
+    the held one keeps its prescribed velocity exactly, and on a standing one the deepest overlap
+    is the energy balance's m g (h0 + δ) = k δ² / 2: δ = δs + √(δs² + 2 δs h0), δs = m g / k,
+    h0 = 0.002 R the drop."""
+    from tests.engine_checks import on_a_held_sphere, trajectory
+    sec, static = on_a_held_sphere(dim, lift)
+    if how == "fixed bits":
+        sec = dict(sec, constraints=[], particles=[dict(sec["particles"][0], fixed=np.array([15], np.int8)),
+                                                   sec["particles"][1]])
+    h = 2e-6
+    xr, vr = trajectory("reference", sec, h, 3000)
+    xy, vy = trajectory("yade", sec, h, 3000)
+    up = dim - 1
+    want = np.zeros(dim)
+    want[up] = lift
+    assert np.all(vy[:, 0] == want) and np.all(vr[:, 0] == want)
+    assert np.abs(xy[:, 0, up] - (np.arange(1, 3001) * h * lift)).max() < 1e-12
+    gap = xr[:, 1, up] - xr[:, 0, up] - 2 * R
+    assert (gap < 0).sum() > 100                                 # they touch
+    if lift == 0.0:
+        drop = 0.002 * R
+        deepest = static + math.sqrt(static ** 2 + 2.0 * static * drop)
+        assert -gap.min() == pytest.approx(deepest, rel=1e-3)
+    assert np.abs(xy - xr).max() <= 1e-9 * R
+    assert np.abs(vy - vr).max() <= 1e-9 * max(np.abs(vr).max(), 1e-3)

@@ -21,10 +21,10 @@ import numpy as np
 
 from dem_adapters import lattice
 from dem_adapters.base import Capabilities, DEMAdapter, DEMInputError, DEMState
+from dem_adapters.blocks import constraint_holds
 from dem_adapters.reference import packing
-from dem_adapters.reference.engine import FIX_SPIN, FIX_X, FIX_Y, FIX_Z, ReferenceDEM
+from dem_adapters.reference.engine import FIX_SPIN, ReferenceDEM
 
-FIX_BITS = {"x": FIX_X, "y": FIX_Y, "z": FIX_Z, "spin": FIX_SPIN}
 PARTICLES_PER_THREAD = 2000     # advance(): fewer particles per thread than this, fewer threads
 
 
@@ -68,20 +68,13 @@ class ReferenceAdapter(DEMAdapter):
 
     def _apply_constraints(self, constraints):
         """Hold the listed velocity components (at the prescribed value) and/or the spin of the
-        particles whose centre lies in each box."""
+        particles whose centre lies in each constraint box (dem_adapters/blocks.constraint_holds)."""
         p = self.dem.p
-        for c in constraints:
-            rows = lattice.in_box(p.x, c["min"], c["max"])
-            bits = 0
-            for name in c["fix"]:
-                bits |= FIX_BITS[name]
-            p.fixed[rows] |= bits
-            vel = np.zeros(self.dem.dim) if c.get("velocity") is None else np.asarray(c["velocity"], float)
-            for d, name in enumerate("xyz"[:self.dem.dim]):
-                if name in c["fix"]:
-                    p.v[rows, d] = vel[d]
-            if "spin" in c["fix"]:
-                p.w[rows] = 0.0
+        bits, vel = constraint_holds(constraints, p.x)
+        p.fixed[:] |= bits
+        given = ~np.isnan(vel)
+        p.v[given] = vel[given]
+        p.w[(bits & FIX_SPIN) != 0] = 0.0
 
     def _place_loads(self, t):
         """Prescribed loads at time t: the total force shared equally, ramped linearly from 0."""

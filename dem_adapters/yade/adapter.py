@@ -22,6 +22,7 @@ import warnings
 import numpy as np
 
 from dem_adapters.base import FREE, Capabilities, DEMAdapter, DEMState, EngineError
+from dem_adapters.blocks import constraint_holds
 from dem_adapters.yade import model
 from sph.boundaries import Fixed, Linear, make_motion
 
@@ -98,6 +99,15 @@ class YadeAdapter(DEMAdapter):
         hi = np.asarray(section["domain"]["max"], float)
         span = float(np.linalg.norm(hi - lo))
         radius, mass, inertia, kind = [], [], [], []
+        x_all = np.concatenate([np.asarray(b["x"], float) for b in blocks]) if blocks else np.zeros((0, dim))
+        held, held_v = constraint_holds(section.get("constraints", []), x_all)
+        start = 0
+        for blk in blocks:
+            n = np.asarray(blk["x"]).shape[0]
+            if blk.get("fixed") is not None:
+                held[start:start + n] |= np.broadcast_to(np.asarray(blk["fixed"], dtype=np.int8), (n,))
+            start += n
+        row = 0
         for blk in blocks:
             mat = O.materials.append(w.ViscElMat(**model.block_material(dim, blk)))
             x = np.asarray(blk["x"], float)
@@ -113,10 +123,12 @@ class YadeAdapter(DEMAdapter):
                 b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
                 b.state.mass = m
                 b.state.inertia = (inert, inert, inert)
+                given = ~np.isnan(held_v[row])
+                v[i, :dim][given] = held_v[row][given]      # a constraint's prescribed velocity
                 b.state.vel = tuple(v[i])
-                if dim == 2:
-                    b.state.blockedDOFs = "zXY"
+                b.state.blockedDOFs = model.blocked_dofs(dim, int(held[row]))
                 O.bodies.append(b)
+                row += 1
             radius.append(np.full(n, float(blk["radius"])))
             mass.append(np.full(n, m))
             inertia.append(np.full(n, inert))
@@ -128,6 +140,11 @@ class YadeAdapter(DEMAdapter):
         self.mass = np.concatenate(mass) if mass else np.zeros(0)
         self.inertia = np.concatenate(inertia) if inertia else np.zeros(0)
         self.kind = np.concatenate(kind) if kind else np.zeros(0, np.int8)
+        # 1 where a velocity component / the spin is free, 0 where held (the half kicks skip those)
+        self.free_v = np.ones((self.n, 3))
+        for d in range(dim):
+            self.free_v[(held & (1 << d)) != 0, d] = 0.0
+        self.free_w = np.where((held & 8) != 0, 0.0, 1.0)[:, None] * np.ones((1, 3))
         self.walls = []                              # (body id, centre (3), motion) of every wall
         for wall in section.get("walls", []):
             mat = O.materials.append(w.ViscElMat(**model.wall_material(wall, blocks)))
@@ -232,7 +249,8 @@ class YadeAdapter(DEMAdapter):
         self.steps_done = n
 
     def _half_kick(self, O, h, sign):
-        """v += sign h/2 (F + m g)/m, ω += sign h/2 T/I on every particle, with the forces and
+        """v += sign h/2 (F + m g)/m, ω += sign h/2 T/I on every particle (held components and
+        spins excepted), with the forces and
         torques now in YADE's container (contacts and the fluid's permanent forces).  Between
         calls the particles carry the synchronised velocities v^n of velocity Verlet (as the
         reference engine reports them); YADE's integrator is leapfrog (v^{n+1/2} = v^{n-1/2} +
@@ -246,8 +264,8 @@ class YadeAdapter(DEMAdapter):
         T = rows((f.t(i) for i in range(self.n)), self.n)
         v = rows((st.vel for st in states), self.n)
         w = rows((st.angVel for st in states), self.n)
-        v += (sign * 0.5 * h) * (F / self.mass[:, None] + self.gravity)
-        w += (sign * 0.5 * h) * T / self.inertia[:, None]
+        v += (sign * 0.5 * h) * (F / self.mass[:, None] + self.gravity) * self.free_v
+        w += (sign * 0.5 * h) * T / self.inertia[:, None] * self.free_w
         if self.dim == 2:
             v[:, 2] = 0.0
             w[:, :2] = 0.0

@@ -17,6 +17,8 @@ Known differences from the reference (docs/engines.md):
   μ k_n δ, the elastic part), as LIGGGHTS does;
 - the fluid drag is held over a coupling step (explicit, `supports_implicit_drag` False): the
   coupler then checks the particle response time against the step;
+- held particles (a block's `fixed` bits, `dem_constraints`) are YADE's blocked DOFs: a blocked
+  component keeps its velocity, as in the reference;
 - a 2D scene runs as spheres held in the z = 0 plane (translation z and rotations about x and y
   blocked) with the disc's mass and moment of inertia (0.5 m r²) per metre of thickness.
 """
@@ -39,7 +41,21 @@ def refuse_unsupported(section):
         raise DEMInputError(f"scene key 'dem.local_damping': got {section['local_damping']}; the yade engine runs "
                             "without local damping yet (allowed there: 0).")
     refuse_for_engine(section, "yade", MOTIONS,
-                      "bonded structures are not supported on the yade engine yet (its cohesive contact is not mapped)")
+                      "bonded structures are not supported on the yade engine yet (its cohesive contact is not mapped)",
+                      holds=True)
+
+
+def blocked_dofs(dim, bits):
+    """YADE's `blockedDOFs` string for a particle holding the reference's kinematic bits (1 x,
+    2 y, 4 z velocity, 8 spin): a blocked DOF keeps its velocity, as a held component does in
+    the reference engine.  2D: always z and the rotations about x and y (the plane)."""
+    out = "zXY" if dim == 2 else ""
+    for bit, name in ((1, "x"), (2, "y"), (4, "z")):
+        if bits & bit and name not in out:
+            out += name
+    if bits & 8:
+        out += "Z" if dim == 2 else "XYZ"
+    return out
 
 
 def block_material(dim, blk):
