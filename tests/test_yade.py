@@ -153,14 +153,12 @@ def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
 
 
 def test_what_yade_does_not_run_yet_is_refused_naming_the_key():
-    """A DEM load and local damping: each refused at initialize with a DEMInputError naming the
-    scene key and the engine (no traceback from inside YADE, no run that silently ignores them).
-    Constraints and held particles run (blocked DOFs, the test below)."""
+    """A DEM load: refused at initialize with a DEMInputError naming the scene key and the engine
+    (no traceback from inside YADE, no run that silently ignores it).  Constraints, held
+    particles and local damping run (the tests below)."""
     from dem_adapters.base import DEMInputError
     from tests.engine_checks import refusals
-    cases = refusals(holds=True) + [(dict(two_spheres([[0, 0, 0], [0, 0, 0]], 0.0, 0.0), local_damping=0.1),
-                                 "dem.local_damping")]
-    for section, key in cases:
+    for section, key in refusals(holds=True):
         a = registry.create("yade")
         with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*yade engine"):
             a.initialize(section)
@@ -198,3 +196,37 @@ def test_a_sphere_on_a_held_sphere_moves_as_on_the_reference(dim, lift, how):
         assert -gap.min() == pytest.approx(deepest, rel=1e-3)
     assert np.abs(xy - xr).max() <= 1e-9 * R
     assert np.abs(vy - vr).max() <= 1e-9 * max(np.abs(vr).max(), 1e-3)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("alpha", [0.0, 0.7])
+def test_an_undamped_particle_on_a_wall_with_and_without_local_damping_moves_as_on_the_reference(dim, alpha):
+    """A particle without a dashpot (β_n = β_s = 0) dropped on the floor for 0.05 s, with
+    dem.local_damping α = 0 (it bounces for ever) or 0.7 (YADE's NewtonIntegrator damping):
+    the wall's height equals the reference's to 1e-9 of the static overlap m g / k (α = 0) and
+    to 1% (α = 0.7: the two take the damping's sign from velocities half a kick apart; measured
+    0 in 2D, 0.15% in 3D).  Before the fix the wall's own dashpot (1e250 N s/m), which YADE
+    takes whole against a particle without one, threw the particle out at 1e246 m/s."""
+    from tests.engine_checks import resting_on_a_wall
+    sec, mass, static, up = resting_on_a_wall(dim)
+    sec = dict(sec, local_damping=alpha, particles=[dict(sec["particles"][0], beta_n=0.0, beta_s=0.0)])
+    a = registry.create("reference")
+    a.initialize(sec)
+    h = 0.2 * a.critical_dt()
+    a.finalize()
+    heights = {}
+    for engine in ("reference", "yade"):
+        a = registry.create(engine)
+        a.initialize(sec)
+        z = []
+        try:
+            for _ in range(int(0.05 / h)):
+                a.advance(h, 1)
+                z.append(a.state().x[0, up])
+        finally:
+            a.finalize()
+        heights[engine] = np.array(z)
+    ref, yd = heights["reference"], heights["yade"]
+    r = sec["particles"][0]["radius"]
+    assert r - ref.min() > static                                # it lands and presses in
+    assert np.abs(yd - ref).max() <= (1e-9 if alpha == 0.0 else 1e-2) * static

@@ -6,7 +6,7 @@ that several adapters (a test comparing engines, a restart check) do not share b
 0..N-1 are the particles in the section's order (their id is the body id); walls follow.  The
 engines are YADE's own: `ForceResetter`, the collider, `InteractionLoop` with the linear
 viscoelastic contact (dem_adapters/yade/model.py says how the parameters map) and
-`NewtonIntegrator` (leapfrog, no numerical damping).  `advance` runs the sub-steps as YADE steps
+`NewtonIntegrator` (leapfrog; its numerical damping is `dem.local_damping`).  `advance` runs the sub-steps as YADE steps
 (`O.step()`; `O.run(n, True)` costs ~40 ms a call whatever n), placing moving walls only where
 their velocity changes; per-body Python work (the fluid forces in, the state out) happens once
 per coupling step, not per sub-step.
@@ -169,7 +169,9 @@ class YadeAdapter(DEMAdapter):
                   w.InteractionLoop([w.Ig2_Sphere_Sphere_ScGeom(), w.Ig2_Wall_Sphere_ScGeom(),
                                      w.Ig2_Box_Sphere_ScGeom()],
                                     [w.Ip2_ViscElMat_ViscElMat_ViscElPhys()], [w.Law2_ScGeom_ViscElPhys_Basic()])]
-        O.engines = [w.NewtonIntegrator(damping=0.0, gravity=tuple(g), warnNoForceReset=False)] + forces
+        self.damping = float(section.get("local_damping", 0.0))
+        O.engines = [w.NewtonIntegrator(damping=self.damping, dampGravity=True, gravity=tuple(g),
+                                        warnNoForceReset=False)] + forces
         for e in O.engines:         # one thread: YADE's threads sum forces in an order that changes
             e.ompThreads = 1        # from run to run (dry_collapse_2d's runout: 0.149-0.167 m)
         O.dt = 0.5 * self.critical_dt()
@@ -264,8 +266,17 @@ class YadeAdapter(DEMAdapter):
         T = rows((f.t(i) for i in range(self.n)), self.n)
         v = rows((st.vel for st in states), self.n)
         w = rows((st.angVel for st in states), self.n)
-        v += (sign * 0.5 * h) * (F / self.mass[:, None] + self.gravity) * self.free_v
-        w += (sign * 0.5 * h) * T / self.inertia[:, None] * self.free_w
+        a = (F / self.mass[:, None] + self.gravity) * self.free_v
+        alpha = T / self.inertia[:, None] * self.free_w
+        if self.damping > 0.0:
+            # YADE's damping of the kick: a (1 - α sign(a (v + h a / 2))), with v the leapfrog
+            # velocity half a step before a; here v^n back to v^{n-1/2}, or v^{N-1/2} on to v^N
+            ahead = v if sign < 0 else v + 0.5 * h * a
+            a = a * (1.0 - self.damping * np.sign(a * ahead))
+            spin_ahead = w if sign < 0 else w + 0.5 * h * alpha
+            alpha = alpha * (1.0 - self.damping * np.sign(alpha * spin_ahead))
+        v += (sign * 0.5 * h) * a
+        w += (sign * 0.5 * h) * alpha
         if self.dim == 2:
             v[:, 2] = 0.0
             w[:, :2] = 0.0

@@ -4,10 +4,12 @@ any machine.
 
 The contact is the reference DEM's linear spring-dashpot with Coulomb friction (PAPER.md §3,
 dem_adapters/reference/terms.py), as YADE's `ViscElMat` + `Law2_ScGeom_ViscElPhys_Basic`.  YADE
-combines two materials' k_n, k_s and c_n in series (a b / (a + b)), c_s in series when both are
-non-zero (else it takes the non-zero one), and friction as min(μ_a, μ_b).  So each particle block
-gets its own k_n, k_s and the dashpot c = 2 β √(m k) (its mass m), and a wall a material far
-stiffer than any particle (WALL_STIFF): a wall contact then has exactly the particle's k and c,
+combines two materials' k_n and k_s in series (a b / (a + b)), the dashpots c_n and c_s as
+1 / (1/c_a + 1/c_b) over the non-zero ones (a zero dashpot drops out; both zero give 0), and
+friction as min(μ_a, μ_b).  So each particle block gets its own k_n, k_s and the dashpot
+c = 2 β √(m k) (its mass m), and a wall a material far stiffer than any particle (WALL_STIFF)
+with no dashpot: a wall contact then has exactly the particle's k and c, also for an undamped
+block (a wall dashpot would be taken whole against a particle without one),
 and a pair of one block exactly the reference's c = (β + β) √(m_eff k_pair).
 
 Known differences from the reference (docs/engines.md):
@@ -17,6 +19,11 @@ Known differences from the reference (docs/engines.md):
   μ k_n δ, the elastic part), as LIGGGHTS does;
 - the fluid drag is held over a coupling step (explicit, `supports_implicit_drag` False): the
   coupler then checks the particle response time against the step;
+- `dem.local_damping` α is NewtonIntegrator's damping (Cundall's non-viscous damping, gravity
+  included as in the reference): each component of the acceleration reduced by α |a| against the
+  velocity; YADE takes the sign of the velocity predicted at the force's time, v^{n-1/2} + h a/2,
+  the reference that of the velocity at each half kick, so the two differ where a velocity
+  changes sign;
 - held particles (a block's `fixed` bits, `dem_constraints`) are YADE's blocked DOFs: a blocked
   component keeps its velocity, as in the reference;
 - a 2D scene runs as spheres held in the z = 0 plane (translation z and rotations about x and y
@@ -29,7 +36,7 @@ import numpy as np
 from dem_adapters.base import DEMInputError
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
-WALL_STIFF = 1e250        # a wall's k and c [N/m, N s/m]: in series with any particle's, the particle's
+WALL_STIFF = 1e250        # a wall's k [N/m]: in series with any particle's, the particle's
 DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
 SPHERE_INERTIA = 0.4      # I = 0.4 m r²
 MOTIONS = ("fixed", "linear", "sinusoidal")
@@ -37,9 +44,6 @@ MOTIONS = ("fixed", "linear", "sinusoidal")
 
 def refuse_unsupported(section):
     """DEMInputError naming the first scene key this backend cannot run yet."""
-    if section.get("local_damping", 0.0) > 0.0:
-        raise DEMInputError(f"scene key 'dem.local_damping': got {section['local_damping']}; the yade engine runs "
-                            "without local damping yet (allowed there: 0).")
     refuse_for_engine(section, "yade", MOTIONS,
                       "bonded structures are not supported on the yade engine yet (its cohesive contact is not mapped)",
                       holds=True)
@@ -68,12 +72,13 @@ def block_material(dim, blk):
 
 
 def wall_material(wall, blocks):
-    """ViscElMat parameters of a wall: stiff and viscous beyond any particle; its friction, or
-    (none given) the largest of the blocks' so that min(μ, μ_wall) is the particle's."""
+    """ViscElMat parameters of a wall: stiff beyond any particle and without a dashpot (so the
+    contact takes the particle's c, zero included); its friction, or (none given) the largest of
+    the blocks' so that min(μ, μ_wall) is the particle's."""
     mu = wall.get("friction", math.inf)
     if not math.isfinite(mu):
         mu = max(b["mu"] for b in blocks) if blocks else 0.5
-    return {"kn": WALL_STIFF, "ks": WALL_STIFF, "cn": WALL_STIFF, "cs": WALL_STIFF,
+    return {"kn": WALL_STIFF, "ks": WALL_STIFF, "cn": 0.0, "cs": 0.0,
             "frictionAngle": math.atan(mu), "density": 1000.0}
 
 
