@@ -19,21 +19,27 @@ def two_spheres(v, beta_n, offset):
             "particles": [dict(blk, x=x[:1], v=np.array(v[0])), dict(blk, x=x[1:], v=np.array(v[1]))]}
 
 
-def history(engine, section, h, steps):
-    """Contact force on particle 0 and both spins after each step, by id."""
+def record(engine, section, h, steps, *names):
+    """The state arrays `names` (DEMState fields) of every particle, by id, after each step."""
     a = registry.create(engine)
     a.initialize(section)
-    f, w = [], []
+    out = {name: [] for name in names}
     try:
         for _ in range(steps):
             a.advance(h, 1)
             s = a.state()
             order = np.argsort(s.id)
-            f.append(s.force[order][0])
-            w.append(s.omega[order])
+            for name in names:
+                out[name].append(getattr(s, name)[order])
     finally:
         a.finalize()
-    return np.array(f), np.array(w)
+    return [np.array(out[name]) for name in names]
+
+
+def history(engine, section, h, steps):
+    """Contact force on particle 0 and both spins after each step, by id."""
+    f, w = record(engine, section, h, steps, "force", "omega")
+    return f[:, 0], w
 
 
 def resting_on_a_wall(dim):
@@ -132,16 +138,4 @@ def on_a_held_sphere(dim, lift=0.0):
 
 def trajectory(engine, section, h, steps):
     """Positions and velocities of both particles (by id) after each step."""
-    a = registry.create(engine)
-    a.initialize(section)
-    x, v = [], []
-    try:
-        for _ in range(steps):
-            a.advance(h, 1)
-            s = a.state()
-            order = np.argsort(s.id)
-            x.append(s.x[order])
-            v.append(s.v[order])
-    finally:
-        a.finalize()
-    return np.array(x), np.array(v)
+    return record(engine, section, h, steps, "x", "v")
