@@ -6,8 +6,9 @@ that several adapters (a test comparing engines, a restart check) do not share b
 0..N-1 are the particles in the section's order (their id is the body id); walls follow.  The
 engines are YADE's own: `ForceResetter`, the collider, `InteractionLoop` with the linear
 viscoelastic contact (dem_adapters/yade/model.py says how the parameters map) and
-`NewtonIntegrator` (leapfrog; its numerical damping is `dem.local_damping`).  `advance` runs the sub-steps as YADE steps
-(`O.step()`; `O.run(n, True)` costs ~40 ms a call whatever n), placing moving walls only where
+`NewtonIntegrator` (leapfrog; its numerical damping is `dem.local_damping`; held particles are
+blocked DOFs).  `advance` runs the sub-steps as YADE steps (`O.step()`; `O.run(n, True)` costs
+~40 ms a call whatever n), placing moving walls only where
 their velocity changes; per-body Python work (the fluid forces in, the state out) happens once
 per coupling step, not per sub-step.
 """
