@@ -33,7 +33,6 @@ import math
 
 import numpy as np
 
-from dem_adapters.base import DEMInputError
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
 WALL_STIFF = 1e250        # a wall's k [N/m]: in series with any particle's, the particle's
