@@ -8,9 +8,8 @@ engines are YADE's own: `ForceResetter`, the collider, `InteractionLoop` with th
 viscoelastic contact (dem_adapters/yade/model.py says how the parameters map) and
 `NewtonIntegrator` (leapfrog; its numerical damping is `dem.local_damping`; held particles are
 blocked DOFs).  `advance` runs the sub-steps as YADE steps (`O.step()`; `O.run(n, True)` costs
-~40 ms a call whatever n), placing moving walls only where
-their velocity changes; per-body Python work (the fluid forces in, the state out) happens once
-per coupling step, not per sub-step.
+~40 ms a call whatever n), placing moving walls only where their velocity changes; per-body
+Python work (the fluid forces in, the state out) happens once per coupling step, not per sub-step.
 """
 import contextlib
 import importlib.util
