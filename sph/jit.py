@@ -15,11 +15,19 @@ every source file of sph, dem_adapters and coupler: numba re-validates a cached 
 its own file only, so a change to a physics term inlined into a driver in another file would
 otherwise leave the driver compiled with the old term.  Any source change (an upgrade, an edit)
 therefore compiles afresh; the three newest keys are kept.  NUMBA_CACHE_DIR overrides this.
+The key also says whether drivers are built parallel or serial (SPHDEM_SERIAL): numba's cache
+index does not record the `parallel` flag, so the two builds of one source would otherwise load
+each other's machine code.
 
 Environment switches:
 - ``SPHDEM_NO_CACHE=1``  compile afresh (no on-disk cache), e.g. to measure cold start;
 - ``SPHDEM_SERIAL=1``    compile drivers without ``parallel=True`` (debugging, profiling).
+
+`serial_builds()` does the same for the drivers `specialise` makes inside a `with` block (the
+test suite checks every term combination against plain Python in serial builds, which compile
+~2.3x faster, and the parallel build of the combinations the cases run; tests/test_equivalence.py).
 """
+import contextlib
 import os
 
 import numba
@@ -27,6 +35,7 @@ import numba
 CACHE = os.environ.get("SPHDEM_NO_CACHE", "0") != "1"
 PARALLEL = os.environ.get("SPHDEM_SERIAL", "0") != "1"
 KEEP_CACHES = 3
+_SERIAL_SCOPE = [False]        # inside serial_builds(): specialise builds serial drivers
 
 
 def user_cache_root():
@@ -55,7 +64,7 @@ def _use_keyed_cache():
     prune all but the KEEP_CACHES newest keys.  Left alone without a writable cache directory."""
     import shutil
     base = os.path.join(user_cache_root(), "numba")
-    here = os.path.join(base, source_key())
+    here = os.path.join(base, source_key() + ("" if PARALLEL else "-serial"))
     try:
         os.makedirs(here, exist_ok=True)
         os.utime(here)
@@ -103,6 +112,19 @@ def serial(fn):
     return numba.njit(cache=CACHE, nogil=True)(fn)
 
 
+@contextlib.contextmanager
+def serial_builds():
+    """Within the block, `specialise` returns serial builds (no ``parallel=True``) of its
+    drivers, cached apart from the parallel ones.  The same source and terms: only `prange`
+    runs as `range`."""
+    before = _SERIAL_SCOPE[0]
+    _SERIAL_SCOPE[0] = True
+    try:
+        yield
+    finally:
+        _SERIAL_SCOPE[0] = before
+
+
 def specialise(fn, **terms):
     """A cacheable copy of driver `fn` with the physics terms fixed.
 
@@ -114,10 +136,12 @@ def specialise(fn, **terms):
     signature (the term arguments are ignored).  The file name hashes the driver's source, the
     term names, the sources of the sph modules the drivers inline and of the driver's and terms'
     own modules, so an edit to any of them
-    compiles afresh instead of reusing a stale cache.  With SPHDEM_NO_CACHE=1 the plain driver
-    is returned."""
+    compiles afresh instead of reusing a stale cache; a serial build (SPHDEM_SERIAL=1,
+    serial_builds()) has a file of its own.  With SPHDEM_NO_CACHE=1 the plain driver is
+    returned (in serial_builds(), a serial copy of it)."""
+    parallel = PARALLEL and not _SERIAL_SCOPE[0]
     if not CACHE:
-        return fn
+        return fn if parallel == PARALLEL else numba.njit(parallel=False, nogil=True)(fn.py_func)
     import ast
     import hashlib
     import importlib.util
@@ -163,13 +187,13 @@ def specialise(fn, **terms):
     for line in imports:
         digest.update(line.encode())
     tag = digest.hexdigest()[:16]
-    mod_name = f"sphdem_{py.__name__}_{tag}"
+    mod_name = f"sphdem_{py.__name__}_{tag}" + ("" if parallel else "_serial")
     root = os.environ.get("SPHDEM_DRIVER_CACHE") or os.path.join(user_cache_root(), "drivers")
     path = os.path.join(root, mod_name + ".py")
     try:
         os.makedirs(root, exist_ok=True)
-    except OSError:
-        return fn               # no writable cache directory: compile per process instead
+    except OSError:             # no writable cache directory: compile per process instead
+        return fn if parallel == PARALLEL else numba.njit(parallel=False, nogil=True)(fn.py_func)
     if not os.path.exists(path):
         # written once (never rewritten: a new mtime would invalidate numba's cache)
         fd, tmp = tempfile.mkstemp(dir=root, suffix=".tmp")
@@ -182,7 +206,7 @@ def specialise(fn, **terms):
         sys.modules[mod_name] = module
         spec.loader.exec_module(module)
     module = sys.modules[mod_name]
-    compiled = numba.njit(cache=True, parallel=PARALLEL, nogil=True)(getattr(module, py.__name__))
+    compiled = numba.njit(cache=True, parallel=parallel, nogil=True)(getattr(module, py.__name__))
     unused = [params.index(name) for name in terms]
 
     def call(*args):

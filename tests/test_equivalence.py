@@ -1,10 +1,19 @@
 """The numba drivers (cell list, prange loops, composed terms) equal a plain-Python brute-force
 implementation of the same equations, on disordered particles, with walls, in 2D and 3D, with and
-without periodic axes."""
+without periodic axes.
+
+Every term combination is checked against plain Python.  The combinations the cases run are
+checked in the parallel build users get; the others in the serial build of the same source and
+terms (sph.jit.serial_builds: `prange` as `range`), which compiles ~2.3x faster (measured: the
+dam break's three pair drivers 12 s against 28 s).  The parallel build itself equals the serial
+one to the bit (test_parallel_build_equals_the_serial_build_to_the_bit)."""
+import contextlib
+
 import numpy as np
 import pytest
 
 import plain_sph
+from sph import jit
 from sph.cell_list import brute_force_pairs
 from sph.solver import FluidSolver, SPHConfig, WallBlock
 from sph.geometry import lattice_points, slab
@@ -24,6 +33,19 @@ MODELS = [
     dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.05, clump="monaghan", diffusion="molteni",
          pressure_form="volume"),
 ]
+# the models whose pair drivers the cases compile (cases/*.yaml): checked in the parallel build;
+# 0 the still-water scenes' (static tank, sedimentation, packed bed), 8 the coupled cases'
+PARALLEL_MODELS = (0, 8)
+
+
+def build(k):
+    """The build model k is checked in: parallel for the cases' combinations, else serial."""
+    return contextlib.nullcontext() if k in PARALLEL_MODELS else jit.serial_builds()
+
+
+# both dimensions of a model on one pytest-xdist worker: it compiles the model once
+MODEL_PARAMS = [pytest.param(k, id=f"models{k}", marks=pytest.mark.xdist_group(f"equivalence_model{k}"))
+                for k in range(len(MODELS))]
 
 
 def make_solver(rng, dim, periodic, models, split=2):
@@ -59,9 +81,10 @@ def test_cell_list_equals_brute_force(rng, dim, periodic, split):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("models", MODELS)
-def test_drivers_equal_plain_python(rng, dim, models):
-    s = make_solver(rng, dim, [True] * (dim - 1) + [False], models)
+@pytest.mark.parametrize("k", MODEL_PARAMS)
+def test_drivers_equal_plain_python(rng, dim, k):
+    with build(k):
+        s = make_solver(rng, dim, [True] * (dim - 1) + [False], MODELS[k])
     s.evaluate()
     s._continuity()
     np.testing.assert_allclose(s.fluid.drho, plain_sph.continuity(s), rtol=1e-9, atol=1e-9 * np.abs(s.fluid.drho).max())
@@ -91,6 +114,23 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
     assert rates["fourtakas"] < 0.1 * rates["molteni"]
 
 
+@pytest.mark.xdist_group("equivalence_model0")
+def test_parallel_build_equals_the_serial_build_to_the_bit(rng):
+    """The serial build of model 0's drivers (the build the other models are checked in) gives
+    the parallel build's accelerations, density rates and wall pressures to the last bit: each
+    slab is summed in the same order whichever build or thread runs it."""
+    out = []
+    for ctx in (contextlib.nullcontext(), jit.serial_builds()):
+        with ctx:
+            s = make_solver(np.random.default_rng(7), 2, [True, False], MODELS[0])
+        s.evaluate()
+        s._continuity()
+        out.append((s.fluid.acc.copy(), s.fluid.drho.copy(), s.walls.p.copy()))
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.xdist_group("equivalence_model0")
 def test_threads_do_not_change_results(rng):
     """Slabs are fixed by the grid and each is summed serially in a fixed order, so 1 and 2
     threads give bit-identical accelerations."""
