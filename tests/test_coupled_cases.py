@@ -42,63 +42,64 @@ def series(out, name="coupling_series.csv"):
 WEAK = ["dem_structures[0].tensile_strength=2.0e4", "dem_structures[0].shear_strength=4.0e4"]
 
 
-@pytest.fixture(scope="module")
-def fpsi_runs(tmp_path_factory):
-    """fpsi_failure_2d with bond strengths 4e4 Pa (the case file) and 2e4 Pa, 0.2 s each."""
-    root = tmp_path_factory.mktemp("fpsi")
-    quick = ["output.snapshots=[]", "output.every=0.02"]
-    strong = run("fpsi_failure_2d.yaml", root / "strong", quick)
-    weak = run("fpsi_failure_2d.yaml", root / "weak", quick + WEAK)
-    return {"strong": (root / "strong", strong), "weak": (root / "weak", weak)}
+def member_summary(row):
+    with open(os.path.join(row["dir"], "summary.json")) as fh:
+        return json.load(fh)
 
 
-def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_runs):
-    (ds, (_, ss)), (dw, (_, sw)) = fpsi_runs["strong"], fpsi_runs["weak"]
-    bs, bw = breaks(ds), breaks(dw)
+def test_fpsi_weaker_structure_breaks_earlier_and_more(fpsi_ensembles):
+    """The whole case (member 0 of each ensemble, 0.2 s, as the demo): the weaker structure breaks
+    first and more, the summary counts the bonds the break log lists, and the crack starts at the
+    base (the breaks in the first 10% of the time after the first one: 0.033 of the height)."""
+    s, w = fpsi_ensembles["strong"][0], fpsi_ensembles["weak"][0]
+    bs, bw = breaks(s["dir"]), breaks(w["dir"])
     assert bs and bw, "both structures crack (strengths 4e4 and 2e4 Pa)"
-    t_s, t_w = float(bs[0]["time_s"]), float(bw[0]["time_s"])
-    assert t_w < t_s, (t_w, t_s)                       # measured 0.0178 s vs 0.0410 s
-    assert len(bw) > len(bs), (len(bw), len(bs))       # 8-member ensembles: 149–367 vs 11–24 at 0.2 s
-    assert sw["bond_breaks"]["tension"] + sw["bond_breaks"]["shear"] == len(bw)
-    # the crack starts at the base, where the bending moment of the water load is largest
-    # (the breaks in the first 10% of the time after the first one: 0.033 of the height)
-    for s in (ss, sw):
-        assert s["report"]["first_breaks_height_fraction_mean"] < 0.1, s["report"]
+    assert float(bw[0]["time_s"]) < float(bs[0]["time_s"])     # measured 0.0178 s vs 0.0410 s
+    # 8-member ensembles: 149-367 vs 11-24 at 0.2 s.  Most of the weak wall's breaks come when it
+    # topples, after 0.15 s (at 0.06 s the counts are even: 9 and 10)
+    assert len(bw) > len(bs), (len(bw), len(bs))
+    for row, log in ((s, bs), (w, bw)):
+        sm = member_summary(row)
+        assert sm["time"] == pytest.approx(0.2)
+        assert sm["bond_breaks"]["tension"] + sm["bond_breaks"]["shear"] == len(log)
+        assert sm["report"]["first_breaks_height_fraction_mean"] < 0.1, sm["report"]
 
 
 @pytest.mark.parametrize("which, sigma_c, tau_c", [("strong", 4.0e4, 8.0e4), ("weak", 2.0e4, 4.0e4)])
-def test_fpsi_bonds_break_only_where_stress_reached_strength(fpsi_runs, which, sigma_c, tau_c):
-    out, _ = fpsi_runs[which]
-    for b in breaks(out):
-        if b["mode"] == "tension":
-            assert float(b["sigma_Pa"]) >= sigma_c * (1 - 1e-9), b
-        else:
-            assert b["mode"] == "shear" and float(b["tau_Pa"]) >= tau_c * (1 - 1e-9), b
-            assert float(b["sigma_Pa"]) < sigma_c, b        # tension is checked first (PAPER.md §4)
+def test_fpsi_bonds_break_only_where_stress_reached_strength(fpsi_ensembles, which, sigma_c, tau_c):
+    for row in fpsi_ensembles[which]:
+        for b in breaks(row["dir"]):
+            if b["mode"] == "tension":
+                assert float(b["sigma_Pa"]) >= sigma_c * (1 - 1e-9), b
+            else:
+                assert b["mode"] == "shear" and float(b["tau_Pa"]) >= tau_c * (1 - 1e-9), b
+                assert float(b["sigma_Pa"]) < sigma_c, b        # tension is checked first (PAPER.md §4)
 
 
 @pytest.mark.parametrize("which", ["strong", "weak"])
-def test_fpsi_no_fluid_through_intact_structure_and_exact_exchange(fpsi_runs, which):
-    out, (r, summary) = fpsi_runs[which]
-    t_first = float(breaks(out)[0]["time_s"])
-    s = series(out)
-    intact = s["time_s"] < t_first
-    assert np.all(s["fluid_inside_structure"][intact] == 0)
-    # frames before the first break: no fluid downstream of the structure (the water, 0.1 m high,
-    # stays below the 0.11 m top, so fluid there could only have come through it)
-    checked = 0
-    for path in sorted(glob.glob(os.path.join(out, "frames", "frame_*.h5"))):
-        fr = read_frame(path)
-        if fr["time"] >= t_first:
-            break
-        kind = fr["dem"]["kind"]
-        xs = fr["dem"]["x"][kind == kind.max()]
-        xf = fr["fluid"]["x"]
-        assert xf[:, 1].max() < xs[:, 1].max()
-        assert not np.any(xf[:, 0] > xs[:, 0].max()), fr["time"]
-        checked += 1
-    assert checked >= 1
-    assert summary["max_exchange_residual"] < 1e-12        # free beads: drag and buoyancy exchange
+def test_fpsi_no_fluid_through_intact_structure_and_exact_exchange(fpsi_ensembles, which):
+    for row in fpsi_ensembles[which]:
+        out = row["dir"]
+        t_first = float(breaks(out)[0]["time_s"])
+        s = series(out)
+        intact = s["time_s"] < t_first
+        assert np.all(s["fluid_inside_structure"][intact] == 0)
+        # frames before the first break: no fluid downstream of the structure (the water, 0.1 m
+        # high, stays below the 0.11 m top, so fluid there could only have come through it)
+        checked = 0
+        for path in sorted(glob.glob(os.path.join(out, "frames", "frame_*.h5"))):
+            fr = read_frame(path)
+            if fr["time"] >= t_first:
+                break
+            kind = fr["dem"]["kind"]
+            xs = fr["dem"]["x"][kind == kind.max()]
+            xf = fr["fluid"]["x"]
+            assert xf[:, 1].max() < xs[:, 1].max()
+            assert not np.any(xf[:, 0] > xs[:, 0].max()), fr["time"]
+            checked += 1
+        assert checked >= 1
+        # free beads: drag and buoyancy exchange
+        assert member_summary(row)["max_exchange_residual"] < 1e-12
 
 
 def test_elastic_gate_opens_with_the_flow(tmp_path):
@@ -270,16 +271,27 @@ def test_settling_disc_keeps_its_speed_down_to_the_floor(sedimentation_reference
 @pytest.fixture(scope="module")
 def fpsi_ensembles(tmp_path_factory):
     """Both strengths as ensembles of 4 perturbed members (sphdem ensemble: lattice jitter 1e-6 dx,
-    1 and 2 threads, time.cfl and dem.dt_factor within 2%), to 0.06 s: past the first breaks of
-    both (measured 0.0178 s weak, 0.041 s strong)."""
+    1 and 2 threads, time.cfl and dem.dt_factor within 2%).  Member 0 (the scene as it is, one
+    thread) runs here, the whole 0.2 s as the demo does; members 1-3 as `sphdem run` processes to
+    0.06 s, past the first breaks of both (measured 0.0178 s weak, 0.041 s strong).  Each row
+    gains "dir", its member's run folder."""
+    import time
     from coupler.studies import ensemble
     root = tmp_path_factory.mktemp("fpsi_ensemble")
-    quick = ["time.end=0.06", "output.snapshots=[]", "output.every=0.02", "output.progress=false"]
+    frames = ["output.snapshots=[]", "output.every=0.02"]
+    quick = ["time.end=0.06", "output.progress=false"] + frames
     out = {}
     for which, extra in (("strong", []), ("weak", WEAK)):
+        d0 = root / which / "member_0"
+        t0 = time.perf_counter()
+        run("fpsi_failure_2d.yaml", d0, frames + extra)
+        row0 = ensemble.read_member(str(d0))
+        row0.update(member=0, exit=0, threads=1, sets=[], wall_s=time.perf_counter() - t0)
         scene = load_scene(case("fpsi_failure_2d.yaml"), quick + extra)
-        rows = ensemble.run_members(case("fpsi_failure_2d.yaml"), scene, quick + extra, 4, str(root / which),
-                                    jobs=2, quiet=True)
+        rows = [row0] + ensemble.run_members(case("fpsi_failure_2d.yaml"), scene, quick + extra, 3,
+                                             str(root / which), jobs=2, quiet=True, first=1)
+        for r in rows:
+            r["dir"] = root / which / f"member_{r['member']}"
         out[which] = rows
     return out
 

@@ -83,10 +83,10 @@ def read_member(out_dir):
     return row
 
 
-def run_members(scene_path, scene, overrides, members, out, jobs, python=sys.executable, quiet=False):
-    """Run the members as `sphdem run` processes, at most `jobs` threads at a time; returns the rows in
-    member order."""
-    todo = list(range(members))
+def run_members(scene_path, scene, overrides, members, out, jobs, python=sys.executable, quiet=False, first=0):
+    """Run members first .. first + members - 1 as `sphdem run` processes, at most `jobs` threads at a
+    time; returns their rows in member order."""
+    todo = list(range(first, first + members))
     running = {}
     rows = [None] * members
     logs = {}
@@ -119,7 +119,7 @@ def run_members(scene_path, scene, overrides, members, out, jobs, python=sys.exe
             row = read_member(os.path.join(out, f"member_{k}"))
             row.update(member=k, exit=proc.returncode, threads=threads, sets=sets,
                        wall_s=time.perf_counter() - t0)
-            rows[k] = row
+            rows[k - first] = row
             del running[k]
             if not quiet:
                 print(format_row(row), file=sys.stderr, flush=True)
