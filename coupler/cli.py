@@ -143,6 +143,31 @@ def cmd_stress(args):
     return 0 if all(r["outcome"] != "FAILED" for r in rows) else 3
 
 
+def cmd_crossverify(args):
+    from coupler.studies import crossverify
+    from dem_adapters import registry
+    known = [n for n in registry.names() if n != "fake"]
+    engines = [e.strip() for e in args.backends.split(",") if e.strip()] if args.backends else None
+    for e in engines or []:
+        if e not in known:
+            raise SceneError(f"--backends: unknown engine {e!r}; allowed: {', '.join(known)}.")
+    engines = engines or crossverify.installed_engines()
+    if "reference" not in engines:
+        engines = ["reference"] + engines          # every row is measured against it
+    unknown = [n for n in args.only if n not in crossverify.SCENES]
+    if unknown:
+        raise SceneError(f"--only: unknown crossverify scene {unknown[0]!r}; allowed: {', '.join(crossverify.SCENES)}.")
+    out = args.out or os.path.join("out", "crossverify")
+    check_writable(out)
+    rows, histories, walls = crossverify.run(engines, out, scenes=args.only or None)
+    table = crossverify.write(rows, engines, walls, out)
+    crossverify.plot(histories, out)
+    print(table)
+    failed = [(r.scene, r.quantity, e) for r in rows for e in engines if e != "reference" and r.passed(e) is False]
+    print(f"\n{len(failed)} comparison(s) outside their tolerance" if failed else "\nevery comparison within its tolerance")
+    return 0 if not failed else 1
+
+
 def cmd_check(args):
     from coupler.scene.load import load_scene
     from dem_adapters import registry
@@ -259,6 +284,13 @@ def parser():
     t.add_argument("--full", action="store_true", help="the long scenes at 10^6 / 10^5 steps (default 10^4)")
     t.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this scene (repeatable)")
     t.set_defaults(fn=cmd_stress)
+    x = sub.add_parser("crossverify", help="run the reference DEM and the other engines on a fixed set of scenes "
+                       "and compare them (table and overlay plots)")
+    x.add_argument("--backends", help="comma-separated engines (default: every installed one); the reference is "
+                   "always included")
+    x.add_argument("--only", action="append", default=[], metavar="SCENE", help="run only this scene (repeatable)")
+    x.add_argument("--out", help="output folder (default out/crossverify)")
+    x.set_defaults(fn=cmd_crossverify)
     c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
     c.add_argument("scene", nargs="?")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -1,22 +1,14 @@
 """Small DEM scenes that every engine behind the adapter contract is checked on against the
 reference DEM (tests/test_liggghts.py, tests/test_yade.py): two spheres in contact, a particle
-resting on a wall, a restart in the middle of a contact."""
+resting on a wall (both built by coupler/studies/crossverify.py, which `sphdem crossverify` runs),
+a restart in the middle of a contact."""
 import math
 
 import numpy as np
 
 from dem_adapters import registry
 
-R, RHO, KN, KS = 0.005, 2500.0, 1e6, 0.8e6
-
-
-def two_spheres(v, beta_n, offset):
-    """Two equal spheres 0.2% of R apart approaching with velocities v (one block each)."""
-    half = 0.5 * math.sqrt((2.002 * R) ** 2 - offset ** 2)       # centres 2.002 R apart
-    x = np.array([[-half, 0.0, 0.0], [half, offset, 0.0]])
-    blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": 0.3, "beta_n": beta_n, "beta_s": 0.0}
-    return {"dim": 3, "domain": {"min": [-0.05] * 3, "max": [0.05] * 3}, "gravity": None,
-            "particles": [dict(blk, x=x[:1], v=np.array(v[0])), dict(blk, x=x[1:], v=np.array(v[1]))]}
+from coupler.studies.crossverify import KN, KS, R, RHO, resting_on_a_wall, two_spheres  # noqa: F401
 
 
 def record(engine, section, h, steps, *names):
@@ -40,25 +32,6 @@ def history(engine, section, h, steps):
     """Contact force on particle 0 and both spins after each step, by id."""
     f, w = record(engine, section, h, steps, "force", "omega")
     return f[:, 0], w
-
-
-def resting_on_a_wall(dim):
-    """(section, mass, m g / k_n, up axis): a damped particle just above a floor (a finite
-    segment in 2D, an unbounded plane in 3D) under gravity."""
-    r, rho, kn = 0.004, 2000.0, 2e4 if dim == 2 else 2e3
-    mass = rho * (math.pi * r * r if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3)
-    x = [[0.0, r * 1.001]] if dim == 2 else [[0.0, 0.0, r * 1.001]]
-    up = dim - 1
-    wall = ({"name": "floor", "centre": np.array([0.0, 0.0]), "axis": np.array([1.0, 0.0]), "half_length": 0.02,
-             "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}} if dim == 2 else
-            {"name": "floor", "centre": np.zeros(3), "axis": np.array([0.0, 1.0, 0.0]), "half_length": math.inf,
-             "axis2": np.array([-1.0, 0.0, 0.0]), "half_length2": math.inf, "friction": 0.5, "motion": {"type": "fixed"}})
-    g = [0.0] * dim
-    g[up] = -9.81
-    sec = {"dim": dim, "domain": {"min": [-0.03] * dim, "max": [0.03] * dim}, "gravity": g,
-           "particles": [{"x": np.array(x), "radius": r, "density": rho, "kn": kn, "ks": 0.8 * kn, "mu": 0.5,
-                          "beta_n": 0.7, "beta_s": 0.0}], "walls": [wall]}
-    return sec, mass, mass * 9.81 / kn, up
 
 
 def settle(engine, section, seconds=0.3):

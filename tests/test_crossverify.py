@@ -1,0 +1,106 @@
+"""`sphdem crossverify` (coupler/studies/crossverify.py): the two-body scenes against their analytic
+values on the reference DEM, each installed engine against the reference within the tolerance or
+with its documented modelling difference, and the command's table, plots and bad input.  The
+whole set (collapse, bonded beam and block, coupled sedimentation) runs under `make validate`."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from coupler.studies import crossverify as cv
+from dem_adapters import registry
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONTACT_SCENES = ["normal_impact", "oblique_impact", "sliding_disc"]
+
+
+@pytest.fixture(scope="module")
+def contact_rows(tmp_path_factory):
+    engines = ["reference"] + [e for e in cv.installed_engines() if e != "reference"]
+    rows, histories, _ = cv.run(engines, str(tmp_path_factory.mktemp("crossverify")), CONTACT_SCENES, quiet=True)
+    return engines, {(r.scene, r.quantity): r for r in rows}, histories
+
+
+def test_reference_contacts_equal_the_linear_spring_dashpot_solution(contact_rows):
+    """Head-on, β_n = 0.3: restitution exp(-πβ/√(1-β²)) = 0.3723 to 0.1% and the contact lasts
+    π/(ω0 √(1-β²)) to one step of 1e-7 s (0.1%); a disc set sliding rolls at 2/3 of v0 to 1%
+    (measured 0.9959: the floor's tangential spring still holds a little of the speed)."""
+    _, rows, _ = contact_rows
+    for q in ("restitution", "duration_s"):
+        r = rows[("normal_impact", q)]
+        assert r.values["reference"] == pytest.approx(r.expected, rel=1e-3), q
+    r = rows[("sliding_disc", "rolling_speed_over_v0")]
+    assert r.values["reference"] == pytest.approx(2.0 / 3.0, rel=0.01)
+
+
+def test_every_engine_within_tolerance_or_with_its_documented_difference(contact_rows):
+    """Each installed engine's two-body rows pass their 1% or fail only where crossverify.KNOWN
+    names the modelling difference, and that difference goes the way it says: YADE's clipped
+    normal force lets the spheres part faster and sooner."""
+    engines, rows, _ = contact_rows
+    others = [e for e in engines if e != "reference"]
+    if not others:
+        pytest.skip("no engine other than the reference is installed")
+    for (scene, q), r in rows.items():
+        for e in others:
+            if (scene, e) in cv.KNOWN:
+                continue
+            assert r.passed(e), (scene, q, e, r.values)
+    if "yade" in others:
+        e_ref, e_yade = (rows[("normal_impact", "restitution")].values[k] for k in ("reference", "yade"))
+        t_ref, t_yade = (rows[("normal_impact", "duration_s")].values[k] for k in ("reference", "yade"))
+        assert e_yade > e_ref and t_yade < t_ref
+
+
+def test_the_command_prints_the_table_writes_plots_and_refuses_bad_engines(tmp_path):
+    """The CLI on one scene and the reference alone: exit 0, a row per quantity, the JSON and the
+    PNG; an unknown engine in --backends is exit 2 naming the option and the allowed ones."""
+    cmd = [sys.executable, "-m", "coupler.cli", "crossverify", "--backends", "reference", "--only",
+           "oblique_impact", "--out", str(tmp_path)]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "| oblique_impact | spin_after_rad_s [rad/s] |" in p.stdout
+    data = json.load(open(tmp_path / "crossverify.json"))
+    assert [r["quantity"] for r in data["rows"]] == ["spin_after_rad_s", "tangential_velocity_after_m_s"]
+    assert (tmp_path / "oblique_impact.png").stat().st_size > 1000
+    bad = subprocess.run([sys.executable, "-m", "coupler.cli", "crossverify", "--backends", "reference,nope"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert "--backends: unknown engine 'nope'" in bad.stderr and "reference" in bad.stderr
+
+
+def test_an_engine_without_bonds_gets_na_with_the_reason_not_a_pass():
+    """A bonded scene on an engine without bonds: the row has no value and says why."""
+    others = [e for e in cv.installed_engines() if e != "reference" and not registry.get(e).capabilities.supports_bonds]
+    if not others:
+        pytest.skip("every installed engine has bonds")
+    row = cv.Row("bonded_beam", "tip_deflection_m", "m", cv.TOL_BEAM, values={"reference": 1.0, others[0]: None},
+                 why_not={others[0]: "no bonds"})
+    assert row.passed(others[0]) is None
+    assert "n/a" in cv.markdown([row], ["reference", others[0]])
+
+
+@pytest.mark.validate
+def test_the_whole_set_on_every_installed_engine(tmp_path):
+    """Every scene on every installed engine: the reference meets the analytic values where its
+    model has them exactly (the beam's Euler-Bernoulli deflection to 3%, measured 0.975; the drag
+    law's terminal velocity to 1%, measured 1.0026), and every engine that runs a scene is within
+    its tolerance or fails where crossverify.KNOWN says why.  Not asserted: the block's peak
+    stress against the uniform-strain prediction (0.867 of it: the grip concentrates the stress,
+    docs/validation.md) and the dry collapse's rows, which compare one chaotic run per engine
+    (measured 1.1% and 2.9% for the centre of mass x; an ensemble comparison is still to do)."""
+    engines = ["reference"] + [e for e in cv.installed_engines() if e != "reference"]
+    rows, _, _ = cv.run(engines, str(tmp_path), quiet=True)
+    print(cv.markdown(rows, engines))
+    exact = {"bonded_beam": 0.03, "coupled_sedimentation": 0.01}
+    for r in rows:
+        assert r.values["reference"] is not None, (r.scene, r.why_not)
+        if r.scene in exact:
+            assert r.values["reference"] == pytest.approx(r.expected, rel=exact[r.scene]), (r.scene, r.quantity)
+        if r.scene == "dry_collapse":
+            continue
+        for e in engines[1:]:
+            if r.values.get(e) is not None and (r.scene, e) not in cv.KNOWN:
+                assert r.passed(e), (r.scene, r.quantity, e, r.values)
