@@ -9,14 +9,15 @@ from dem_adapters.base import DEMInputError
 from dem_adapters.lattice import in_box
 
 
-def refuse_for_engine(section, engine, motions, no_bonds, holds=False):
+def refuse_for_engine(section, engine, motions, no_bonds, holds=False, loads=False):
     """DEMInputError naming the first scene key engine `engine` cannot run: bonded structures
-    (`no_bonds` says why), dem_loads, a wall motion not in `motions`, and unless the engine
-    `holds` particles, dem_constraints and held particles."""
-    if section.get("bonded_blocks"):
+    (`no_bonds` says why; None: the engine has them), a wall motion not in `motions`, unless the
+    engine `holds` particles dem_constraints and held particles, and unless it takes `loads`
+    dem_loads."""
+    if section.get("bonded_blocks") and no_bonds is not None:
         raise DEMInputError(f"scene key 'dem_structures': {no_bonds}; run bonded structures on the reference "
                             "engine (dem: {engine: reference}).")
-    for key in ("loads",) if holds else ("constraints", "loads"):
+    for key in [k for k, ok in (("constraints", holds), ("loads", loads)) if not ok]:
         if section.get(key):
             raise DEMInputError(f"scene key 'dem_{key}': not supported on the {engine} engine yet; allowed there: "
                                 f"free particles and walls (motions: {', '.join(motions)}).")

@@ -86,6 +86,19 @@ def refusals(holds=False):
     return out
 
 
+def bonded_pair(pull=(0.0, 0.0), radius=0.001, sigma_c=1e5, tau_c=2e5):
+    """A 2D section: two bonded discs in a row (a bonded block of 4R x 2R), the left one held in
+    x, y and spin, the right one held moving at `pull` [m/s] (x along the bond)."""
+    R = radius
+    return {"dim": 2, "domain": {"min": [-0.01, -0.01], "max": [0.02, 0.01]}, "gravity": None,
+            "bonded_blocks": [{"min": [0.0, 0.0], "max": [4 * R, 2 * R], "radius": R, "density": 1000.0,
+                               "youngs_modulus": 1e7, "poisson": 0.2, "tensile_strength": sigma_c,
+                               "shear_strength": tau_c, "friction": 0.5}],
+            "constraints": [{"name": "a", "min": [-1e-4, -1.0], "max": [1.5 * R, 1.0], "fix": ["x", "y", "spin"]},
+                            {"name": "b", "min": [2.5 * R, -1.0], "max": [1.0, 1.0], "fix": ["x", "y", "spin"],
+                             "velocity": list(pull)}]}
+
+
 def on_a_held_sphere(dim, lift=0.0):
     """(section, m g / k_n / 2): a sphere (a disc in 2D) dropped from 0.1% of R above another held
     by a dem_constraints box in every component and its spin (fix x, y[, z], spin), under

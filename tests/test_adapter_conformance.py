@@ -116,3 +116,33 @@ def test_checkpoint_and_restore_continue_identically(engine, rng):
     b = engine.state()
     np.testing.assert_array_equal(by_id(a.id, a.x), by_id(b.id, b.x))
     np.testing.assert_array_equal(by_id(a.id, a.v), by_id(b.id, b.v))
+
+
+@pytest.mark.parametrize("name", sorted(n for n, e in ENGINES.items() if e.capabilities.supports_bonds))
+def test_an_engine_with_bonds_reports_a_break_once_and_its_bonds(name):
+    """Every engine that says supports_bonds: a bonded pair (tests/engine_checks.bonded_pair)
+    pulled apart reports its one bond in state() (bonds per particle, the pair, its stresses)
+    until the bond breaks in tension, then a single BondBreak with the pair's ids, and no bonds."""
+    from dem_adapters.base import TENSION
+    from tests.engine_checks import bonded_pair
+    a = ENGINES[name].load()()
+    a.initialize(bonded_pair((0.01, 0.0)))
+    try:
+        s = a.state()
+        np.testing.assert_array_equal(s.bonds, [1, 1])
+        np.testing.assert_array_equal(np.sort(s.bond_pairs, axis=1), [[0, 1]])
+        breaks = []
+        for _ in range(400):
+            a.advance_steps(1e-6, 10)
+            s = a.state()
+            breaks += s.breaks
+            if s.bonds.sum() == 0:
+                break
+        assert len(breaks) == 1 and breaks[0].mode == TENSION, breaks
+        assert {breaks[0].id_a, breaks[0].id_b} == {0, 1}
+        assert breaks[0].sigma > 0.9e5                       # σ_c = 1e5 Pa
+        assert s.bond_pairs.shape[0] == 0
+        a.advance_steps(1e-6, 10)
+        assert a.state().breaks == []                         # reported once
+    finally:
+        a.finalize()

@@ -99,7 +99,8 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
     hydrostatic density Molteni's form diffuses (mostly where the kernel is truncated, at the
     surface and the bottom), Fourtakas' does not to first order; what remains (measured 7%) is the
     second-order error of its ρ_j^H - ρ_i^H = ρ0[(1 + Δp/B)^(1/γ) - 1] against the exact
-    difference of the Tait densities.  The sign error this guards against doubled the term."""
+    difference of the Tait densities.  The sign error this guards against doubled the term.
+    Serial builds (drivers the serially checked models above compile too)."""
     from sph.geometry import hydrostatic_density
     rates = {}
     for model in ("molteni", "fourtakas"):
@@ -108,7 +109,8 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
         cfg = SPHConfig(dim=2, dx=dx, h=1.3 * dx, domain_lo=np.array([0.0, -0.05]), domain_hi=np.array([0.1, 0.4]),
                         periodic=(True, False), sound_speed=15.0, gravity=np.array([0.0, -9.81]), diffusion=model)
         rho = hydrostatic_density(0.3, x[:, 1], 1000.0, cfg.b, cfg.gamma, 9.81)
-        s = FluidSolver(cfg, x, rho, np.zeros_like(x), [])
+        with jit.serial_builds():
+            s = FluidSolver(cfg, x, rho, np.zeros_like(x), [])
         s._continuity()
         rates[model] = np.abs(s.fluid.drho).max()
     assert rates["fourtakas"] < 0.1 * rates["molteni"]
@@ -151,7 +153,8 @@ def test_threads_do_not_change_results(rng):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_fluid_pair_forces_conserve_momentum(rng, dim):
     """Without walls, gravity or external forces the pair forces are equal and opposite:
-    Σ m_i a_i = 0 to round-off (each pair is evaluated once and applied to both particles)."""
+    Σ m_i a_i = 0 to round-off (each pair is evaluated once and applied to both particles).
+    Serial builds (drivers the serially checked models above compile too)."""
     dx = 0.01
     x = lattice_points(np.zeros(dim), np.full(dim, 0.1), dx)
     x += rng.uniform(-0.3, 0.3, x.shape) * dx
@@ -159,7 +162,8 @@ def test_fluid_pair_forces_conserve_momentum(rng, dim):
                     periodic=(False,) * dim, sound_speed=15.0, gravity=np.zeros(dim), viscosity="morris",
                     artificial_alpha=0.1, clump="monaghan")
     rho = 1000.0 * (1 + rng.uniform(-0.02, 0.01, x.shape[0]))    # some negative pressures: anti-clump on
-    s = FluidSolver(cfg, x, rho, rng.normal(0, 0.3, x.shape), [])
+    with jit.serial_builds():
+        s = FluidSolver(cfg, x, rho, rng.normal(0, 0.3, x.shape), [])
     force = s.fluid.m[:, None] * s.fluid.acc
     scale = np.abs(force).sum(axis=0)
     np.testing.assert_array_less(np.abs(force.sum(axis=0)), 1e-13 * scale)

@@ -169,7 +169,7 @@ def test_a_particle_leaving_the_domain_stops_the_run_and_keeps_the_output(tmp_pa
 
 def test_a_bonded_scene_on_liggghts_fails_before_step_one_naming_the_engines_with_bonds(tmp_path):
     scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=liggghts"])
-    with pytest.raises(SceneError, match=r"engine 'liggghts' lacks supports_bonds \(available in: reference\)"):
+    with pytest.raises(SceneError, match=r"engine 'liggghts' lacks supports_bonds \(available in: reference, yade\)"):
         make_run(scene, str(tmp_path))
 
 

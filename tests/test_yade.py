@@ -16,7 +16,7 @@ from coupler.scene.load import load_scene
 from coupler.scene.schema import SceneError
 from sph.output import read_frame
 from dem_adapters import registry
-from tests.engine_checks import R, history, restart_in_contact, resting_on_a_wall, settle, two_spheres
+from tests.engine_checks import R, bonded_pair, history, restart_in_contact, resting_on_a_wall, settle, two_spheres
 
 CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
 WHY = registry.get("yade").unavailable()
@@ -133,9 +133,11 @@ def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, 
     assert v["yade"] == pytest.approx(v["reference"], rel=0.01)
 
 
-def test_a_bonded_scene_on_yade_fails_before_step_one_naming_the_engines_with_bonds(tmp_path):
+def test_a_bonded_scene_with_free_particles_is_refused_before_step_one_naming_the_key(tmp_path):
+    """impact_2d (a striker disc against a bonded block): YADE's cohesive and viscoelastic
+    materials do not meet, so the scene stops at set-up with the key and the way out."""
     scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=yade"])
-    with pytest.raises(SceneError, match=r"engine 'yade' lacks supports_bonds \(available in: reference\)"):
+    with pytest.raises(SceneError, match=r"scene key 'dem_particles': free particles beside bonded structures"):
         make_run(scene, str(tmp_path))
 
 
@@ -163,12 +165,16 @@ def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
 
 
 def test_what_yade_does_not_run_yet_is_refused_naming_the_key():
-    """A DEM load: refused at initialize with a DEMInputError naming the scene key and the engine
-    (no traceback from inside YADE, no run that silently ignores it).  Constraints, held
-    particles and local damping run (the tests below)."""
+    """Beside a bonded structure, free particles and DEM walls: refused at initialize with a
+    DEMInputError naming the scene key and the engine (no traceback from inside YADE, no run that
+    silently ignores them).  Constraints, held particles, loads and local damping run (below)."""
     from dem_adapters.base import DEMInputError
-    from tests.engine_checks import refusals
-    for section, key in refusals(holds=True):
+    block = bonded_pair()
+    wall = {"name": "floor", "centre": np.array([0.0, -0.01]), "axis": np.array([1.0, 0.0]), "half_length": 0.05,
+            "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}}
+    free = {"x": np.array([[0.0, 0.01]]), "radius": 0.001, "density": 1000.0, "kn": 1e4, "ks": 1e4, "mu": 0.3,
+            "beta_n": 0.0, "beta_s": 0.0}
+    for section, key in ((dict(block, particles=[free]), "dem_particles"), (dict(block, walls=[wall]), "dem_walls")):
         a = registry.create("yade")
         with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*yade engine"):
             a.initialize(section)
@@ -240,3 +246,74 @@ def test_an_undamped_particle_on_a_wall_with_and_without_local_damping_moves_as_
     r = sec["particles"][0]["radius"]
     assert r - ref.min() > static                                # it lands and presses in
     assert np.abs(yd - ref).max() <= (1e-9 if alpha == 0.0 else 1e-2) * static
+
+
+def _pull(engine, section, h, chunks, per_chunk=10):
+    """Force on the held disc 0 after each chunk of steps of h, and the breaks."""
+    a = registry.create(engine)
+    a.initialize(section)
+    force, breaks = [], []
+    try:
+        for _ in range(chunks):
+            a.advance_steps(h, per_chunk)
+            s = a.state()
+            force.append(s.force[np.argsort(s.id)][0].copy())
+            breaks += s.breaks
+            if breaks:
+                break
+    finally:
+        a.finalize()
+    return np.array(force), breaks
+
+
+@pytest.mark.parametrize("direction, mode", [((0.01, 0.0), 1), ((0.0, 0.01), 2)])
+def test_a_bonded_pair_pulled_apart_or_sheared_breaks_as_on_the_reference(direction, mode):
+    """Two bonded discs, one held still and one moved along the bond (tension, σ_c 1e5 Pa) or
+    across it (shear, τ_c 5e4 Pa), at the same step on both engines: YADE's cohesive contact
+    (CohFrictMat) carries the reference's bond force at every output, to 1e-9 of its peak in
+    tension (measured 6e-12) and 1e-3 in shear (measured 7e-5: the pair turns by up to 0.02 rad,
+    and the two engines rotate the shear spring with it differently at second order), breaks
+    in the same mode within one bond scan (model.BOND_SCAN_STEPS steps) of the reference's break,
+    and logs the stresses of its last scan, within that scan's load increment below the strength."""
+    from dem_adapters.base import SHEAR, TENSION
+    from dem_adapters.yade import model
+    sec = bonded_pair(direction, sigma_c=1e5, tau_c=5e4)
+    h = 1e-6
+    fr, br = _pull("reference", sec, h, 2000)
+    fy, by = _pull("yade", bonded_pair(direction, sigma_c=1e5, tau_c=5e4), h, 2000)
+    assert len(br) == 1 and len(by) == 1, (br, by)
+    assert br[0].mode == by[0].mode == (TENSION if mode == 1 else SHEAR)
+    scan = model.BOND_SCAN_STEPS * h
+    assert br[0].time - 1e-12 <= by[0].time <= br[0].time + scan + 10 * h, (br[0].time, by[0].time)
+    n = min(len(fr), len(fy)) - 2                  # both intact
+    peak = np.abs(fr[:n]).max()
+    assert peak > 50.0                              # σ_c A = 200 N, τ_c A = 100 N
+    assert np.abs(fy[:n] - fr[:n]).max() <= (1e-9 if mode == 1 else 1e-3) * peak
+    strength = 1e5 if mode == 1 else 5e4
+    logged = by[0].sigma if mode == 1 else by[0].tau
+    rate = peak / (n * 10 * h)                      # N/s on the bond
+    assert strength * (1 - 1e-9) - rate * (scan + 10 * h) / 2e-3 <= logged <= strength * (1 + 1e-9)
+
+
+def test_a_bonded_block_in_tension_has_the_reference_modulus_and_failure_load(tmp_path):
+    """tension_block_2d cut to 15 x 6 discs (a 27.5 mm gauge), pulled to failure on both engines
+    at the same step: YADE's cohesive lattice has the reference's measured modulus and peak
+    stress within the cross-verification tolerances, 3% and 5% (measured 0.06% and 0.017%:
+    E 1.0105 vs 1.0111 of the input, peak 118,730 vs 118,750 Pa), and both break in tension only
+    (21 bonds each), every break logged once."""
+    small = ["dem.dt=2.5e-6", "time.end=0.014", "dem_structures[0].max=[0.03, 0.010661]",
+             "dem_constraints[1].min=[0.0275, 0.0]", "dem_constraints[1].max=[0.03, 0.02]", "output.every=0.007",
+             "output.snapshots=[]", "output.progress=false"]
+    rep = {}
+    for engine in ("reference", "yade"):
+        scene = load_scene(os.path.join(CASES, "tension_block_2d.yaml"), [f"dem.engine={engine}"] + small)
+        sm = make_run(scene, str(tmp_path / engine), quiet=True).execute()
+        assert sm["status"] == "completed"
+        rep[engine] = sm["report"]
+        assert sm["bond_breaks"]["tension"] > 0 and sm["bond_breaks"]["shear"] == 0, (engine, sm["bond_breaks"])
+        with open(tmp_path / engine / "breaks.csv") as fh:
+            rows = [ln.split(",") for ln in fh if not ln.startswith(("#", "time"))]
+        assert len(rows) == sm["bond_breaks"]["tension"]
+        assert len({(r[1], r[2]) for r in rows}) == len(rows)
+    assert rep["yade"]["E_ratio"] == pytest.approx(rep["reference"]["E_ratio"], rel=0.03)
+    assert rep["yade"]["peak_stress_Pa"] == pytest.approx(rep["reference"]["peak_stress_Pa"], rel=0.05)

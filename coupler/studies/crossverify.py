@@ -193,7 +193,8 @@ def dry_collapse(engine, out):
 
 
 def bonded_beam(engine, out):
-    sm = _case(engine, "cantilever_2d.yaml", out, ["output.checkpoint_every=10.0"])
+    """cantilever_2d at dem.dt = 7.5e-6 s on every engine (below each one's auto step)."""
+    sm = _case(engine, "cantilever_2d.yaml", out, ["dem.dt=7.5e-6", "output.checkpoint_every=10.0"])
     s = _series(os.path.join(out, "dem_series.csv"))
     col = [k for k in s if k.startswith("displacement_") and k.endswith("_y_m")]
     return ({"tip_deflection_m": sm["report"]["tip_deflection_m"]},
@@ -201,7 +202,8 @@ def bonded_beam(engine, out):
 
 
 def bonded_failure(engine, out):
-    sm = _case(engine, "tension_block_2d.yaml", out, ["output.checkpoint_every=10.0"])
+    """tension_block_2d at dem.dt = 2.5e-6 s on every engine (below each one's auto step)."""
+    sm = _case(engine, "tension_block_2d.yaml", out, ["dem.dt=2.5e-6", "output.checkpoint_every=10.0"])
     s = _series(os.path.join(out, "dem_series.csv"))
     return ({"peak_stress_Pa": sm["report"]["peak_stress_Pa"]},
             (s["time_s"], s["intact_bonds"], "intact bonds"), sm["report"])

@@ -21,8 +21,10 @@ import warnings
 
 import numpy as np
 
-from dem_adapters.base import FREE, Capabilities, DEMAdapter, DEMState, EngineError
+from dem_adapters.base import FREE, SHEAR, STRUCTURE, TENSION, BondBreak, Capabilities, DEMAdapter, DEMState, EngineError
 from dem_adapters.blocks import constraint_holds
+from dem_adapters.lattice import in_box
+from dem_adapters.reference.packing import fcc_lattice_3d, hex_lattice_2d, touching_pairs
 from dem_adapters.yade import model
 from sph.boundaries import Fixed, Linear, make_motion
 
@@ -70,9 +72,10 @@ def rows(vectors, n):
 class YadeAdapter(DEMAdapter):
     name = "yade"
     # supports_2d_discs: a 2D scene runs as spheres held in the plane with the discs' mass and
-    # moment of inertia; the drag is held over a coupling step (no implicit drag); no bonds yet
+    # moment of inertia; the drag is held over a coupling step (no implicit drag); bonds through
+    # YADE's cohesive contact (structure-only scenes: no free particles or DEM walls beside them)
     capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
-                                supports_checkpoint=True)
+                                supports_checkpoint=True, supports_bonds=True)
 
     def __init__(self):
         self.sid = None
@@ -99,7 +102,11 @@ class YadeAdapter(DEMAdapter):
         hi = np.asarray(section["domain"]["max"], float)
         span = float(np.linalg.norm(hi - lo))
         radius, mass, inertia, kind = [], [], [], []
-        x_all = np.concatenate([np.asarray(b["x"], float) for b in blocks]) if blocks else np.zeros((0, dim))
+        bonded = section.get("bonded_blocks", [])
+        lattice = hex_lattice_2d if dim == 2 else fcc_lattice_3d
+        bonded_x = [lattice(b["min"], b["max"], b["radius"])[:, :dim] for b in bonded]
+        x_all = np.concatenate([np.asarray(b["x"], float) for b in blocks] + bonded_x) if blocks or bonded \
+            else np.zeros((0, dim))
         held, held_v = constraint_holds(section.get("constraints", []), x_all)
         start = 0
         for blk in blocks:
@@ -133,7 +140,50 @@ class YadeAdapter(DEMAdapter):
             mass.append(np.full(n, m))
             inertia.append(np.full(n, inert))
             kind.append(np.full(n, FREE, dtype=np.int8))
+        pairs, strength = [], []
+        for blk, x in zip(bonded, bonded_x):
+            mat = O.materials.append(w.CohFrictMat(**model.bond_material(dim, blk)))
+            n = x.shape[0]
+            m = model.particle_mass(dim, blk["radius"], blk["density"])
+            inert = (model.DISC_INERTIA if dim == 2 else model.SPHERE_INERTIA) * m * blk["radius"] ** 2
+            first = row
+            for i in range(n):
+                p = np.zeros(3)
+                p[:dim] = x[i]
+                b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
+                b.state.mass = m
+                b.state.inertia = (inert, inert, inert)
+                given = ~np.isnan(held_v[row])
+                vel = np.zeros(3)
+                vel[:dim][given] = held_v[row][given]
+                b.state.vel = tuple(vel)
+                b.state.blockedDOFs = model.blocked_dofs(dim, int(held[row]))
+                O.bodies.append(b)
+                row += 1
+            pairs.append(touching_pairs(x, blk["radius"]) + first)
+            area = model.bond_section(dim, blk["radius"])[0]
+            strength.append(np.tile([area, blk["tensile_strength"], blk["shear_strength"]], (pairs[-1].shape[0], 1)))
+            radius.append(np.full(n, float(blk["radius"])))
+            mass.append(np.full(n, m))
+            inertia.append(np.full(n, inert))
+            kind.append(np.full(n, STRUCTURE, dtype=np.int8))
+        self.bonded = bonded
+        self.bond_pairs = np.concatenate(pairs).astype(np.int64) if pairs else np.zeros((0, 2), np.int64)
+        # per bond: area [m²], σ_c, τ_c [Pa]; intact; the stresses at the last scan [Pa]
+        self.bond_strength = np.concatenate(strength) if strength else np.zeros((0, 3))
+        self.intact = np.ones(self.bond_pairs.shape[0], dtype=bool)
+        self.bond_sigma = np.zeros(self.bond_pairs.shape[0])
+        self.bond_tau = np.zeros(self.bond_pairs.shape[0])
+        self.breaks = []
         self.n = sum(r.size for r in radius)
+        # prescribed loads: (particle ids, total force (3), start, ramp) each
+        self.loads = []
+        for ld in section.get("loads", []):
+            ids = np.flatnonzero(in_box(x_all, ld["min"], ld["max"]))
+            f = np.zeros(3)
+            f[:dim] = ld["force"]
+            self.loads.append((ids, f, float(ld.get("start", 0.0)), float(ld.get("ramp", 0.0))))
+        self.load_force = np.zeros((self.n, 3))      # the loads now [N] (part of YADE's permanent forces)
         self.fluid_force = np.zeros((self.n, 3))     # what YADE holds as permanent forces [N]
         self.ids = np.arange(self.n, dtype=np.int32)
         self.radius = np.concatenate(radius) if radius else np.zeros(0)
@@ -164,11 +214,21 @@ class YadeAdapter(DEMAdapter):
         # the integrator first: each step kicks and drifts with the forces at its start, then
         # evaluates the forces at the new positions, so that state() gives the force of the
         # positions it reports (as the reference engine does) and a step needs nothing else
-        forces = [w.ForceResetter(),
-                  w.InsertionSortCollider([w.Bo1_Sphere_Aabb(), w.Bo1_Wall_Aabb(), w.Bo1_Box_Aabb()]),
-                  w.InteractionLoop([w.Ig2_Sphere_Sphere_ScGeom(), w.Ig2_Wall_Sphere_ScGeom(),
-                                     w.Ig2_Box_Sphere_ScGeom()],
-                                    [w.Ip2_ViscElMat_ViscElMat_ViscElPhys()], [w.Law2_ScGeom_ViscElPhys_Basic()])]
+        if bonded:
+            # cohesive: the touching pairs are found with 1% margin and bonded at the first
+            # evaluation below (setCohesionNow), then contacts are found as usual and not bonded
+            bo1 = w.Bo1_Sphere_Aabb(aabbEnlargeFactor=1.01)
+            ig2 = w.Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor=1.01)
+            ip2 = w.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True, setCohesionOnNewContacts=False)
+            forces = [w.ForceResetter(), w.InsertionSortCollider([bo1]),
+                      w.InteractionLoop([ig2], [ip2], [w.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
+                          useIncrementalForm=True, always_use_moment_law=False)])]
+        else:
+            forces = [w.ForceResetter(),
+                      w.InsertionSortCollider([w.Bo1_Sphere_Aabb(), w.Bo1_Wall_Aabb(), w.Bo1_Box_Aabb()]),
+                      w.InteractionLoop([w.Ig2_Sphere_Sphere_ScGeom(), w.Ig2_Wall_Sphere_ScGeom(),
+                                         w.Ig2_Box_Sphere_ScGeom()],
+                                        [w.Ip2_ViscElMat_ViscElMat_ViscElPhys()], [w.Law2_ScGeom_ViscElPhys_Basic()])]
         self.damping = float(section.get("local_damping", 0.0))
         O.engines = [w.NewtonIntegrator(damping=self.damping, dampGravity=True, gravity=tuple(g),
                                         warnNoForceReset=False)] + forces
@@ -177,10 +237,43 @@ class YadeAdapter(DEMAdapter):
         O.dt = 0.5 * self.critical_dt()
         for e in forces:                             # the forces at t = 0, for the first kick
             e()
+        if bonded:
+            bo1.aabbEnlargeFactor, ig2.interactionDetectionFactor, ip2.setCohesionNow = -1.0, 1.0, False
+            self._check_bonds(O)
         self.t = 0.0
 
+    def _check_bonds(self, O):
+        """Every touching pair of the lattice is a bond in YADE, with the shear limit of its
+        cohesion alone while bonded (the reference's criterion, β̄ = 0)."""
+        for k, (a, b) in enumerate(self.bond_pairs.tolist()):
+            i = O.interactions[a, b] if O.interactions.has(a, b) else None
+            if i is None or not i.isReal or i.phys.cohesionBroken:
+                raise EngineError(f"yade engine: particles {a} and {b} of a bonded structure were not bonded",
+                                  {"reason": "DEM engine failed", "engine": "yade", "time": 0.0, "particles": [a, b]})
+            i.phys.cohesionDisablesFriction = True
+
+    def _scan_bonds(self, O, t):
+        """Find the bonds YADE broke since the last scan (their interaction gone, no longer real,
+        or its cohesion broken) and log them at time t: mode by the larger of σ/σ_c and τ/τ_c at
+        the last scan (their stresses); refresh the intact bonds' stresses."""
+        inter = O.interactions
+        for k in np.flatnonzero(self.intact).tolist():
+            a, b = int(self.bond_pairs[k, 0]), int(self.bond_pairs[k, 1])
+            i = inter[a, b] if inter.has(a, b) else None
+            area, sc, tc = self.bond_strength[k]
+            if i is None or not i.isReal or i.phys.cohesionBroken:
+                self.intact[k] = False
+                mode = TENSION if self.bond_sigma[k] / sc >= self.bond_tau[k] / tc else SHEAR
+                self.breaks.append(BondBreak(t, a, b, mode, float(self.bond_sigma[k]), float(self.bond_tau[k])))
+                continue
+            ph, n = i.phys, i.geom.normal
+            fn = ph.normalForce
+            self.bond_sigma[k] = -(fn[0] * n[0] + fn[1] * n[1] + fn[2] * n[2]) / area
+            fs = ph.shearForce
+            self.bond_tau[k] = math.sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]) / area
+
     def critical_dt(self):
-        return model.critical_dt(self.dim, self.section.get("particles", []))
+        return model.critical_dt(self.dim, self.section.get("particles", []), self.section.get("bonded_blocks", []))
 
     # ------------------------------------------------------------------ state
     def state(self):
@@ -192,10 +285,18 @@ class YadeAdapter(DEMAdapter):
         vel = rows((st.vel for st in states), self.n)
         ang = rows((st.angVel for st in states), self.n)
         f = O.forces
-        force = rows((f.f(i) for i in range(self.n)), self.n) - self.fluid_force
+        force = rows((f.f(i) for i in range(self.n)), self.n) - self.fluid_force - self.load_force
+        bonds, breaks, pairs, sigma, tau = None, [], None, None, None
+        if self.bonded:
+            self._scan_bonds(O, self.t)
+            breaks, self.breaks = self.breaks, []
+            pairs = self.bond_pairs[self.intact].astype(np.int32)
+            bonds = np.bincount(pairs.ravel(), minlength=self.n).astype(np.int32)
+            sigma, tau = self.bond_sigma[self.intact].copy(), self.bond_tau[self.intact].copy()
         return DEMState(self.ids.copy(), pos[:, :d].copy(), vel[:, :d].copy(),
                         (ang[:, 2:3] if d == 2 else ang).copy(), self.radius.copy(), self.mass.copy(),
-                        self.kind.copy(), None, [], force=force[:, :d].copy(), inertia=self.inertia.copy())
+                        self.kind.copy(), bonds, breaks, force=force[:, :d].copy(), inertia=self.inertia.copy(),
+                        bond_pairs=pairs, bond_sigma=sigma, bond_tau=tau)
 
     def worst_overlap(self):
         """(largest overlap / smaller radius, id_a, id_b) over the touching particle pairs."""
@@ -227,11 +328,34 @@ class YadeAdapter(DEMAdapter):
         return f
 
     def _set_fluid_force(self, O, f):
-        """The fluid's force on each particle [N], as YADE's permanent force (kept over steps)."""
+        """The fluid's force on each particle [N], with the loads as YADE's permanent force (kept
+        over steps)."""
         setter = O.forces.setPermF
-        for i, fi in enumerate(f.tolist()):
+        for i, fi in enumerate((f + self.load_force).tolist()):
             setter(i, fi)
         self.fluid_force = f
+
+    def _place_loads(self, O, t):
+        """The loads at time t (each shared equally by its particles, ramped linearly from 0 over
+        `ramp` from `start`) into YADE's permanent forces; returns for how long from t [s] they
+        stay as placed: 0 while one ramps (placed again at every step), inf once all are on."""
+        if not self.loads:
+            return math.inf
+        self.load_force[:] = 0.0
+        hold = math.inf
+        touched = set()
+        for ids, f, start, ramp in self.loads:
+            scale = 0.0 if t < start else 1.0 if ramp <= 0.0 or t >= start + ramp else (t - start) / ramp
+            if start <= t < start + ramp:
+                hold = 0.0
+            elif t < start:
+                hold = min(hold, start - t)                  # seconds until it starts
+            self.load_force[ids] += scale * f / ids.size
+            touched.update(ids.tolist())
+        setter = O.forces.setPermF
+        for i in sorted(touched):
+            setter(i, (self.fluid_force[i] + self.load_force[i]).tolist())
+        return hold
 
     def advance(self, dt, n_sub):
         O = self._use()
@@ -247,6 +371,7 @@ class YadeAdapter(DEMAdapter):
         O = self._use()
         if self.fluid_force.any():
             self._set_fluid_force(O, np.zeros((self.n, 3)))
+        self._place_loads(O, self.t)
         self._run(h, n)
         self.steps_done = n
 
@@ -312,10 +437,17 @@ class YadeAdapter(DEMAdapter):
                 st.pos = tuple(c0 + disp)
                 st.vel = tuple(vel)
                 m = min(m, self._constant_for(motion, t, h, n - k))
+            hold = self._place_loads(O, t)
+            if hold < math.inf:
+                m = min(m, max(1, int(math.ceil(hold / h - 1e-9))))
             try:
                 step = O.step              # measured: 9 us a step from a Python loop; O.run(m, True)
-                for _ in range(m):         # waits ~40 ms for its thread however short the run
+                if self.bonded:            # waits ~40 ms for its thread however short the run
+                    m = min(m, model.BOND_SCAN_STEPS)
+                for _ in range(m):
                     step()
+                if self.bonded:
+                    self._scan_bonds(O, t + m * h)
             except Exception as exc:      # YADE raises RuntimeError from its engines
                 raise EngineError(f"yade engine failed at t = {t:.6g} s: {exc}",
                                   {"reason": "DEM engine failed", "engine": "yade", "message": str(exc),
@@ -344,7 +476,8 @@ class YadeAdapter(DEMAdapter):
         force = rows((f.f(i) for i in range(self.n)), self.n) - self.fluid_force
         torque = rows((f.t(i) for i in range(self.n)), self.n)
         return {"scene": np.frombuffer(O.sceneToString(), dtype=np.uint8).copy(), "t": self.t, "timestep": O.dt,
-                "force": force, "torque": torque}
+                "force": force, "torque": torque, "bond_intact": self.intact.astype(np.int8),
+                "bond_sigma": self.bond_sigma.copy(), "bond_tau": self.bond_tau.copy()}
 
     def restore(self, data):
         O = self._use()
@@ -356,6 +489,12 @@ class YadeAdapter(DEMAdapter):
         O.dt = float(data["timestep"])
         self.coupling = None
         self.fluid_force = np.zeros((self.n, 3))     # YADE does not serialise permanent forces
+        self.load_force = np.zeros((self.n, 3))      # (the loads are placed again at the next step)
+        if "bond_intact" in data:
+            self.intact = np.asarray(data["bond_intact"]).astype(bool)
+            self.bond_sigma = np.asarray(data["bond_sigma"], float).copy()
+            self.bond_tau = np.asarray(data["bond_tau"], float).copy()
+            self.breaks = []
         f = O.forces
         for i, (fi, ti) in enumerate(zip(np.asarray(data["force"], float), np.asarray(data["torque"], float))):
             f.addF(i, fi.tolist())

@@ -26,15 +26,37 @@ Known differences from the reference (docs/engines.md):
   changes sign;
 - held particles (a block's `fixed` bits, `dem_constraints`) are YADE's blocked DOFs: a blocked
   component keeps its velocity, as in the reference;
+- `dem_loads` are permanent forces, shared equally and ramped as in the reference; the reference
+  places them at every step, YADE at every step of a ramp and once per batch of steps otherwise;
 - a 2D scene runs as spheres held in the z = 0 plane (translation z and rotations about x and y
   blocked) with the disc's mass and moment of inertia (0.5 m r²) per metre of thickness.
+
+Bonded structures (`bond_material`) are YADE's cohesive contact, `CohFrictMat` with
+`Ip2_CohFrictMat_CohFrictMat_CohFrictPhys` and `Law2_ScGeom6D_CohFrictPhys_CohesionMoment`
+(incremental moments), fragile, on the reference's lattice and touching pairs.  YADE gives a pair
+of equal spheres k_n = E_Y R, k_s = ν_Y k_n, k_r = R² k_s α_r, k_tw = R² k_s α_tw, adhesions
+(normal, shear) = cohesion x R²; so with the reference's bond stiffness A k̄ (A = 2R in 2D, πR²
+in 3D) and strengths σ_c, τ_c: E_Y = A k̄_n / R, ν_Y = k̄_s / k̄_n, α_r = k̄_n I / (R² A k̄_s),
+α_tw = J / (R² A), normal cohesion σ_c A / R², shear cohesion τ_c A / R², the shear limit without
+friction while bonded (`cohesionDisablesFriction`) and no rolling or twisting plasticity
+(η = -1): the reference's β̄ = 0 criterion, tension first, then shear.  Differences (docs/engines.md):
+- one stiffness for the bond and the contact: a bonded pair is A k̄ in tension and compression
+  (the reference: A k̄ + the contact share 0.01 A k̄ in compression), and a broken pair meets at
+  A k̄ (the reference: its `unbonded_contact` stiffness, by default the material's A k̄ + k);
+- no dashpot on structure contacts (the reference: β_n, β_s of the block); `dem.local_damping` acts
+  on both engines;
+- a break is found by scanning the bonds between batches of steps (BOND_SCAN_STEPS), so its time
+  is that of the scan and its stresses those of the scan before.
 """
 import math
 
 import numpy as np
 
+from dem_adapters.base import DEMInputError
+from dem_adapters.bonded_lattice import lattice_stiffness_2d, lattice_stiffness_3d, split_stiffness
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
+BOND_SCAN_STEPS = 20      # steps between scans of the bonds for breaks
 WALL_STIFF = 1e250        # a wall's k [N/m]: in series with any particle's, the particle's
 DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
 SPHERE_INERTIA = 0.4      # I = 0.4 m r²
@@ -43,9 +65,15 @@ MOTIONS = ("fixed", "linear", "sinusoidal")
 
 def refuse_unsupported(section):
     """DEMInputError naming the first scene key this backend cannot run yet."""
-    refuse_for_engine(section, "yade", MOTIONS,
-                      "bonded structures are not supported on the yade engine yet (its cohesive contact is not mapped)",
-                      holds=True)
+    bonded = section.get("bonded_blocks")
+    if bonded and section.get("particles"):
+        raise DEMInputError("scene key 'dem_particles': free particles beside bonded structures are not supported on "
+                            "the yade engine yet (its cohesive and viscoelastic materials do not meet); run the scene "
+                            "on the reference engine (dem: {engine: reference}), or without the free particles.")
+    if bonded and section.get("walls"):
+        raise DEMInputError("scene key 'dem_walls': DEM walls beside bonded structures are not supported on the yade "
+                            "engine yet; run the scene on the reference engine (dem: {engine: reference}).")
+    refuse_for_engine(section, "yade", MOTIONS, None, holds=True, loads=True)
 
 
 def blocked_dofs(dim, bits):
@@ -109,7 +137,57 @@ def wall_body(dim, wall, span):
     return ("box", c, np.array([h1, h2, 0.0]), rot)
 
 
-def critical_dt(dim, blocks):
+def critical_dt(dim, blocks, bonded=()):
     """The close-packed bound of dem_adapters/blocks.py (as the LIGGGHTS adapter's), with the
-    disc's inertia in 2D."""
-    return close_packed_dt(dim, blocks, DISC_INERTIA if dim == 2 else SPHERE_INERTIA)
+    disc's inertia in 2D; bonded blocks by bonded_dt."""
+    lim = close_packed_dt(dim, blocks, DISC_INERTIA if dim == 2 else SPHERE_INERTIA)
+    for blk in bonded:
+        lim = min(lim, bonded_dt(dim, blk))
+    return lim
+
+
+def bond_section(dim, radius):
+    """(area A [m²], bending inertia I [m⁴], polar J [m⁴]) of a bond of `radius` (the reference's:
+    2D a strip 2R of unit thickness, 3D a disc of radius R)."""
+    if dim == 2:
+        return 2.0 * radius, 2.0 * radius ** 3 / 3.0, 0.0
+    return math.pi * radius ** 2, math.pi * radius ** 4 / 4.0, math.pi * radius ** 4 / 2.0
+
+
+def bond_stiffness(dim, blk):
+    """(A k̄_n, A k̄_s) [N/m], the reference's bond stiffness of a bonded block's pairs."""
+    key = blk.get("key", "dem_structures")
+    if dim == 2:
+        kn_tot, ks_tot = lattice_stiffness_2d(blk["youngs_modulus"], blk["poisson"], key=key)
+    else:
+        kn_tot, ks_tot = lattice_stiffness_3d(blk["youngs_modulus"], blk["poisson"], blk["radius"], key=key)
+    area = bond_section(dim, blk["radius"])[0]
+    kbn, kbs, _, _ = split_stiffness(kn_tot, ks_tot, area)
+    return kbn * area, kbs * area
+
+
+def bond_material(dim, blk):
+    """CohFrictMat parameters of a bonded block (the module docstring says how they map)."""
+    r = float(blk["radius"])
+    area, inertia, polar = bond_section(dim, r)
+    kn, ks = bond_stiffness(dim, blk)
+    return {"young": kn / r, "poisson": ks / kn, "density": float(blk["density"]),
+            "frictionAngle": math.atan(blk.get("friction", 0.5)),
+            "normalCohesion": float(blk["tensile_strength"]) * area / r ** 2,
+            "shearCohesion": float(blk["shear_strength"]) * area / r ** 2,
+            "isCohesive": True, "fragile": True, "momentRotationLaw": True,
+            "alphaKr": (kn / area) * inertia / (r * r * ks), "alphaKtw": polar / (r * r * area),
+            "etaRoll": -1.0, "etaTwist": -1.0}
+
+
+def bonded_dt(dim, blk):
+    """The close-packed bound (close_packed_dt) at the bond's k_n, k_s, with the bending spring
+    k_r = k̄_n I on the spin [s]."""
+    kn, ks = bond_stiffness(dim, blk)
+    area, inertia, _ = bond_section(dim, blk["radius"])
+    m = particle_mass(dim, blk["radius"], blk["density"])
+    inert = (DISC_INERTIA if dim == 2 else SPHERE_INERTIA) * m * blk["radius"] ** 2
+    contacts = 6 if dim == 2 else 12
+    kr = kn / area * inertia
+    omega2 = 2.0 * contacts * max(kn / m, ks * (1.0 / m + blk["radius"] ** 2 / inert) + kr / inert)
+    return 2.0 / math.sqrt(omega2)
