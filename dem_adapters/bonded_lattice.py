@@ -45,6 +45,15 @@ def lattice_stiffness_2d(youngs, poisson, thickness=1.0, key="structure"):
     return kn, kn * ratio
 
 
+def bond_section(dim, radius):
+    """(area A [m²], bending inertia I [m⁴], polar J [m⁴]) of a bond of `radius` (scalar or
+    array; PAPER.md §4): 2D a strip 2R of unit thickness (A = 2R, I = 2R³/3, J = 0), 3D a disc of
+    radius R (A = πR², I = πR⁴/4, J = πR⁴/2)."""
+    if dim == 2:
+        return 2.0 * radius, 2.0 * radius ** 3 / 3.0, 0.0
+    return math.pi * radius ** 2, 0.25 * math.pi * radius ** 4, 0.5 * math.pi * radius ** 4
+
+
 def split_stiffness(kn_total, ks_total, area):
     """Bond and contact parts of the total pair stiffness, K = A k̄ + k, k = 0.01 A k̄:
     returns (k̄n, k̄s) [Pa/m] of the bond and the per-particle contact stiffness (kn, ks) [N/m]

@@ -30,7 +30,7 @@ def test_the_schema_offers_the_registered_engines(fake_engine):
 
 def test_a_scene_needing_bonds_names_the_engines_that_have_them(fake_engine, tmp_path):
     scene = load_scene(case("fpsi_failure_2d.yaml"), ["dem.engine=fake"])
-    with pytest.raises(SceneError, match=r"engine 'fake' lacks supports_bonds \(available in: reference\)"):
+    with pytest.raises(SceneError, match=r"engine 'fake' lacks supports_bonds \(available in: reference, yade\)"):
         make_run(scene, str(tmp_path))
 
 

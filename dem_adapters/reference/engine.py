@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from dem_adapters.base import MODE_NAMES, STRUCTURE, BondBreak, DEMInputError
+from dem_adapters.bonded_lattice import bond_section
 from dem_adapters.reference import loops, neighbours
 from dem_adapters.reference.neighbours import NeighbourList, skin_for
 from sph.boundaries import Fixed, Linear, make_motion
@@ -263,14 +264,7 @@ class ReferenceDEM:
         p.bond_kn[bonded], p.bond_ks[bonded] = kbn, kbs
         p.sigma_c[bonded], p.tau_c[bonded] = sigma_c, tau_c
         p.bond_radius[bonded] = r
-        if self.dim == 2:
-            p.bond_area[bonded] = 2.0 * r
-            p.bond_inertia[bonded] = 2.0 * r**3 / 3.0
-            p.bond_polar[bonded] = 0.0
-        else:
-            p.bond_area[bonded] = math.pi * r**2
-            p.bond_inertia[bonded] = 0.25 * math.pi * r**4
-            p.bond_polar[bonded] = 0.5 * math.pi * r**4
+        p.bond_area[bonded], p.bond_inertia[bonded], p.bond_polar[bonded] = bond_section(self.dim, r)
         p.kind[bonded] = STRUCTURE
         self._bonded = True
 

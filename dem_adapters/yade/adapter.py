@@ -118,55 +118,19 @@ class YadeAdapter(DEMAdapter):
         for blk in blocks:
             mat = O.materials.append(w.ViscElMat(**model.block_material(dim, blk)))
             x = np.asarray(blk["x"], float)
-            n = x.shape[0]
-            v = np.zeros((n, 3))
+            v = np.zeros((x.shape[0], 3))
             if blk.get("v") is not None:
-                v[:, :dim] = np.broadcast_to(np.asarray(blk["v"], float), (n, dim))
-            m = model.particle_mass(dim, blk["radius"], blk["density"])
-            inert = (model.DISC_INERTIA if dim == 2 else model.SPHERE_INERTIA) * m * blk["radius"] ** 2
-            for i in range(n):
-                p = np.zeros(3)
-                p[:dim] = x[i]
-                b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
-                b.state.mass = m
-                b.state.inertia = (inert, inert, inert)
-                given = ~np.isnan(held_v[row])
-                v[i, :dim][given] = held_v[row][given]      # a constraint's prescribed velocity
-                b.state.vel = tuple(v[i])
-                b.state.blockedDOFs = model.blocked_dofs(dim, int(held[row]))
-                O.bodies.append(b)
-                row += 1
-            radius.append(np.full(n, float(blk["radius"])))
-            mass.append(np.full(n, m))
-            inertia.append(np.full(n, inert))
-            kind.append(np.full(n, FREE, dtype=np.int8))
+                v[:, :dim] = np.broadcast_to(np.asarray(blk["v"], float), (x.shape[0], dim))
+            row = self._add_spheres(O, utils, blk, mat, x, v, held, held_v, row, FREE, (radius, mass, inertia, kind))
         pairs, strength = [], []
         for blk, x in zip(bonded, bonded_x):
             mat = O.materials.append(w.CohFrictMat(**model.bond_material(dim, blk)))
-            n = x.shape[0]
-            m = model.particle_mass(dim, blk["radius"], blk["density"])
-            inert = (model.DISC_INERTIA if dim == 2 else model.SPHERE_INERTIA) * m * blk["radius"] ** 2
             first = row
-            for i in range(n):
-                p = np.zeros(3)
-                p[:dim] = x[i]
-                b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
-                b.state.mass = m
-                b.state.inertia = (inert, inert, inert)
-                given = ~np.isnan(held_v[row])
-                vel = np.zeros(3)
-                vel[:dim][given] = held_v[row][given]
-                b.state.vel = tuple(vel)
-                b.state.blockedDOFs = model.blocked_dofs(dim, int(held[row]))
-                O.bodies.append(b)
-                row += 1
+            row = self._add_spheres(O, utils, blk, mat, x, np.zeros((x.shape[0], 3)), held, held_v, row, STRUCTURE,
+                                    (radius, mass, inertia, kind))
             pairs.append(touching_pairs(x, blk["radius"]) + first)
             area = model.bond_section(dim, blk["radius"])[0]
             strength.append(np.tile([area, blk["tensile_strength"], blk["shear_strength"]], (pairs[-1].shape[0], 1)))
-            radius.append(np.full(n, float(blk["radius"])))
-            mass.append(np.full(n, m))
-            inertia.append(np.full(n, inert))
-            kind.append(np.full(n, STRUCTURE, dtype=np.int8))
         self.bonded = bonded
         self.bond_pairs = np.concatenate(pairs).astype(np.int64) if pairs else np.zeros((0, 2), np.int64)
         # per bond: area [m²], σ_c, τ_c [Pa]; intact; the stresses at the last scan [Pa]
@@ -241,6 +205,32 @@ class YadeAdapter(DEMAdapter):
             bo1.aabbEnlargeFactor, ig2.interactionDetectionFactor, ip2.setCohesionNow = -1.0, 1.0, False
             self._check_bonds(O)
         self.t = 0.0
+
+    def _add_spheres(self, O, utils, blk, mat, x, v, held, held_v, row, kind_code, columns):
+        """Append a block's spheres (centres x, velocities v (n, 3)) of material `mat` as bodies
+        row, row + 1, ...: the block's mass and moment of inertia (the disc's in 2D), a
+        constraint's prescribed velocity where one holds them, their blocked DOFs; extend the
+        (radius, mass, inertia, kind) columns; returns the next row."""
+        dim = self.dim
+        n = x.shape[0]
+        m = model.particle_mass(dim, blk["radius"], blk["density"])
+        inert = (model.DISC_INERTIA if dim == 2 else model.SPHERE_INERTIA) * m * blk["radius"] ** 2
+        for i in range(n):
+            p = np.zeros(3)
+            p[:dim] = x[i]
+            b = utils.sphere(tuple(p), float(blk["radius"]), material=mat)
+            b.state.mass = m
+            b.state.inertia = (inert, inert, inert)
+            given = ~np.isnan(held_v[row])
+            v[i, :dim][given] = held_v[row][given]      # a constraint's prescribed velocity
+            b.state.vel = tuple(v[i])
+            b.state.blockedDOFs = model.blocked_dofs(dim, int(held[row]))
+            O.bodies.append(b)
+            row += 1
+        for col, value, dtype in zip(columns, (float(blk["radius"]), m, inert, kind_code),
+                                     (float, float, float, np.int8)):
+            col.append(np.full(n, value, dtype=dtype))
+        return row
 
     def _check_bonds(self, O):
         """Every touching pair of the lattice is a bond in YADE, with the shear limit of its

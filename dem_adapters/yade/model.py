@@ -53,7 +53,7 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
-from dem_adapters.bonded_lattice import lattice_stiffness_2d, lattice_stiffness_3d, split_stiffness
+from dem_adapters.bonded_lattice import bond_section, lattice_stiffness_2d, lattice_stiffness_3d, split_stiffness
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
 BOND_SCAN_STEPS = 20      # steps between scans of the bonds for breaks
@@ -144,14 +144,6 @@ def critical_dt(dim, blocks, bonded=()):
     for blk in bonded:
         lim = min(lim, bonded_dt(dim, blk))
     return lim
-
-
-def bond_section(dim, radius):
-    """(area A [m²], bending inertia I [m⁴], polar J [m⁴]) of a bond of `radius` (the reference's:
-    2D a strip 2R of unit thickness, 3D a disc of radius R)."""
-    if dim == 2:
-        return 2.0 * radius, 2.0 * radius ** 3 / 3.0, 0.0
-    return math.pi * radius ** 2, math.pi * radius ** 4 / 4.0, math.pi * radius ** 4 / 2.0
 
 
 def bond_stiffness(dim, blk):
