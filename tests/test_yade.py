@@ -273,26 +273,25 @@ def test_a_bonded_pair_pulled_apart_or_sheared_breaks_as_on_the_reference(direct
     (CohFrictMat) carries the reference's bond force at every output, to 1e-9 of its peak in
     tension (measured 6e-12) and 1e-3 in shear (measured 7e-5: the pair turns by up to 0.02 rad,
     and the two engines rotate the shear spring with it differently at second order), breaks
-    in the same mode within one bond scan (model.BOND_SCAN_STEPS steps) of the reference's break,
-    and logs the stresses of its last scan, within that scan's load increment below the strength."""
+    in the same mode within one step of the reference's break (the bond is scanned after every
+    step once it nears its strength), and logs the stresses of the step before it, within two
+    steps' load increments below the strength (measured 36 Pa below 1e5 Pa: one step's)."""
     from dem_adapters.base import SHEAR, TENSION
-    from dem_adapters.yade import model
     sec = bonded_pair(direction, sigma_c=1e5, tau_c=5e4)
     h = 1e-6
     fr, br = _pull("reference", sec, h, 2000)
     fy, by = _pull("yade", bonded_pair(direction, sigma_c=1e5, tau_c=5e4), h, 2000)
     assert len(br) == 1 and len(by) == 1, (br, by)
     assert br[0].mode == by[0].mode == (TENSION if mode == 1 else SHEAR)
-    scan = model.BOND_SCAN_STEPS * h
-    assert br[0].time - 1e-12 <= by[0].time <= br[0].time + scan + 10 * h, (br[0].time, by[0].time)
+    assert abs(by[0].time - br[0].time) <= 1.01 * h, (br[0].time, by[0].time)
     n = min(len(fr), len(fy)) - 2                  # both intact
     peak = np.abs(fr[:n]).max()
     assert peak > 50.0                              # σ_c A = 200 N, τ_c A = 100 N
     assert np.abs(fy[:n] - fr[:n]).max() <= (1e-9 if mode == 1 else 1e-3) * peak
     strength = 1e5 if mode == 1 else 5e4
     logged = by[0].sigma if mode == 1 else by[0].tau
-    rate = peak / (n * 10 * h)                      # N/s on the bond
-    assert strength * (1 - 1e-9) - rate * (scan + 10 * h) / 2e-3 <= logged <= strength * (1 + 1e-9)
+    per_step = peak / (n * 10) / 2e-3                # Pa a step on the bond (area 2R x 1 m)
+    assert strength * (1 - 1e-9) - 2.0 * per_step <= logged <= strength * (1 + 1e-9), (logged, per_step)
 
 
 def test_a_bonded_block_in_tension_has_the_reference_modulus_and_failure_load(tmp_path):

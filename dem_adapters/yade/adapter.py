@@ -138,6 +138,8 @@ class YadeAdapter(DEMAdapter):
         self.intact = np.ones(self.bond_pairs.shape[0], dtype=bool)
         self.bond_sigma = np.zeros(self.bond_pairs.shape[0])
         self.bond_tau = np.zeros(self.bond_pairs.shape[0])
+        self.bond_ratio = np.zeros(self.bond_pairs.shape[0])    # max(σ/σ_c, τ/τ_c) at the last full scan
+        self.hot = np.zeros(0, dtype=np.int64)                  # bonds scanned after every step
         self.breaks = []
         self.n = sum(r.size for r in radius)
         # prescribed loads: (particle ids, total force (3), start, ramp) each
@@ -242,12 +244,16 @@ class YadeAdapter(DEMAdapter):
                                   {"reason": "DEM engine failed", "engine": "yade", "time": 0.0, "particles": [a, b]})
             i.phys.cohesionDisablesFriction = True
 
-    def _scan_bonds(self, O, t):
+    def _scan_bonds(self, O, t, only=None):
         """Find the bonds YADE broke since the last scan (their interaction gone, no longer real,
         or its cohesion broken) and log them at time t: mode by the larger of σ/σ_c and τ/τ_c at
-        the last scan (their stresses); refresh the intact bonds' stresses."""
+        the last scan (their stresses); refresh the intact bonds' stresses.  `only`: scan these
+        bonds (the hot ones, after every step); without it every intact bond, and the hot set is
+        renewed: the bonds at 0.95 of a strength or set to reach it before the next full scan at
+        twice their rise since the last (model.BOND_SCAN_STEPS)."""
         inter = O.interactions
-        for k in np.flatnonzero(self.intact).tolist():
+        todo = np.flatnonzero(self.intact) if only is None else only[self.intact[only]]
+        for k in todo.tolist():
             a, b = int(self.bond_pairs[k, 0]), int(self.bond_pairs[k, 1])
             i = inter[a, b] if inter.has(a, b) else None
             area, sc, tc = self.bond_strength[k]
@@ -261,6 +267,11 @@ class YadeAdapter(DEMAdapter):
             self.bond_sigma[k] = -(fn[0] * n[0] + fn[1] * n[1] + fn[2] * n[2]) / area
             fs = ph.shearForce
             self.bond_tau[k] = math.sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]) / area
+        if only is None:
+            ratio = np.maximum(self.bond_sigma / self.bond_strength[:, 1], self.bond_tau / self.bond_strength[:, 2])
+            rise = np.maximum(ratio - self.bond_ratio, 0.0)
+            self.hot = np.flatnonzero(self.intact & ((ratio >= 0.95) | (ratio + 2.0 * rise >= 1.0)))
+            self.bond_ratio = ratio
 
     def critical_dt(self):
         return model.critical_dt(self.dim, self.section.get("particles", []), self.section.get("bonded_blocks", []))
@@ -432,10 +443,14 @@ class YadeAdapter(DEMAdapter):
                 m = min(m, max(1, int(math.ceil(hold / h - 1e-9))))
             try:
                 step = O.step              # measured: 9 us a step from a Python loop; O.run(m, True)
-                if self.bonded:            # waits ~40 ms for its thread however short the run
+                hot = np.zeros(0, dtype=np.int64)      # waits ~40 ms for its thread however short the run
+                if self.bonded:
                     m = min(m, model.BOND_SCAN_STEPS)
-                for _ in range(m):
+                    hot = self.hot
+                for j in range(m):
                     step()
+                    if hot.size:
+                        self._scan_bonds(O, t + (j + 1) * h, hot)
                 if self.bonded:
                     self._scan_bonds(O, t + m * h)
             except Exception as exc:      # YADE raises RuntimeError from its engines
@@ -467,7 +482,8 @@ class YadeAdapter(DEMAdapter):
         torque = rows((f.t(i) for i in range(self.n)), self.n)
         return {"scene": np.frombuffer(O.sceneToString(), dtype=np.uint8).copy(), "t": self.t, "timestep": O.dt,
                 "force": force, "torque": torque, "bond_intact": self.intact.astype(np.int8),
-                "bond_sigma": self.bond_sigma.copy(), "bond_tau": self.bond_tau.copy()}
+                "bond_sigma": self.bond_sigma.copy(), "bond_tau": self.bond_tau.copy(),
+                "bond_ratio": self.bond_ratio.copy(), "bond_hot": self.hot.copy()}
 
     def restore(self, data):
         O = self._use()
@@ -484,6 +500,8 @@ class YadeAdapter(DEMAdapter):
             self.intact = np.asarray(data["bond_intact"]).astype(bool)
             self.bond_sigma = np.asarray(data["bond_sigma"], float).copy()
             self.bond_tau = np.asarray(data["bond_tau"], float).copy()
+            self.bond_ratio = np.asarray(data["bond_ratio"], float).copy()
+            self.hot = np.asarray(data["bond_hot"], dtype=np.int64).copy()
             self.breaks = []
         f = O.forces
         for i, (fi, ti) in enumerate(zip(np.asarray(data["force"], float), np.asarray(data["torque"], float))):

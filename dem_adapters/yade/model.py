@@ -45,8 +45,10 @@ friction while bonded (`cohesionDisablesFriction`) and no rolling or twisting pl
   A k̄ (the reference: its `unbonded_contact` stiffness, by default the material's A k̄ + k);
 - no dashpot on structure contacts (the reference: β_n, β_s of the block); `dem.local_damping` acts
   on both engines;
-- a break is found by scanning the bonds between batches of steps (BOND_SCAN_STEPS), so its time
-  is that of the scan and its stresses those of the scan before.
+- a break is found by scanning the bonds: every bond every BOND_SCAN_STEPS steps, and after
+  every step the bonds near a strength (at 0.95 of it, or set to reach it before the next full
+  scan); a break's time is then its step's and its stresses those of the step before (the
+  reference logs those of the step that broke it).
 """
 import math
 
@@ -56,7 +58,7 @@ from dem_adapters.base import DEMInputError
 from dem_adapters.bonded_lattice import bond_section, lattice_stiffness_2d, lattice_stiffness_3d, split_stiffness
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
-BOND_SCAN_STEPS = 20      # steps between scans of the bonds for breaks
+BOND_SCAN_STEPS = 20      # steps between full scans of the bonds for breaks
 WALL_STIFF = 1e250        # a wall's k [N/m]: in series with any particle's, the particle's
 DISC_INERTIA = 0.5        # I = 0.5 m r² (a disc about its axis)
 SPHERE_INERTIA = 0.4      # I = 0.4 m r²
