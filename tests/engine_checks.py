@@ -8,24 +8,7 @@ import numpy as np
 
 from dem_adapters import registry
 
-from coupler.studies.crossverify import KN, KS, R, RHO, resting_on_a_wall, two_spheres  # noqa: F401
-
-
-def record(engine, section, h, steps, *names):
-    """The state arrays `names` (DEMState fields) of every particle, by id, after each step."""
-    a = registry.create(engine)
-    a.initialize(section)
-    out = {name: [] for name in names}
-    try:
-        for _ in range(steps):
-            a.advance(h, 1)
-            s = a.state()
-            order = np.argsort(s.id)
-            for name in names:
-                out[name].append(getattr(s, name)[order])
-    finally:
-        a.finalize()
-    return [np.array(out[name]) for name in names]
+from coupler.studies.crossverify import KN, KS, R, RHO, record, resting_on_a_wall, two_spheres  # noqa: F401
 
 
 def history(engine, section, h, steps):

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coupler.reports.dem import read_series
 from dem_adapters import registry
 
 CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "cases")
@@ -97,22 +98,28 @@ def resting_on_a_wall(dim):
     return sec, mass, mass * 9.81 / kn, up
 
 
-def _steps(engine, section, h, steps):
-    """(t, force on particle 0, v, ω) by id after each of `steps` steps of h [s]."""
+def record(engine, section, h, steps, *names):
+    """The state arrays `names` (DEMState fields) of every particle, by id, after each of `steps`
+    steps of h [s] (one advance() each)."""
     a = registry.create(engine)
     a.initialize(section)
-    f, v, w = [], [], []
+    out = {name: [] for name in names}
     try:
         for _ in range(steps):
             a.advance(h, 1)
             s = a.state()
             order = np.argsort(s.id)
-            f.append(s.force[order][0])
-            v.append(s.v[order])
-            w.append(s.omega[order])
+            for name in names:
+                out[name].append(getattr(s, name)[order])
     finally:
         a.finalize()
-    return h * np.arange(1, steps + 1), np.array(f), np.array(v), np.array(w)
+    return [np.array(out[name]) for name in names]
+
+
+def _steps(engine, section, h, steps):
+    """(t, force on particle 0, v, ω) by id after each of `steps` steps of h [s]."""
+    f, v, w = record(engine, section, h, steps, "force", "v", "omega")
+    return h * np.arange(1, steps + 1), f[:, 0], v, w
 
 
 def normal_impact(engine):
@@ -176,18 +183,11 @@ def _case(engine, name, out, overrides):
     return summary
 
 
-def _series(path):
-    with open(path) as fh:
-        header = [ln for ln in fh if not ln.startswith("#")][0].strip().split(",")
-    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=2, ndmin=2)
-    return {k: data[:, i] for i, k in enumerate(header)}
-
-
 def dry_collapse(engine, out):
     """dry_collapse_2d to 0.3 s at dem.dt = 3.5e-7 s on every engine (the auto steps differ)."""
     _case(engine, "dry_collapse_2d.yaml", out, ["time.end=0.3", "dem.dt=3.5e-7", "output.every=0.1",
                                                "output.checkpoint_every=1.0"])
-    s = _series(os.path.join(out, "dem_series.csv"))
+    s = read_series(out)
     return ({"com_x_at_0.3s_m": s["com_x_m"][-1], "com_y_at_0.3s_m": s["com_y_m"][-1]},
             (s["time_s"], s["com_x_m"], "centre of mass x [m]"))
 
@@ -195,7 +195,7 @@ def dry_collapse(engine, out):
 def bonded_beam(engine, out):
     """cantilever_2d at dem.dt = 7.5e-6 s on every engine (below each one's auto step)."""
     sm = _case(engine, "cantilever_2d.yaml", out, ["dem.dt=7.5e-6", "output.checkpoint_every=10.0"])
-    s = _series(os.path.join(out, "dem_series.csv"))
+    s = read_series(out)
     col = [k for k in s if k.startswith("displacement_") and k.endswith("_y_m")]
     return ({"tip_deflection_m": sm["report"]["tip_deflection_m"]},
             (s["time_s"], s[col[-1]] if col else s["com_y_m"], "tip displacement y [m]"), sm["report"])
@@ -204,14 +204,14 @@ def bonded_beam(engine, out):
 def bonded_failure(engine, out):
     """tension_block_2d at dem.dt = 2.5e-6 s on every engine (below each one's auto step)."""
     sm = _case(engine, "tension_block_2d.yaml", out, ["dem.dt=2.5e-6", "output.checkpoint_every=10.0"])
-    s = _series(os.path.join(out, "dem_series.csv"))
+    s = read_series(out)
     return ({"peak_stress_Pa": sm["report"]["peak_stress_Pa"]},
             (s["time_s"], s["intact_bonds"], "intact bonds"), sm["report"])
 
 
 def coupled_sedimentation(engine, out):
     sm = _case(engine, "sedimentation_2d.yaml", out, ["time.end=0.4", "output.every=1.0", "output.checkpoint_every=1.0"])
-    s = _series(os.path.join(out, "dem_series.csv"))
+    s = read_series(out)
     mass = 1250.0 * math.pi * 0.00125 ** 2          # the case's disc: ρ_p 1250 kg/m³, r 1.25 mm
     v = s["momentum_y_Ns"] / mass
     late = (s["time_s"] >= 0.15) & (s["time_s"] <= 0.4)
