@@ -268,20 +268,25 @@ def test_settling_disc_keeps_its_speed_down_to_the_floor(sedimentation_reference
     assert v[near].max() < 1.05 * plateau
 
 
+# members 1-3 of each ensemble run to here [s]: just past the first breaks (fpsi_ensembles)
+QUICK_END = {"strong": 0.05, "weak": 0.03}
+
+
 @pytest.fixture(scope="module")
 def fpsi_ensembles(tmp_path_factory):
     """Both strengths as ensembles of 4 perturbed members (sphdem ensemble: lattice jitter 1e-6 dx,
     1 and 2 threads, time.cfl and dem.dt_factor within 2%).  Member 0 (the scene as it is, one
     thread) runs here, the whole 0.2 s as the demo does; members 1-3 as `sphdem run` processes to
-    0.06 s, past the first breaks of both (measured 0.0178 s weak, 0.041 s strong).  Each row
-    gains "dir", its member's run folder."""
+    QUICK_END, past the first breaks (8-member ensembles: 0.01775-0.01777 s weak, 0.04098-0.04099 s
+    strong; by then member 0 has logged 8 of the 9 breaks the weak wall has at 0.06 s, and all 10
+    of the strong wall's).  Each row gains "dir", its member's run folder."""
     import time
     from coupler.studies import ensemble
     root = tmp_path_factory.mktemp("fpsi_ensemble")
     frames = ["output.snapshots=[]", "output.every=0.02"]
-    quick = ["time.end=0.06", "output.progress=false"] + frames
     out = {}
     for which, extra in (("strong", []), ("weak", WEAK)):
+        quick = [f"time.end={QUICK_END[which]}", "output.progress=false"] + frames
         d0 = root / which / "member_0"
         t0 = time.perf_counter()
         run("fpsi_failure_2d.yaml", d0, frames + extra)
