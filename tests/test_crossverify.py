@@ -13,7 +13,7 @@ from coupler.studies import crossverify as cv
 from dem_adapters import registry
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CONTACT_SCENES = ["normal_impact", "oblique_impact", "sliding_disc"]
+CONTACT_SCENES = ["normal_impact", "normal_impact_no_pull", "oblique_impact", "sliding_disc"]
 
 
 @pytest.fixture(scope="module")
@@ -25,33 +25,41 @@ def contact_rows(tmp_path_factory):
 
 def test_reference_contacts_equal_the_linear_spring_dashpot_solution(contact_rows):
     """Head-on, β_n = 0.3: restitution exp(-πβ/√(1-β²)) = 0.3723 to 0.1% and the contact lasts
-    π/(ω0 √(1-β²)) to one step of 1e-7 s (0.1%); a disc set sliding rolls at 2/3 of v0 to 1%
+    π/(ω0 √(1-β²)) to one step of 1e-7 s (0.1%); with the force clipped at zero, Schwager &
+    Pöschel's 0.4510 to 0.1% (measured 0.45122) and their t_c to two steps (the count starts a
+    step in; measured 9.59e-5 against 9.604e-5 s); a disc set sliding rolls at 2/3 of v0 to 1%
     (measured 0.9959: the floor's tangential spring still holds a little of the speed)."""
     _, rows, _ = contact_rows
     for q in ("restitution", "duration_s"):
         r = rows[("normal_impact", q)]
         assert r.values["reference"] == pytest.approx(r.expected, rel=1e-3), q
+    r = rows[("normal_impact_no_pull", "restitution")]
+    assert r.values["reference"] == pytest.approx(r.expected, rel=1e-3)
+    r = rows[("normal_impact_no_pull", "duration_s")]
+    assert abs(r.values["reference"] - r.expected) <= 2e-7
     r = rows[("sliding_disc", "rolling_speed_over_v0")]
     assert r.values["reference"] == pytest.approx(2.0 / 3.0, rel=0.01)
 
 
 def test_every_engine_within_tolerance_or_with_its_documented_difference(contact_rows):
     """Each installed engine's two-body rows pass their 1% or fail only where crossverify.KNOWN
-    names the modelling difference, and that difference goes the way it says: YADE's clipped
-    normal force lets the spheres part faster and sooner."""
+    names the modelling difference; a model an engine cannot run (crossverify.CANNOT: YADE's
+    normal force is always clipped at zero) is n/a with its reason, and the like-for-like scene
+    beside it (normal_impact_no_pull, every engine with the force clipped) passes."""
     engines, rows, _ = contact_rows
     others = [e for e in engines if e != "reference"]
     if not others:
         pytest.skip("no engine other than the reference is installed")
     for (scene, q), r in rows.items():
         for e in others:
+            if (scene, e) in cv.CANNOT:
+                assert r.values[e] is None and r.why_not[e] == cv.CANNOT[(scene, e)]
+                continue
             if (scene, e) in cv.KNOWN:
                 continue
             assert r.passed(e), (scene, q, e, r.values)
-    if "yade" in others:
-        e_ref, e_yade = (rows[("normal_impact", "restitution")].values[k] for k in ("reference", "yade"))
-        t_ref, t_yade = (rows[("normal_impact", "duration_s")].values[k] for k in ("reference", "yade"))
-        assert e_yade > e_ref and t_yade < t_ref
+    for e in others:
+        assert rows[("normal_impact_no_pull", "restitution")].passed(e), e
 
 
 def test_the_command_prints_the_table_writes_plots_and_refuses_bad_engines(tmp_path):

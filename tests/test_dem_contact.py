@@ -17,10 +17,12 @@ def mass_of(dim, r=R, rho=RHO):
     return rho * math.pi * r * r if dim == 2 else rho * 4.0 / 3.0 * math.pi * r**3
 
 
-def head_on(dim, beta, wall):
-    """Two discs/spheres (or one and a wall) meeting at 1 m/s; returns (e, contact duration, m_eff, dt)."""
+def head_on(dim, beta, wall, attractive=True, pulls=None):
+    """Two discs/spheres (or one and a wall) meeting at 1 m/s; returns (e, contact duration, k,
+    m_eff, beta).  attractive: the engine's attractive_normal_force; pulls (a list): gets the
+    force along x on particle 0 at each step it touches where that force pulls it forward (> 0)."""
     lo, hi = -np.full(dim, 0.05), np.full(dim, 0.05)      # a tight domain: the cell grid is O(cells)
-    dem = ReferenceDEM(dim, lo, hi, gravity=None)
+    dem = ReferenceDEM(dim, lo, hi, gravity=None, attractive_normal_force=attractive)
     x = np.zeros((1 if wall else 2, dim))
     v = np.zeros_like(x)
     x[0, 0], v[0, 0] = -1.5 * R, 1.0
@@ -44,6 +46,10 @@ def head_on(dim, beta, wall):
         dem.step(dt)
         c = dem.p.c_n.sum() > 0
         steps += c
+        if pulls is not None and c:
+            f0 = dem.by_id("force")[0, 0]
+            if f0 > 0.0:
+                pulls.append(f0)
         if touching and not c:
             break
         touching = touching or c
@@ -61,6 +67,43 @@ def test_normal_impact_restitution_and_duration(dim, beta, wall):
     t_exact = math.pi / math.sqrt(k / m_eff * (1 - beta**2))
     assert e == pytest.approx(e_exact, rel=0.01)
     assert duration == pytest.approx(t_exact, rel=0.01)
+
+
+def test_clipped_restitution_solves_the_clipped_oscillator():
+    """crossverify.clipped_restitution (Schwager & Pöschel's closed form) against the 1-DOF
+    oscillator δ'' = -ω0² δ - 2βω0 δ' integrated here in small steps until its force ω0² δ +
+    2βω0 δ' reaches zero: e and ω0 t_c to 1e-4; and at β = 0 the undamped e = 1, ω0 t_c = π."""
+    from coupler.studies.crossverify import clipped_restitution
+    assert clipped_restitution(0.0) == pytest.approx((1.0, math.pi), rel=1e-12)
+    for beta in (0.1, 0.3, 0.5, 0.65):
+        h, d, u, t = 2e-5, 0.0, 1.0, 0.0                   # ω0 = 1, v0 = 1
+        while True:                                       # velocity Verlet (a depends on u: midpoint)
+            a = -d - 2 * beta * u
+            um = u + 0.5 * h * a
+            d += h * um
+            u = um + 0.5 * h * (-d - 2 * beta * um)
+            t += h
+            if d + 2 * beta * u <= 0.0 and t > 0.1:
+                break
+        e, tc = clipped_restitution(beta)
+        assert e == pytest.approx(-u, rel=1e-4), beta
+        assert tc == pytest.approx(t, rel=1e-4), beta
+        assert e > math.exp(-math.pi * beta / math.sqrt(1 - beta * beta))   # the pull dropped: livelier
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("beta", [0.1, 0.4])
+@pytest.mark.parametrize("wall", [False, True])
+def test_a_normal_force_clipped_at_zero_never_pulls_and_restitutes_as_schwager_poeschel(dim, beta, wall):
+    """dem.attractive_normal_force false: no step of the contact pulls the particles together
+    (with the default law the dashpot does, at its end), and the restitution is the clipped
+    oscillator's (Schwager & Pöschel 2007) to 1% (1000 steps per contact)."""
+    from coupler.studies.crossverify import clipped_restitution
+    pulls_linear, pulls_clipped = [], []
+    head_on(dim, beta, wall, attractive=True, pulls=pulls_linear)
+    e, _, _, _, _ = head_on(dim, beta, wall, attractive=False, pulls=pulls_clipped)
+    assert pulls_linear and not pulls_clipped
+    assert e == pytest.approx(clipped_restitution(beta)[0], rel=0.01)
 
 
 def test_head_on_impact_conserves_momentum():

@@ -41,7 +41,9 @@ def test_head_on_contact_with_a_dashpot_equals_the_reference_until_yade_clips_th
     """Head-on with β_n = 0.3: while the reference's normal force k δ + c v_n pushes, YADE's is
     the same to 1e-8 of the peak; near the end the dashpot makes the reference's force pull
     (the reference does not clip it, so its restitution is exp(-πβ/√(1-β²)) exactly), and
-    YADE's ViscEl law clips it at zero: there YADE's force is 0 and its spheres leave faster."""
+    YADE's ViscEl law clips it at zero: there YADE's force is 0 and its spheres leave faster.
+    With the reference's force clipped too (attractive_normal_force False) the two are the same
+    to 1e-8 of the peak at every step."""
     sec = two_spheres([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0)
     fr, _ = history("reference", sec, 1e-6, 300)
     fy, _ = history("yade", sec, 1e-6, 300)
@@ -51,6 +53,11 @@ def test_head_on_contact_with_a_dashpot_equals_the_reference_until_yade_clips_th
     first_pull = int(np.argmax(pull))
     assert np.abs(fy[:first_pull] - fr[:first_pull]).max() <= 1e-8 * np.abs(fr).max()
     assert np.all(fy[pull, 0] <= 0.0)                          # YADE never pulls
+    clipped = two_spheres([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0, attractive=False)
+    fc, _ = history("reference", clipped, 1e-6, 300)
+    fyc, _ = history("yade", clipped, 1e-6, 300)
+    assert np.abs(fyc - fc).max() <= 1e-8 * np.abs(fc).max()
+    assert np.abs(fc - fy).max() <= 1e-8 * np.abs(fc).max()   # YADE's law whatever the key says
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -181,6 +181,11 @@ SCHEMA = {
         "dt_factor": F(0.5, "float", doc="DEM step / critical step when dem.dt is auto (0 < f <= 1)", positive=True),
         "local_damping": F(0.0, "float", doc="PFC local (non-viscous) damping coefficient, 0 <= alpha < 1; "
                            "for quasi-static loading only", nonneg=True),
+        "attractive_normal_force": F(True, "bool", doc="true: the linear spring-dashpot of PAPER.md eq. 9 as it is "
+                                     "(the dashpot may pull at the end of a contact; restitution "
+                                     "exp(-pi beta / sqrt(1 - beta^2))); false: each contact's normal force is clipped "
+                                     "at zero, never attractive, as YADE's viscoelastic law (always) and LIGGGHTS' "
+                                     "limitForce do (restitution of Schwager & Poeschel 2007)"),
         "resort_every": F(100, "int", doc="DEM steps between re-sorts of the particle arrays by cell", positive=True),
         "overlap_limit": F(0.5, "float", doc="a contact overlap above this fraction of the smaller radius "
                            "stops the run (too soft contacts or too large a step)", positive=True),

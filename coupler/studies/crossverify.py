@@ -11,6 +11,9 @@ The scenes (tolerances from issue 14: 1% for two-body contacts, 3% for the colla
 5% for the failure load; docs/engines.md lists the known modelling differences behind a FAIL):
 - normal impact: two spheres head-on at 0.4 m/s, β_n = 0.3 (restitution, contact duration);
   analytic for the linear spring-dashpot: e = exp(-π β / √(1 - β²)), t_c = π / (ω0 √(1 - β²));
+- normal impact, no pull: the same with `dem.attractive_normal_force: false` (the normal force
+  clipped at zero, as YADE's law always is); analytic: Schwager & Pöschel (2007), the contact ends
+  where the force reaches zero, before the overlap does (clipped_impact_expected);
 - oblique impact with friction: the same spheres off-centre by 0.4 R, μ = 0.3, no dashpot (spin
   and tangential velocity after the contact);
 - sliding disc: a disc set sliding on the floor rolls at v0 / (1 + I / (m r²)) = 2/3 v0;
@@ -40,10 +43,13 @@ R, RHO, KN, KS = 0.005, 2500.0, 1e6, 0.8e6     # the two-body scenes' spheres [m
 
 # (scene, engine) -> the modelling difference that explains the engine's departure from the
 # reference there (docs/engines.md); printed under the table when the row fails
-KNOWN = {
-    ("normal_impact", "yade"): "YADE's viscoelastic law clips the normal force at zero, so the dashpot's pull at "
-                               "the end of the contact is dropped: the spheres part earlier and faster (the reference "
-                               "and LIGGGHTS keep the pull: restitution exp(-pi beta / sqrt(1 - beta^2)))",
+KNOWN = {}
+
+# (scene, engine) -> why the engine cannot run the scene's model at all (its rows are n/a, with
+# this reason; a like-for-like scene stands beside it)
+CANNOT = {
+    ("normal_impact", "yade"): "YADE's viscoelastic law always clips the normal force at zero (the dashpot's pull at "
+                               "the end of a contact is dropped): compared in normal_impact_no_pull",
 }
 
 
@@ -69,13 +75,15 @@ class Row:
 
 
 # ---------------------------------------------------------------------------- small scenes
-def two_spheres(v, beta_n, offset, mu=0.3):
+def two_spheres(v, beta_n, offset, mu=0.3, attractive=True):
     """A DEM section: two equal spheres 0.2% of R apart approaching with velocities v (one block
-    each), the second off-centre by `offset` [m] across the line of approach."""
+    each), the second off-centre by `offset` [m] across the line of approach; attractive: the
+    section's attractive_normal_force."""
     half = 0.5 * math.sqrt((2.002 * R) ** 2 - offset ** 2)       # centres 2.002 R apart
     x = np.array([[-half, 0.0, 0.0], [half, offset, 0.0]])
     blk = {"radius": R, "density": RHO, "kn": KN, "ks": KS, "mu": mu, "beta_n": beta_n, "beta_s": 0.0}
     return {"dim": 3, "domain": {"min": [-0.05] * 3, "max": [0.05] * 3}, "gravity": None,
+            "attractive_normal_force": attractive,
             "particles": [dict(blk, x=x[:1], v=np.array(v[0])), dict(blk, x=x[1:], v=np.array(v[1]))]}
 
 
@@ -122,20 +130,55 @@ def _steps(engine, section, h, steps):
     return h * np.arange(1, steps + 1), f[:, 0], v, w
 
 
-def normal_impact(engine):
-    """Head-on at 0.4 m/s closing speed, β_n = 0.3, h = 1e-7 s (1/1100 of the contact)."""
-    t, f, v, _ = _steps(engine, two_spheres([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0), 1e-7, 1500)
-    touching = np.abs(f[:, 0]) > 0
+def normal_impact(engine, attractive=True):
+    """Head-on at 0.4 m/s closing speed, β_n = 0.3, h = 1e-7 s (1/1100 of the contact); the
+    duration counts the steps whose contact force is above 1e-9 of its peak (round-off in the
+    tangential part leaves ~1e-18 N on the reference once a clipped contact carries nothing)."""
+    sec = two_spheres([[0.2, 0, 0], [-0.2, 0, 0]], 0.3, 0.0, attractive=attractive)
+    t, f, v, _ = _steps(engine, sec, 1e-7, 1500)
+    touching = np.abs(f[:, 0]) > 1e-9 * np.abs(f[:, 0]).max()
     rel_after = v[-1, 1, 0] - v[-1, 0, 0]
     return {"restitution": rel_after / 0.4, "duration_s": touching.sum() * 1e-7}, (t, -f[:, 0], "force on sphere 0 [N]")
 
 
-def normal_impact_expected():
+def normal_impact_no_pull(engine):
+    """normal_impact with the normal force clipped at zero (attractive_normal_force False)."""
+    return normal_impact(engine, attractive=False)
+
+
+def _impact_oscillator():
+    """(ω0, γ) of the head-on pair [1/s]: m_eff = m/2, the two springs in series k = k_n/2, and
+    the pair's dashpot 2 β √(m_eff k), so γ = β ω0 (β = 0.3)."""
     m = RHO * 4.0 / 3.0 * math.pi * R ** 3
-    k, beta = 0.5 * KN, 0.3                     # the two blocks' springs in series
-    w0 = math.sqrt(k / (0.5 * m))
-    return {"restitution": math.exp(-math.pi * beta / math.sqrt(1 - beta * beta)),
-            "duration_s": math.pi / (w0 * math.sqrt(1 - beta * beta))}
+    w0 = math.sqrt(0.5 * KN / (0.5 * m))
+    return w0, 0.3 * w0
+
+
+def normal_impact_expected():
+    """The linear spring-dashpot: e = exp(-πβ/√(1-β²)), t_c = π / ω, ω = ω0 √(1-β²)."""
+    w0, gamma = _impact_oscillator()
+    w = math.sqrt(w0 * w0 - gamma * gamma)
+    return {"restitution": math.exp(-math.pi * gamma / w), "duration_s": math.pi / w}
+
+
+def clipped_restitution(beta):
+    """(e, ω0 t_c) of a linear spring-dashpot contact whose force is clipped at zero, damping
+    ratio β < 1/√2 (Schwager & Pöschel 2007, "Coefficient of restitution and linear-dashpot model
+    revisited", Granular Matter 9).  With γ = β ω0, ω = ω0 √(1-β²): the overlap is
+    δ = (v0/ω) e^{-γt} sin ωt and the force ∝ ω0² δ + 2γ δ' = v0 e^{-γt} [((ω0² - 2γ²)/ω) sin ωt
+    + 2γ cos ωt], zero first at ω t_c = π - arctan(2γω / (ω0² - 2γ²)), before the overlap is;
+    then e = -δ'(t_c)/v0 = -e^{-γ t_c} (cos ω t_c - (γ/ω) sin ω t_c)."""
+    w = math.sqrt(1.0 - beta * beta)                 # ω / ω0
+    wt = math.pi - math.atan(2.0 * beta * w / (1.0 - 2.0 * beta * beta))
+    tc = wt / w                                       # ω0 t_c
+    return -math.exp(-beta * tc) * (math.cos(wt) - beta / w * math.sin(wt)), tc
+
+
+def clipped_impact_expected():
+    """normal_impact_no_pull's restitution and contact time (clipped_restitution)."""
+    w0, gamma = _impact_oscillator()
+    e, w0_tc = clipped_restitution(gamma / w0)
+    return {"restitution": e, "duration_s": w0_tc / w0}
 
 
 def oblique_impact(engine):
@@ -223,6 +266,8 @@ def coupled_sedimentation(engine, out):
 SCENES = {
     "normal_impact": (normal_impact, False, {"restitution": ("-", TOL_CONTACT), "duration_s": ("s", TOL_CONTACT)},
                       False),
+    "normal_impact_no_pull": (normal_impact_no_pull, False, {"restitution": ("-", TOL_CONTACT),
+                                                             "duration_s": ("s", TOL_CONTACT)}, False),
     "oblique_impact": (oblique_impact, False, {"spin_after_rad_s": ("rad/s", TOL_CONTACT),
                                                "tangential_velocity_after_m_s": ("m/s", TOL_CONTACT)}, False),
     "sliding_disc": (sliding_disc, False, {"rolling_speed_over_v0": ("-", TOL_CONTACT)}, False),
@@ -238,6 +283,8 @@ def expected_values(scene, report):
     """Analytic values of a scene's quantities ({quantity: value}), where there are some."""
     if scene == "normal_impact":
         return normal_impact_expected()
+    if scene == "normal_impact_no_pull":
+        return clipped_impact_expected()
     if scene == "sliding_disc":
         return {"rolling_speed_over_v0": 2.0 / 3.0}
     if scene == "bonded_beam" and report:
@@ -268,6 +315,8 @@ def run(engines, out, scenes=None, quiet=False):
             why = registry.get(engine).unavailable()
             if why is None and needs_bonds and not registry.get(engine).capabilities.supports_bonds:
                 why = f"the {engine} engine has no bonded structures yet"
+            if why is None:
+                why = CANNOT.get((scene, engine))
             if why is not None:
                 for r in scene_rows.values():
                     r.values[engine], r.why_not[engine] = None, why

@@ -221,8 +221,14 @@ MODEL = "model hooke/stiffness tangential history"
 SETTINGS = "tangential_damping on absolute_damping on"   # a wall takes them after its geometry
 
 
-def model_words():
-    return f"{MODEL} {SETTINGS}"
+def settings(section):
+    """The model's settings; `limitForce on` (the normal force never attractive) for a section
+    with attractive_normal_force False, as the reference's no_pull (terms.linear_contact)."""
+    return SETTINGS + ("" if section.get("attractive_normal_force", True) else " limitForce on")
+
+
+def model_words(section):
+    return f"{MODEL} {settings(section)}"
 
 
 def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
@@ -241,7 +247,7 @@ def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
         cmd += [f"read_restart {restart_path}", "newton off", "communicate single vel yes"]
     rmax = max(b["radius"] for b in section["particles"])
     cmd += [f"neighbor {_f(0.5 * rmax)} bin", "neigh_modify delay 0", "thermo 0",
-            f"pair_style gran {model_words()}", "pair_coeff * *"]
+            f"pair_style gran {model_words(section)}", "pair_coeff * *"]
     for name, tab in tables.items():
         cmd.append(f"fix m_{name} all property/global {name} peratomtypepair {nt} "
                    + " ".join(repr(float(v)) for v in tab.ravel()))
@@ -258,9 +264,9 @@ def commands(section, data_path, stl_paths, dt, t=0.0, restart_path=None):
             meshes.append(f"wall{k}")
         else:
             plane, off = _plane_primitive(w, dim)
-            cmd.append(f"fix wallp{k} all wall/gran {MODEL} primitive type {wtype} {plane} {_f(off)} {SETTINGS}")
+            cmd.append(f"fix wallp{k} all wall/gran {MODEL} primitive type {wtype} {plane} {_f(off)} {settings(section)}")
     if meshes:
-        cmd.append(f"fix walls all wall/gran {MODEL} mesh n_meshes {len(meshes)} meshes {' '.join(meshes)} {SETTINGS}")
+        cmd.append(f"fix walls all wall/gran {MODEL} mesh n_meshes {len(meshes)} meshes {' '.join(meshes)} {settings(section)}")
     cmd.append("fix integrate all nve/sphere")
     g = section.get("gravity")
     if g is not None and np.any(np.asarray(g, float) != 0.0):

@@ -3,6 +3,7 @@
 `initialize(section)` takes a plain dict (coupler/dem_scene.build_dem_section):
 
     dim, domain: {min, max}, gravity (m/s², list), local_damping (0..1), resort_every,
+    attractive_normal_force (bool, default True),
     particles: [{x: (N, dim), radius, density, kn, ks, mu, beta_n, beta_s, v?, fixed?}],
     bonded_blocks: [{min, max, radius, density, youngs_modulus, poisson, tensile_strength,
                      shear_strength, friction?, beta_n?, beta_s?, key?}],
@@ -40,7 +41,8 @@ class ReferenceAdapter(DEMAdapter):
         dom = section["domain"]
         self.dem = ReferenceDEM(dim, dom["min"], dom["max"], section.get("gravity"),
                                 local_damping=section.get("local_damping", 0.0),
-                                resort_every=section.get("resort_every", 100))
+                                resort_every=section.get("resort_every", 100),
+                                attractive_normal_force=section.get("attractive_normal_force", True))
         for blk in section.get("particles", []):
             self.dem.add_particles(blk["x"], blk["radius"], blk["density"], blk["kn"], blk["ks"], blk["mu"],
                                    blk.get("beta_n", 0.0), blk.get("beta_s", 0.0), v=blk.get("v"),

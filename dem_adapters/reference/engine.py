@@ -167,7 +167,8 @@ class Walls:
 class ReferenceDEM:
     """The numba DEM.  Build with `add_particles`, `add_bonds`, `walls.add`; then `step(dt)`."""
 
-    def __init__(self, dim, domain_lo, domain_hi, gravity, moment_factor=0.0, resort_every=100, local_damping=0.0):
+    def __init__(self, dim, domain_lo, domain_hi, gravity, moment_factor=0.0, resort_every=100, local_damping=0.0,
+                 attractive_normal_force=True):
         self.dim = dim
         self.lo = np.asarray(domain_lo, float)
         self.hi = np.asarray(domain_hi, float)
@@ -177,6 +178,8 @@ class ReferenceDEM:
         self.overlap_tolerance = 0.01    # start state: overlap / radius allowed
         self._dt_limit = None            # the critical step at the last check [s]
         self.local_damping = local_damping
+        # False: contact normal forces are clipped at zero (terms.linear_contact, no_pull)
+        self.no_pull = not attractive_normal_force
         self.resort_every = resort_every
         self.threads = None              # set while a caller holds the thread count fixed (adapter.advance)
         self.p = ParticleSet("dem", dim, 0, particle_specs(dim, 1, BOND_SLOTS[dim]))
@@ -378,7 +381,8 @@ class ReferenceDEM:
                                       p.beta_s, p.mu,
                                       nl.cells.order, nl.cells.start, g.slabs, bounds, nl.rows, nl.params, p.c_slots,
                                       p.c_shear, w.o, self._wall_n, w.e1, w.e2, w.length, w.v, w.mu, p.c_wall,
-                                      p.c_wall_shear, self._near_wall, dt, p.force, p.torque, p.c_n, self._full)
+                                      p.c_wall_shear, self._near_wall, dt, p.force, p.torque, p.c_n, self._full,
+                                      self.no_pull)
         if n_full:
             bad = p.id[np.flatnonzero(self._full)][:10].tolist()
             raise RuntimeError(f"DEM particles {bad} touch more than {p.c_wall.shape[1]} walls at once")
@@ -474,7 +478,7 @@ class ReferenceDEM:
                                      p.b_sigma, p.b_tau, self._broken)
             k, status, moved = loops.substeps(n - done, dt, clock, counter, self.resort_every, self.dim == 2,
                                               self.local_damping, nl.half_skin(), self._bonded, self.moment_factor,
-                                              self._gd, *particles, *contacts, *walls, *bonds)
+                                              self.no_pull, self._gd, *particles, *contacts, *walls, *bonds)
             self.t, self.step_count = float(clock[0]), int(counter[0])
             done += k
             if status == loops.SUBSTEPS_DONE:

@@ -70,7 +70,7 @@ def near_wall(xi0, xi1, xi2, ri, wall_o, wall_n, wl):
 
 @kernel
 def wall_contact(i, wl, d0, d1, d2, dist2, fs0, fs1, fs2, vi0, vi1, vi2, ri, w, mass, kn, ks,
-                 beta_n, beta_s, mu, wall_v, wall_mu, dt):
+                 beta_n, beta_s, mu, wall_v, wall_mu, dt, no_pull):
     """Linear contact (eqs. 9–17) of particle i with wall wl (rigid, infinite mass: the particle's
     own stiffness, mass and damping ratio; friction min(μ_i, μ_wall)) at the closest point
     x_i + d, |d|² = dist2 < r_i²; fs: the shear spring carried from the last step [N].
@@ -91,7 +91,7 @@ def wall_contact(i, wl, d0, d1, d2, dist2, fs0, fs1, fs2, vi0, vi1, vi2, ri, w, 
     fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
         ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, kn[i], ks[i],
         2.0 * beta_n[i] * math.sqrt(mass[i] * kn[i]), 2.0 * beta_s[i] * math.sqrt(mass[i] * ks[i]),
-        min(mu[i], wall_mu[wl]), dt)
+        min(mu[i], wall_mu[wl]), dt, no_pull)
     F0 = -fn * n0 + ft0
     F1 = -fn * n1 + ft1
     F2 = -fn * n2 + ft2
@@ -119,7 +119,7 @@ def first_free(wall_slot, i):
 
 @kernel
 def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu,
-                  wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt):
+                  wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt, no_pull):
     """Wall contacts of particle i, their shear springs kept in i's wall slots (wall index + 1,
     0 = free): first the contacts it holds (updated, or released when they opened, which forgets
     the history), then new ones (a free slot, zero history).  Returns (force (3) [N], torque (3)
@@ -142,7 +142,7 @@ def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, 
             continue
         F0, F1, F2, m0, m1, m2, fs0, fs1, fs2 = wall_contact(
             i, wl, d0, d1, d2, dist2, wall_shear[i, s, 0], wall_shear[i, s, 1], wall_shear[i, s, 2],
-            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt)
+            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt, no_pull)
         wall_shear[i, s, 0] = fs0
         wall_shear[i, s, 1] = fs1
         wall_shear[i, s, 2] = fs2
@@ -165,7 +165,7 @@ def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, 
             continue
         F0, F1, F2, m0, m1, m2, fs0, fs1, fs2 = wall_contact(
             i, wl, d0, d1, d2, dist2, 0.0, 0.0, 0.0,
-            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt)
+            vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, beta_s, mu, wall_v, wall_mu, dt, no_pull)
         wall_slot[i, s] = wl + 1
         wall_shear[i, s, 0] = fs0
         wall_shear[i, s, 1] = fs1
@@ -181,7 +181,7 @@ def wall_contacts(i, xi0, xi1, xi2, vi0, vi1, vi2, ri, w, mass, kn, ks, beta_n, 
 
 
 @kernel
-def pair_contacts(i, x, v, w, radius, rows, params, slots, shear, force, torque, n_contacts, dt):
+def pair_contacts(i, x, v, w, radius, rows, params, slots, shear, force, torque, n_contacts, dt, no_pull):
     """Linear contacts (eqs. 9–17) of owner i with the partners in its neighbour-list slots:
     adds -F and a_j × (-F) to each partner's force and torque (and counts the contact) and
     returns the sums on i (force (3) [N], torque (3) [N m], contacts).  Pair (i, j), normal n
@@ -234,7 +234,7 @@ def pair_contacts(i, x, v, w, radius, rows, params, slots, shear, force, torque,
         fs0, fs1, fs2 = rotate_into_plane(shear[i, s, 0], shear[i, s, 1], shear[i, s, 2], d0, d1, d2, dist2)
         fn, fs0, fs1, fs2, ft0, ft1, ft2 = linear_contact(
             ov, vn, r0 - vn * n0, r1 - vn * n1, r2 - vn * n2, fs0, fs1, fs2, params[i, s, 0], params[i, s, 1],
-            params[i, s, 2], params[i, s, 3], params[i, s, 4], dt)
+            params[i, s, 2], params[i, s, 3], params[i, s, 4], dt, no_pull)
         shear[i, s, 0] = fs0
         shear[i, s, 1] = fs1
         shear[i, s, 2] = fs2
@@ -274,7 +274,7 @@ def clear_row(force, torque, n_contacts, i):
 def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                    order, start, slabs, bounds, rows, params, slots, shear,
                    wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, near_wall,
-                   dt, force, torque, n_contacts, full):
+                   dt, force, torque, n_contacts, full, no_pull):
     """Linear contacts (eqs. 9–17) of every listed pair (pair_contacts: F on the owner, -F on
     the partner) and every wall contact (wall_contacts); overwrites force [N], torque [N m] and
     n_contacts (touching pairs and walls of each particle).  (order, start, slabs): the build's
@@ -297,13 +297,14 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
                 for k in range(start[slabs[sl]], start[slabs[sl + 1]]):
                     i = np.uint64(order[k])
                     f0, f1, f2, t0, t1, t2, nc = pair_contacts(i, x, v, w, radius, rows, params, slots, shear,
-                                                               force, torque, n_contacts, dt)
+                                                               force, torque, n_contacts, dt, no_pull)
                     if near_wall[i]:
                         xi0, xi1, xi2 = position(x, i)
                         vi0, vi1, vi2 = position(v, i)
                         g0, g1, g2, h0, h1, h2, nw, over = wall_contacts(
                             i, xi0, xi1, xi2, vi0, vi1, vi2, radius[i], w, mass, kn, ks, beta_n, beta_s, mu,
-                            wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt)
+                            wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear, dt,
+                            no_pull)
                         if nw > 0:
                             f0 += g0
                             f1 += g1
@@ -618,7 +619,7 @@ BondArrays = namedtuple("BondArrays", "index_of partner fn fs m kn ks area inert
 
 
 @numba.njit(cache=True, nogil=True)
-def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor, gravity,
+def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonded, moment_factor, no_pull, gravity,
              x, v, w, force, torque, mass, inertia, fixed, f_fluid, f_applied, beta, u_fluid, impulse, x_list,
              radius, kn, ks, beta_n, beta_s, mu, pid,                                    # ParticleArrays
              order, start, slabs, bounds, rows, params, slots, shear, n_contacts, full,   # ContactList
@@ -648,7 +649,7 @@ def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonde
             return k, SUBSTEPS_AFTER_DRIFT, moved
         n_full = contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu, order, start, slabs, bounds, rows,
                                 params, slots, shear, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu,
-                                wall_slot, wall_shear, near_wall, h, force, torque, n_contacts, full)
+                                wall_slot, wall_shear, near_wall, h, force, torque, n_contacts, full, no_pull)
         n_broken = 0
         if bonded:
             n_broken = bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn,

@@ -76,15 +76,21 @@ def rotate_into_plane(f0, f1, f2, d0, d1, d2, dd):
 
 
 @kernel
-def linear_contact(overlap, vn, t0, t1, t2, fs0, fs1, fs2, kn, ks, cn, cs, mu, dt):
+def linear_contact(overlap, vn, t0, t1, t2, fs0, fs1, fs2, kn, ks, cn, cs, mu, dt, no_pull):
     """Linear contact, eqs. 9–17, on i.  overlap [m] > 0; vn = v_rel·n [m/s] (> 0 approaching);
     (t0, t1, t2) the tangential relative velocity; fs the shear spring force on i carried from
     the last step (already rotated into the plane).  cn = 2 β_n √(m kn), cs = 2 β_s √(m ks) are
     the dashpot coefficients [N s/m].
     Returns (normal force magnitude along -n [N], new shear spring force (3), total shear force
-    incl. dashpot (3)).  The normal force is not clipped at zero: the linear spring–dashpot then
-    gives the restitution coefficient exp(-πβ/√(1-β²)) exactly (the test checks it)."""
+    incl. dashpot (3)).  With no_pull False (dem.attractive_normal_force: true, the default) the
+    normal force is not clipped at zero: the linear spring–dashpot then gives the restitution
+    coefficient exp(-πβ/√(1-β²)) exactly (the test checks it).  With no_pull True it is clipped at
+    zero (never attractive: the dashpot's pull at the end of a contact is dropped), as YADE's
+    viscoelastic law and LIGGGHTS' `limitForce on` do; the restitution is then Schwager & Pöschel's
+    (2007), coupler.studies.crossverify.clipped_impact_expected."""
     fn = kn * overlap + cn * vn
+    if no_pull and fn < 0.0:
+        fn = 0.0
     # incremental shear spring: ΔF^s = -k^s V^s Δt (eq. 12)
     fs0 -= ks * t0 * dt
     fs1 -= ks * t1 * dt

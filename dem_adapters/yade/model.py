@@ -13,6 +13,10 @@ block (a wall dashpot would be taken whole against a particle without one),
 and a pair of one block exactly the reference's c = (β + β) √(m_eff k_pair).
 
 Known differences from the reference (docs/engines.md):
+- the normal force is clipped at zero (Law2_ScGeom_ViscElPhys_Basic: never attractive, so the
+  dashpot's pull at the end of a contact is dropped): the reference's and LIGGGHTS' law with
+  `dem.attractive_normal_force: false`; with the default (true) the restitution and contact time
+  differ (crossverify, normal impact: 0.451 against 0.372 at beta_n 0.3);
 - a pair from two blocks of different mass or stiffness gets c_a c_b / (c_a + c_b), not the
   reference's (β_a + β_b) √(m_eff k); the same when only one block has shear damping;
 - YADE limits the tangential force by μ |F_n| with the normal dashpot included (the reference:
