@@ -157,13 +157,18 @@ def cmd_crossverify(args):
     unknown = [n for n in args.only if n not in crossverify.SCENES]
     if unknown:
         raise SceneError(f"--only: unknown crossverify scene {unknown[0]!r}; allowed: {', '.join(crossverify.SCENES)}.")
+    members = crossverify.MEMBERS if args.members is None else args.members
+    if members < 1:
+        raise SceneError(f"--members: got {members}; allowed: an integer >= 1 (members per engine of the "
+                         f"chaotic scenes: {', '.join(crossverify.CHAOTIC)}).")
     out = args.out or os.path.join("out", "crossverify")
     check_writable(out)
-    rows, histories, walls = crossverify.run(engines, out, scenes=args.only or None)
+    rows, histories, walls = crossverify.run(engines, out, scenes=args.only or None, members=members)
     table = crossverify.write(rows, engines, walls, out)
     crossverify.plot(histories, out)
     print(table)
-    failed = [(r.scene, r.quantity, e) for r in rows for e in engines if e != "reference" and r.passed(e) is False]
+    failed = [(r.scene, r.quantity, e) for r in rows for e in engines
+              if (e != "reference" and r.passed(e) is False) or (e == "reference" and e in r.failed)]
     print(f"\n{len(failed)} comparison(s) outside their tolerance" if failed else "\nevery comparison within its tolerance")
     return 0 if not failed else 1
 
@@ -290,6 +295,9 @@ def parser():
                    "always included")
     x.add_argument("--only", action="append", default=[], metavar="SCENE", help="run only this scene (repeatable)")
     x.add_argument("--out", help="output folder (default out/crossverify)")
+    x.add_argument("--members", type=int, default=None, metavar="N", help="members per engine of the chaotic scenes "
+                   "(the dry collapse; member k jittered by 1e-6 of the radius, seed k): the rows compare their "
+                   "means (default crossverify.MEMBERS, 4)")
     x.set_defaults(fn=cmd_crossverify)
     c = sub.add_parser("check", help="validate a scene and print what it implies, without running")
     c.add_argument("scene", nargs="?")

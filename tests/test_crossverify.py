@@ -90,6 +90,34 @@ def test_an_engine_without_bonds_gets_na_with_the_reason_not_a_pass():
     assert "n/a" in cv.markdown([row], ["reference", others[0]])
 
 
+def test_a_chaotic_row_compares_the_members_means_and_shows_their_range():
+    """Members' values: the row's value is their mean, the difference is between means, and the
+    table cell gives the count and the range."""
+    row = cv.Row("dry_collapse", "com_x_at_0.3s_m", "m", cv.TOL_COLLAPSE,
+                 values={"reference": 1.0, "other": 1.02}, members={"reference": [0.99, 1.01], "other": [1.0, 1.04]})
+    assert row.difference("other") == pytest.approx(0.02) and row.passed("other")
+    table = cv.markdown([row], ["reference", "other"])
+    assert "1 (mean of 2: 0.99..1.01)" in table and "1.02 (mean of 2: 1..1.04)" in table
+
+
+def test_a_failed_run_is_a_fail_not_an_na():
+    """An engine's run that raised, or the reference's, fails the comparison (the command's exit
+    is then 1): a crash must not pass as 'cannot run'."""
+    row = cv.Row("dry_collapse", "com_x_at_0.3s_m", "m", cv.TOL_COLLAPSE, values={"reference": 1.0, "other": None},
+                 why_not={"other": "failed: boom"}, failed={"other"})
+    assert row.passed("other") is False and "other FAIL" in cv.markdown([row], ["reference", "other"])
+    row = cv.Row("dry_collapse", "com_x_at_0.3s_m", "m", cv.TOL_COLLAPSE, values={"reference": None, "other": 1.0},
+                 why_not={"reference": "failed: boom"}, failed={"reference"})
+    assert row.passed("other") is False
+
+
+def test_crossverify_members_below_one_is_refused_naming_the_option():
+    bad = subprocess.run([sys.executable, "-m", "coupler.cli", "crossverify", "--members", "0"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert "--members: got 0" in bad.stderr and "dry_collapse" in bad.stderr
+
+
 @pytest.mark.validate
 def test_the_whole_set_on_every_installed_engine(tmp_path):
     """Every scene on every installed engine: the reference meets the analytic values where its

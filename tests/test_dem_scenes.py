@@ -162,6 +162,29 @@ def test_structure_poisson_beyond_the_lattice_names_the_key(tmp_path):
                  str(tmp_path), quiet=True)
 
 
+def test_dem_jitter_moves_each_free_particle_within_its_bound_and_only_them():
+    """perturbation.dem_jitter: each free DEM particle moves by at most dem_jitter x its radius per
+    axis, every one moves, a different seed moves them differently, the fluid is not moved by it;
+    0 (the default) moves nothing.  Structures are built by the engine from their box: untouched."""
+    from coupler.scene.dem import build_dem_section
+    from coupler.scene.load import build_fluid_problem
+    path = os.path.join(CASES, "fpsi_failure_2d.yaml")
+    base = build_dem_section(load_scene(path))
+    sets = ["perturbation.dem_jitter=1e-6"]
+    a = build_dem_section(load_scene(path, sets + ["perturbation.seed=1"]))
+    b = build_dem_section(load_scene(path, sets + ["perturbation.seed=2"]))
+    assert base["particles"], "the case has free beads"
+    for p0, pa, pb in zip(base["particles"], a["particles"], b["particles"]):
+        da, db = pa["x"] - p0["x"], pb["x"] - p0["x"]
+        assert np.abs(da).max() <= 1e-6 * p0["radius"] and np.all(np.abs(da) > 0)
+        assert not np.array_equal(da, db)
+    assert a["bonded_blocks"] == base["bonded_blocks"]
+    again = build_dem_section(load_scene(path))
+    for p0, p1 in zip(base["particles"], again["particles"]):
+        np.testing.assert_array_equal(p0["x"], p1["x"])
+    np.testing.assert_array_equal(build_fluid_problem(load_scene(path))[1], build_fluid_problem(load_scene(path, sets))[1])
+
+
 def test_a_box_without_particles_is_an_error(tmp_path):
     with pytest.raises(SceneError, match=r"dem_constraints\[1\]' \(moving_grip\).*no DEM"):
         make_run(load_scene(os.path.join(CASES, "tension_block_2d.yaml"),

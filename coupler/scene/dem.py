@@ -194,11 +194,15 @@ def build_dem_section(scene):
     from coupler.scene.derived import gravity
     dim = scene["dim"]
     parts = []
+    jitter = scene["perturbation"]["dem_jitter"]
+    rng = np.random.default_rng([scene["perturbation"]["seed"], 1]) if jitter > 0.0 else None   # apart from the fluid's
     for i, b in enumerate(scene["dem_particles"]):
         x = particle_positions(b)
         if x.shape[0] == 0:
             raise SceneError(f"scene key 'dem_particles[{i}]' ({b['name']}): the box holds no particle of radius "
                              f"{b['radius']:g} m.")
+        if rng is not None:
+            x = x + rng.uniform(-jitter * b["radius"], jitter * b["radius"], size=x.shape)
         kn, ks = contact_stiffness(dim, b)
         parts.append({"name": b["name"], "x": x, "radius": b["radius"], "density": b["density"], "kn": kn, "ks": ks,
                       "mu": b["friction"], "beta_n": b["damping_normal"], "beta_s": b["damping_shear"],

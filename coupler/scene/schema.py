@@ -336,7 +336,10 @@ SCHEMA = {
         "jitter": F(0.0, "float", doc="random displacement of every initial fluid particle, uniform in +-jitter x "
                     "sph.dx per axis (sphdem ensemble sets 1e-6: a perturbation that must not change the physics)",
                     nonneg=True),
-        "seed": F(0, "int", doc="seed of the jitter's random numbers", nonneg=True),
+        "dem_jitter": F(0.0, "float", doc="random displacement of every initial free DEM particle (dem_particles; "
+                        "structures keep their lattice), uniform in +-dem_jitter x its radius per axis "
+                        "(sphdem crossverify sets 1e-6 for the members of a chaotic scene)", nonneg=True),
+        "seed": F(0, "int", doc="seed of the jitter's random numbers (fluid and DEM)", nonneg=True),
     },
     "output": {
         "every": F(0.01, "float", "s", "simulated time between frames", positive=True),

@@ -18,7 +18,10 @@ The scenes (tolerances from issue 14: 1% for two-body contacts, 3% for the colla
   and tangential velocity after the contact);
 - sliding disc: a disc set sliding on the floor rolls at v0 / (1 + I / (m r²)) = 2/3 v0;
 - dry collapse: cases/dry_collapse_2d.yaml to 0.3 s at one fixed step on every engine (the
-  centre of mass; a chaotic flow, so single runs agree only as far as their round-off allows);
+  centre of mass).  The flow is chaotic: one run per engine is one draw, so each engine runs
+  `members` members (default MEMBERS), member k's particles jittered by 1e-6 of their radius with
+  seed k (member 0 as the scene is), and the row compares the members' means (their range
+  alongside);
 - bonded beam: cases/cantilever_2d.yaml, the static tip deflection (Euler-Bernoulli alongside);
 - bonded block failure: cases/tension_block_2d.yaml, the peak tensile stress (the lattice's
   predicted failure stress alongside);
@@ -38,6 +41,7 @@ from dem_adapters import registry
 
 CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "cases")
 TOL_CONTACT, TOL_COLLAPSE, TOL_BEAM, TOL_FAILURE = 0.01, 0.03, 0.03, 0.05
+MEMBERS = 4                     # members per engine of a chaotic scene (the dry collapse)
 R, RHO, KN, KS = 0.005, 2500.0, 1e6, 0.8e6     # the two-body scenes' spheres [m, kg/m³, N/m, N/m]
 
 
@@ -60,8 +64,10 @@ class Row:
     unit: str
     tolerance: float
     expected: float = None                      # analytic value, where there is one
-    values: dict = field(default_factory=dict)  # engine -> value | None
+    values: dict = field(default_factory=dict)  # engine -> value | None (the members' mean)
     why_not: dict = field(default_factory=dict)  # engine -> reason it has no value
+    members: dict = field(default_factory=dict)  # engine -> each member's value (chaotic scenes)
+    failed: set = field(default_factory=set)     # engines whose run of the scene failed
 
     def difference(self, engine):
         ref, val = self.values.get("reference"), self.values.get(engine)
@@ -70,6 +76,10 @@ class Row:
         return abs(val - ref) / abs(ref) if ref != 0 else abs(val)
 
     def passed(self, engine):
+        """True / False against the tolerance; None where the engine cannot run the scene (n/a).
+        A run that failed, the engine's or the reference's, is False: never a silent pass."""
+        if engine in self.failed or "reference" in self.failed:
+            return False
         d = self.difference(engine)
         return None if d is None else d <= self.tolerance
 
@@ -226,13 +236,22 @@ def _case(engine, name, out, overrides):
     return summary
 
 
-def dry_collapse(engine, out):
-    """dry_collapse_2d to 0.3 s at dem.dt = 3.5e-7 s on every engine (the auto steps differ)."""
-    _case(engine, "dry_collapse_2d.yaml", out, ["time.end=0.3", "dem.dt=3.5e-7", "output.every=0.1",
-                                               "output.checkpoint_every=1.0"])
-    s = read_series(out)
-    return ({"com_x_at_0.3s_m": s["com_x_m"][-1], "com_y_at_0.3s_m": s["com_y_m"][-1]},
-            (s["time_s"], s["com_x_m"], "centre of mass x [m]"))
+def dry_collapse(engine, out, members=MEMBERS):
+    """dry_collapse_2d to 0.3 s at dem.dt = 3.5e-7 s on every engine (the auto steps differ), as
+    `members` members (member k > 0: perturbation.dem_jitter 1e-6, seed k); each quantity is the
+    list of the members' values, the history member 0's."""
+    values = {"com_x_at_0.3s_m": [], "com_y_at_0.3s_m": []}
+    for k in range(members):
+        d = os.path.join(out, f"member_{k}")
+        jitter = ["perturbation.dem_jitter=1e-6", f"perturbation.seed={k}"] if k else []
+        _case(engine, "dry_collapse_2d.yaml", d, ["time.end=0.3", "dem.dt=3.5e-7", "output.every=0.1",
+                                                 "output.checkpoint_every=1.0"] + jitter)
+        s = read_series(d)
+        values["com_x_at_0.3s_m"].append(float(s["com_x_m"][-1]))
+        values["com_y_at_0.3s_m"].append(float(s["com_y_m"][-1]))
+        if k == 0:
+            history = (s["time_s"], s["com_x_m"], "centre of mass x [m] (member 0)")
+    return values, history
 
 
 def bonded_beam(engine, out):
@@ -301,9 +320,13 @@ def installed_engines():
     return [n for n in registry.names() if n != "fake" and registry.get(n).unavailable() is None]
 
 
-def run(engines, out, scenes=None, quiet=False):
-    """Run the scenes on the engines; returns (rows, histories {scene: {engine: (t, y, label)}},
-    wall seconds {scene: {engine: s}})."""
+# scenes run as several members per engine (their function takes `members`)
+CHAOTIC = ("dry_collapse",)
+
+
+def run(engines, out, scenes=None, quiet=False, members=MEMBERS):
+    """Run the scenes on the engines (a chaotic scene as `members` members per engine); returns
+    (rows, histories {scene: {engine: (t, y, label)}}, wall seconds {scene: {engine: s}})."""
     os.makedirs(out, exist_ok=True)
     rows, histories, walls = [], {}, {}
     for scene in scenes or list(SCENES):
@@ -323,17 +346,23 @@ def run(engines, out, scenes=None, quiet=False):
                 continue
             t0 = time.perf_counter()
             try:
-                res = fn(engine, os.path.join(out, f"{scene}_{engine}")) if needs_out else fn(engine)
-            except Exception as exc:            # a failed run is a row, not a crash of the table
+                kw = {"members": members} if scene in CHAOTIC else {}
+                res = fn(engine, os.path.join(out, f"{scene}_{engine}"), **kw) if needs_out else fn(engine)
+            except Exception as exc:            # a failed run is a FAIL row, not a crash of the table
                 for r in scene_rows.values():
                     r.values[engine], r.why_not[engine] = None, f"failed: {exc}"
+                    r.failed.add(engine)
                 continue
             walls[scene][engine] = time.perf_counter() - t0
             values, hist = res[0], res[1]
             if engine == "reference" and len(res) > 2:
                 report = res[2]
             for q, r in scene_rows.items():
-                r.values[engine] = float(values[q])
+                if isinstance(values[q], list):          # members: their mean, each kept
+                    r.members[engine] = values[q]
+                    r.values[engine] = float(np.mean(values[q]))
+                else:
+                    r.values[engine] = float(values[q])
             histories[scene][engine] = hist
             if not quiet:
                 print(f"  {scene} on {engine}: {walls[scene][engine]:.1f} s", flush=True)
@@ -351,8 +380,8 @@ def markdown(rows, engines):
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     notes = []
     for r in rows:
-        cells = [r.scene, f"{r.quantity} [{r.unit}]", _g(r.expected), _g(r.values.get("reference"))]
-        cells += [_g(r.values.get(e)) for e in others]
+        cells = [r.scene, f"{r.quantity} [{r.unit}]", _g(r.expected), _value(r, "reference")]
+        cells += [_value(r, e) for e in others]
         verdicts = []
         for e in others:
             d = r.difference(e)
@@ -371,6 +400,14 @@ def markdown(rows, engines):
 
 def _g(x):
     return "-" if x is None else f"{x:.6g}"
+
+
+def _value(row, engine):
+    """A cell: the value, or for members their mean with their count and range."""
+    m = row.members.get(engine)
+    if not m or len(m) < 2:
+        return _g(row.values.get(engine))
+    return f"{_g(row.values.get(engine))} (mean of {len(m)}: {min(m):.4g}..{max(m):.4g})"
 
 
 def plot(histories, out):
