@@ -123,10 +123,10 @@ def test_the_whole_set_on_every_installed_engine(tmp_path):
     """Every scene on every installed engine: the reference meets the analytic values where its
     model has them exactly (the beam's Euler-Bernoulli deflection to 3%, measured 0.975; the drag
     law's terminal velocity to 1%, measured 1.0026), and every engine that runs a scene is within
-    its tolerance or fails where crossverify.KNOWN says why.  Not asserted: the block's peak
-    stress against the uniform-strain prediction (0.867 of it: the grip concentrates the stress,
-    docs/validation.md) and the dry collapse's rows, which compare one chaotic run per engine
-    (measured 1.1% and 2.9% for the centre of mass x; an ensemble comparison is still to do)."""
+    its tolerance or fails where crossverify.KNOWN says why; the dry collapse's rows compare the
+    means of 4 members per engine (measured 2026-12-21: centre of mass x 1.34% LIGGGHTS, 0.32%
+    YADE; y 1.75%, 1.39%).  Not asserted: the block's peak stress against the uniform-strain
+    prediction (0.867 of it: the grip concentrates the stress, docs/validation.md)."""
     engines = ["reference"] + [e for e in cv.installed_engines() if e != "reference"]
     rows, _, _ = cv.run(engines, str(tmp_path), quiet=True)
     print(cv.markdown(rows, engines))
@@ -136,7 +136,7 @@ def test_the_whole_set_on_every_installed_engine(tmp_path):
         if r.scene in exact:
             assert r.values["reference"] == pytest.approx(r.expected, rel=exact[r.scene]), (r.scene, r.quantity)
         if r.scene == "dry_collapse":
-            continue
+            assert all(len(m) == cv.MEMBERS for m in r.members.values()), r.members
         for e in engines[1:]:
             if r.values.get(e) is not None and (r.scene, e) not in cv.KNOWN:
                 assert r.passed(e), (r.scene, r.quantity, e, r.values)
