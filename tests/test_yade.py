@@ -6,11 +6,11 @@ are skipped with the install hint."""
 import glob
 import math
 import os
-import re
 
 import numpy as np
 import pytest
 
+from coupler.reports.coupled import read_series as read_coupling_series
 from coupler.run import make_run
 from coupler.scene.load import load_scene
 from coupler.scene.schema import SceneError
@@ -140,12 +140,78 @@ def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, 
     assert v["yade"] == pytest.approx(v["reference"], rel=0.01)
 
 
-def test_a_bonded_scene_with_free_particles_is_refused_before_step_one_naming_the_key(tmp_path):
-    """impact_2d (a striker disc against a bonded block): YADE's cohesive and viscoelastic
-    materials do not meet, so the scene stops at set-up with the key and the way out."""
-    scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), ["dem.engine=yade"])
-    with pytest.raises(SceneError, match=r"scene key 'dem_particles': free particles beside bonded structures"):
+def test_a_free_particle_meets_a_bonded_structure_as_on_the_reference():
+    """impact_2d (a striker disc at 1 m/s against a bonded block, no gravity) on both engines at
+    one step: the striker's contact force equals the reference's to 2% of its peak until the
+    first bond breaks (measured 0.73%: the lattices differ a little, model.py), that break comes
+    at the same step (measured 478 on both), and YADE keeps the total momentum to round-off (the
+    striker-block contact is YADE's FrictPhys fallback, model.structure_contact)."""
+    from coupler.scene.dem import build_dem_section
+    sec = build_dem_section(load_scene(os.path.join(CASES, "impact_2d.yaml")))
+    dts = []
+    for engine in ("reference", "yade"):
+        a = registry.create(engine)
+        a.initialize(sec)
+        dts.append(a.critical_dt())
+        a.finalize()
+    h = 0.5 * min(dts)
+    out = {}
+    for engine in ("reference", "yade"):
+        a = registry.create(engine)
+        a.initialize(sec)
+        st = a.state()
+        striker = int(np.argmax(st.radius))
+        p0 = (st.mass[:, None] * st.v).sum(axis=0)
+        forces, first = [], None
+        try:
+            for k in range(600):
+                a.advance(h, 1)
+                st = a.state()
+                forces.append(st.force[striker].copy())
+                if st.breaks and first is None:
+                    first = k
+        finally:
+            a.finalize()
+        out[engine] = (np.array(forces), first, p0, (st.mass[:, None] * st.v).sum(axis=0))
+    (fr, br, _, _), (fy, by, p0, p1) = out["reference"], out["yade"]
+    assert br is not None and by is not None and abs(br - by) <= 1, (br, by)
+    n = min(br, by)
+    assert (np.abs(fr[:n, 0]) > 0).sum() > 30                     # in contact before the first break
+    assert np.abs(fy[:n] - fr[:n]).max() <= 0.02 * np.abs(fr[:n]).max()
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+
+
+def test_free_particles_beside_structures_of_different_stiffness_are_refused_naming_the_key(tmp_path):
+    """One free block cannot meet two structures of different stiffness at the reference's
+    stiffness with one YADE material: the scene stops at set-up with the key and the way out."""
+    scene = load_scene(os.path.join(CASES, "impact_2d.yaml"), [
+        "dem.engine=yade", "dem_structures=[" + ", ".join(
+            f"{{name: b{k}, min: [{x0}, 0.0], max: [{x0 + 0.01}, 0.01], radius: 0.001, density: 1000.0, "
+            f"youngs_modulus: {e}, poisson: 0.2, tensile_strength: 1.0e3, shear_strength: 1.0e3}}"
+            for k, (x0, e) in enumerate(((0.0, 1.0e7), (0.03, 2.0e7)))) + "]"])
+    with pytest.raises(SceneError, match=r"scene key 'dem_particles\[0\]': free particles beside bonded structures of "
+                                         r"different stiffness"):
         make_run(scene, str(tmp_path))
+
+
+def test_the_fpsi_case_runs_on_yade_as_on_the_reference(tmp_path):
+    """fpsi_failure_2d (the flood against a bonded wall with free beads, DEM walls from the tank)
+    to 2 ms on both engines: the same SPH step count, the fluid's impulse on the structure to 1%
+    and the exchange balanced to round-off on YADE (measured: 14 µs per particle-step on YADE
+    against ~1 µs on the reference, docs/engines.md)."""
+    sets = ["time.end=0.002", "output.snapshots=[]", "output.every=0.001", "output.progress=false"]
+    series = {}
+    for engine in ("reference", "yade"):
+        out = tmp_path / engine
+        scene = load_scene(os.path.join(CASES, "fpsi_failure_2d.yaml"), sets + [f"dem.engine={engine}"])
+        sm = make_run(scene, str(out), quiet=True).execute()
+        assert sm["status"] == "completed", sm
+        assert sm["max_exchange_residual"] < 1e-12
+        series[engine] = read_coupling_series(str(out))
+    r, y = series["reference"], series["yade"]
+    assert r["time_s"].size == y["time_s"].size
+    assert abs(r["structure_impulse_x_Ns"][-1]) > 0
+    assert y["structure_impulse_x_Ns"][-1] == pytest.approx(r["structure_impulse_x_Ns"][-1], rel=0.01)
 
 
 def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
@@ -171,21 +237,33 @@ def test_a_collapse_on_yade_repeats_to_the_bit(tmp_path):
         np.testing.assert_array_equal(states[0][key], states[1][key], err_msg=key)
 
 
-def test_what_yade_does_not_run_yet_is_refused_naming_the_key():
-    """Beside a bonded structure, free particles and DEM walls: refused at initialize with a
-    DEMInputError naming the scene key and the engine (no traceback from inside YADE, no run that
-    silently ignores them).  Constraints, held particles, loads and local damping run (below)."""
-    from dem_adapters.base import DEMInputError
-    block = bonded_pair()
-    wall = {"name": "floor", "centre": np.array([0.0, -0.01]), "axis": np.array([1.0, 0.0]), "half_length": 0.05,
-            "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}}
-    free = {"x": np.array([[0.0, 0.01]]), "radius": 0.001, "density": 1000.0, "kn": 1e4, "ks": 1e4, "mu": 0.3,
-            "beta_n": 0.0, "beta_s": 0.0}
-    for section, key in ((dict(block, particles=[free]), "dem_particles"), (dict(block, walls=[wall]), "dem_walls")):
-        a = registry.create("yade")
-        with pytest.raises(DEMInputError, match=rf"scene key '{re.escape(key)}'.*yade engine"):
-            a.initialize(section)
-        a.finalize()
+def test_a_bonded_structure_lands_on_a_dem_wall_as_on_the_reference():
+    """impact_2d's block under gravity on a floor wall 0.1 mm below it, with local damping 0.7,
+    0.03 s: it lands and comes to rest on both engines.  Its centre of mass then sits below where
+    a rigid block would touch by its weight over the lattice's and the floor's stiffness in
+    compression; YADE's are up to 1% softer (a bonded pair A k̄ against the reference's A k̄ plus
+    the 1% contact share; against a wall 2 A k̄_n per particle against 2 K, model.py), so its sink
+    is at least the reference's and within 1% of it (measured 1.2201e-7 against 1.2150e-7 m)."""
+    from coupler.scene.dem import build_dem_section
+    sets = ["gravity=[0.0, -9.81]", "dem_particles=[]", "dem.local_damping=0.7",
+            "dem_walls=[{name: floor, type: segment, start: [-0.01, -0.0001], end: [0.03, -0.0001]}]"]
+    sec = build_dem_section(load_scene(os.path.join(CASES, "impact_2d.yaml"), sets))
+    sink = {}
+    for engine in ("reference", "yade"):
+        a = registry.create(engine)
+        a.initialize(sec)
+        try:
+            h = 0.5 * a.critical_dt()
+            st = a.state()
+            touching = (st.mass * st.x[:, 1]).sum() / st.mass.sum() - 1e-4    # rigid, on the floor
+            a.advance_steps(h, int(0.03 / h))
+            st = a.state()
+        finally:
+            a.finalize()
+        assert np.abs(st.v).max() < 1e-3, engine                           # at rest
+        sink[engine] = touching - (st.mass * st.x[:, 1]).sum() / st.mass.sum()
+    assert sink["reference"] > 0.0
+    assert sink["reference"] <= sink["yade"] <= 1.01 * sink["reference"], sink
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -115,8 +115,9 @@ class YadeAdapter(DEMAdapter):
                 held[start:start + n] |= np.broadcast_to(np.asarray(blk["fixed"], dtype=np.int8), (n,))
             start += n
         row = 0
-        for blk in blocks:
-            mat = O.materials.append(w.ViscElMat(**model.block_material(dim, blk)))
+        for k, blk in enumerate(blocks):
+            mat = O.materials.append(w.ViscElMat(**model.block_material(dim, blk, section.get("bonded_blocks", []),
+                                                                       f"dem_particles[{k}]")))
             x = np.asarray(blk["x"], float)
             v = np.zeros((x.shape[0], 3))
             if blk.get("v") is not None:
@@ -182,13 +183,18 @@ class YadeAdapter(DEMAdapter):
         # positions it reports (as the reference engine does) and a step needs nothing else
         if bonded:
             # cohesive: the touching pairs are found with 1% margin and bonded at the first
-            # evaluation below (setCohesionNow), then contacts are found as usual and not bonded
+            # evaluation below (setCohesionNow), then contacts are found as usual and not bonded.
+            # A free particle or a wall meets a structure particle through YADE's fallback for
+            # two different FrictMat kinds (model.mixed_contact_note): FrictPhys, Cundall-Strack
             bo1 = w.Bo1_Sphere_Aabb(aabbEnlargeFactor=1.01)
             ig2 = w.Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor=1.01)
             ip2 = w.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True, setCohesionOnNewContacts=False)
-            forces = [w.ForceResetter(), w.InsertionSortCollider([bo1]),
-                      w.InteractionLoop([ig2], [ip2], [w.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
-                          useIncrementalForm=True, always_use_moment_law=False)])]
+            forces = [w.ForceResetter(), w.InsertionSortCollider([bo1, w.Bo1_Wall_Aabb(), w.Bo1_Box_Aabb()]),
+                      w.InteractionLoop([ig2, w.Ig2_Wall_Sphere_ScGeom(), w.Ig2_Box_Sphere_ScGeom()],
+                                        [ip2, w.Ip2_ViscElMat_ViscElMat_ViscElPhys(), w.Ip2_FrictMat_FrictMat_FrictPhys()],
+                                        [w.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
+                                            useIncrementalForm=True, always_use_moment_law=False),
+                                         w.Law2_ScGeom_ViscElPhys_Basic(), w.Law2_ScGeom_FrictPhys_CundallStrack()])]
         else:
             forces = [w.ForceResetter(),
                       w.InsertionSortCollider([w.Bo1_Sphere_Aabb(), w.Bo1_Wall_Aabb(), w.Bo1_Box_Aabb()]),

@@ -49,6 +49,9 @@ friction while bonded (`cohesionDisablesFriction`) and no rolling or twisting pl
   A k̄ (the reference: its `unbonded_contact` stiffness, by default the material's A k̄ + k);
 - no dashpot on structure contacts (the reference: β_n, β_s of the block); `dem.local_damping` acts
   on both engines;
+- a free particle or a wall meets a structure particle through YADE's FrictPhys fallback (no
+  functor joins ViscElMat and CohFrictMat): no dashpot; the free particle at the reference's
+  stiffness (structure_contact), a wall at 2 A k̄_n (the reference: the unbonded_contact stiffness);
 - a break is found by scanning the bonds: every bond every BOND_SCAN_STEPS steps, and after
   every step the bonds near a strength (at 0.95 of it, or set to reach it before the next full
   scan); a break's time is then its step's and its stresses those of the step before (the
@@ -71,14 +74,6 @@ MOTIONS = ("fixed", "linear", "sinusoidal")
 
 def refuse_unsupported(section):
     """DEMInputError naming the first scene key this backend cannot run yet."""
-    bonded = section.get("bonded_blocks")
-    if bonded and section.get("particles"):
-        raise DEMInputError("scene key 'dem_particles': free particles beside bonded structures are not supported on "
-                            "the yade engine yet (its cohesive and viscoelastic materials do not meet); run the scene "
-                            "on the reference engine (dem: {engine: reference}), or without the free particles.")
-    if bonded and section.get("walls"):
-        raise DEMInputError("scene key 'dem_walls': DEM walls beside bonded structures are not supported on the yade "
-                            "engine yet; run the scene on the reference engine (dem: {engine: reference}).")
     refuse_for_engine(section, "yade", MOTIONS, None, holds=True, loads=True)
 
 
@@ -95,13 +90,47 @@ def blocked_dofs(dim, bits):
     return out
 
 
-def block_material(dim, blk):
-    """ViscElMat parameters of one particle block (see the module docstring)."""
+def block_material(dim, blk, bonded=(), key="dem_particles"):
+    """ViscElMat parameters of one particle block (see the module docstring); with bonded blocks,
+    also the E and ν by which it meets their particles (structure_contact)."""
     m = particle_mass(dim, blk["radius"], blk["density"])
+    young, poisson = structure_contact(dim, blk, bonded, key)
     return {"kn": float(blk["kn"]), "ks": float(blk["ks"]),
             "cn": 2.0 * blk.get("beta_n", 0.0) * math.sqrt(m * blk["kn"]),
             "cs": 2.0 * blk.get("beta_s", 0.0) * math.sqrt(m * blk["ks"]),
-            "frictionAngle": math.atan(blk["mu"]), "density": float(blk["density"])}
+            "frictionAngle": math.atan(blk["mu"]), "density": float(blk["density"]),
+            "young": young, "poisson": poisson}
+
+
+def structure_contact(dim, blk, bonded, key="dem_particles"):
+    """(E, ν) of a free block's ViscElMat that give its contacts with structure particles the
+    reference's stiffness.  No YADE functor joins ViscElMat and CohFrictMat, so such a contact
+    falls back to FrictPhys (Ip2_FrictMat_FrictMat_FrictPhys, Cundall-Strack): k_n the series of
+    2 E_a R_a and 2 E_b R_b, k_s the series of 2 E_a R_a ν_a and 2 E_b R_b ν_b, and no dashpot.
+    The structure's side is fixed by its bonds (2 E_Y R = 2 A k̄_n, 2 E_Y R ν_Y = 2 A k̄_s); the
+    reference meets a free particle with the structure's contact share (2 · 0.01 A k̄ per
+    particle, split_stiffness) in series with the free particle's k.  So the free side gets
+    1 / (2 E R) = 1/k_n + 1/k_share - 1/(2 A k̄_n), and the same in shear for 2 E R ν: then the pair
+    has the reference's k_n and k_s exactly.  Structures of different stiffness beside one free
+    block cannot all be matched: a DEMInputError naming the key."""
+    r = float(blk["radius"])
+    kn, ks = float(blk["kn"]), float(blk["ks"])
+    if not bonded:
+        return kn / (2.0 * r), ks / kn
+    sides = set()
+    for b in bonded:
+        bond_n, bond_s = bond_stiffness(dim, b)
+        share = split_stiffness(bond_n, bond_s, 1.0)[2:]          # per particle: 2 · 0.01 A k̄ (n, s)
+        sides.add((round(share[0], 6), round(share[1], 6), round(2.0 * bond_n, 6), round(2.0 * bond_s, 6)))
+    if len(sides) > 1:
+        raise DEMInputError(f"scene key '{key}': free particles beside bonded structures of different stiffness are "
+                            "not supported on the yade engine (one material cannot meet each of them at the "
+                            "reference's stiffness); give the structures one youngs_modulus and poisson, or run "
+                            "the scene on the reference engine (dem: {engine: reference}).")
+    share_n, share_s, yade_n, yade_s = sides.pop()
+    side_n = 1.0 / (1.0 / kn + 1.0 / share_n - 1.0 / yade_n)
+    side_s = 1.0 / (1.0 / ks + 1.0 / share_s - 1.0 / yade_s)
+    return side_n / (2.0 * r), side_s / side_n
 
 
 def wall_material(wall, blocks):
@@ -112,7 +141,7 @@ def wall_material(wall, blocks):
     if not math.isfinite(mu):
         mu = max(b["mu"] for b in blocks) if blocks else 0.5
     return {"kn": WALL_STIFF, "ks": WALL_STIFF, "cn": 0.0, "cs": 0.0,
-            "frictionAngle": math.atan(mu), "density": 1000.0}
+            "frictionAngle": math.atan(mu), "density": 1000.0, "young": WALL_STIFF, "poisson": 1.0}
 
 
 def wall_body(dim, wall, span):
