@@ -100,12 +100,15 @@ def test_a_chaotic_row_compares_the_members_means_and_shows_their_range():
     assert "1 (mean of 2: 0.99..1.01)" in table and "1.02 (mean of 2: 1..1.04)" in table
 
 
-def test_a_failed_run_is_a_fail_not_an_na():
+def test_a_failed_run_is_a_fail_not_an_na(tmp_path):
     """An engine's run that raised, or the reference's, fails the comparison (the command's exit
-    is then 1): a crash must not pass as 'cannot run'."""
+    is then 1): a crash must not pass as 'cannot run'; the JSON says which failed."""
     row = cv.Row("dry_collapse", "com_x_at_0.3s_m", "m", cv.TOL_COLLAPSE, values={"reference": 1.0, "other": None},
                  why_not={"other": "failed: boom"}, failed={"other"})
     assert row.passed("other") is False and "other FAIL" in cv.markdown([row], ["reference", "other"])
+    cv.write([row], ["reference", "other"], {}, str(tmp_path))
+    data = json.load(open(tmp_path / "crossverify.json"))
+    assert data["rows"][0]["failed"] == ["other"] and data["rows"][0]["passed"] == {"other": False}
     row = cv.Row("dry_collapse", "com_x_at_0.3s_m", "m", cv.TOL_COLLAPSE, values={"reference": None, "other": 1.0},
                  why_not={"reference": "failed: boom"}, failed={"reference"})
     assert row.passed("other") is False

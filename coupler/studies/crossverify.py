@@ -440,7 +440,8 @@ def write(rows, engines, walls, out):
         fh.write(table + "\n")
     with open(os.path.join(out, "crossverify.json"), "w") as fh:
         json.dump({"engines": engines, "wall_seconds": walls,
-                   "rows": [dict(vars(r), difference={e: r.difference(e) for e in engines if e != "reference"},
+                   "rows": [dict(vars(r), failed=sorted(r.failed),
+                                 difference={e: r.difference(e) for e in engines if e != "reference"},
                                  passed={e: r.passed(e) for e in engines if e != "reference"}) for r in rows]},
                   fh, indent=1)
     return table
