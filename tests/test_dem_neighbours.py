@@ -282,7 +282,8 @@ def test_substeps_records_match_its_parameters():
     import inspect
 
     from dem_adapters.reference import loops
-    params = list(inspect.signature(loops.substeps.py_func).parameters)[11:]
+    params = list(inspect.signature(loops.substeps.py_func).parameters)
+    params = params[params.index("gravity") + 1:]          # the scalars first, then the records
     fields = [*loops.ParticleArrays._fields, *loops.ContactList._fields,
               *("wall_" + f if f not in ("near", "lin", "lin_u", "lin_start", "lin_stop") else f
                 for f in loops.WallArrays._fields),
