@@ -197,8 +197,11 @@ def test_free_particles_beside_structures_of_different_stiffness_are_refused_nam
 def test_the_fpsi_case_runs_on_yade_as_on_the_reference(tmp_path):
     """fpsi_failure_2d (the flood against a bonded wall with free beads, DEM walls from the tank)
     to 2 ms on both engines: the same SPH step count, the fluid's impulse on the structure to 1%
-    and the exchange balanced to round-off on YADE (measured: 14 µs per particle-step on YADE
-    against ~1 µs on the reference, docs/engines.md)."""
+    and the exchange balanced to round-off on YADE.  In 2 ms the wall hardly moves, so this checks
+    the coupled path (YADE's structure and beads placed in the SPH sums where the reference's are,
+    the forces handed back), not the wall's response: that is the striker and landing tests above
+    and the bonded-block tests (measured: 14 µs per particle-step on YADE against ~1 µs on the
+    reference, docs/engines.md)."""
     sets = ["time.end=0.002", "output.snapshots=[]", "output.every=0.001", "output.progress=false"]
     series = {}
     for engine in ("reference", "yade"):
