@@ -143,7 +143,7 @@ def test_coupled_sedimentation_terminal_velocity_equals_the_reference(tmp_path, 
 def test_a_free_particle_meets_a_bonded_structure_as_on_the_reference():
     """impact_2d (a striker disc at 1 m/s against a bonded block, no gravity) on both engines at
     one step: the striker's contact force equals the reference's to 2% of its peak until the
-    first bond breaks (measured 0.73%: the lattices differ a little, model.py), that break comes
+    first bond breaks (measured 0.67%: the lattices differ a little, model.py), that break comes
     at the same step (measured 478 on both), and YADE keeps the total momentum to round-off (the
     striker-block contact is YADE's FrictPhys fallback, model.structure_contact)."""
     from coupler.scene.dem import build_dem_section
@@ -179,6 +179,52 @@ def test_a_free_particle_meets_a_bonded_structure_as_on_the_reference():
     assert (np.abs(fr[:n, 0]) > 0).sum() > 30                     # in contact before the first break
     assert np.abs(fy[:n] - fr[:n]).max() <= 0.02 * np.abs(fr[:n]).max()
     np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+
+
+def test_a_free_particle_rests_on_a_structure_at_the_reference_pair_stiffness():
+    """A disc (k_n = the structure's contact share, so the pair is half of it) resting under
+    gravity on the top particle of a bonded block, held in x and spin so it cannot roll off: on
+    both engines its overlap is m g / k with k the series of its k_n and the structure's share
+    2 · 0.01 A k̄_n, to 1e-6 (measured 4e-11 on both; before the share was computed right, YADE's
+    was 0.5% off)."""
+    from dem_adapters.bonded_lattice import CONTACT_SHARE
+    from dem_adapters.yade import model
+    r = 0.001
+    blk = {"name": "wall", "min": [0.0, 0.0], "max": [0.02, 0.01], "radius": r, "density": 2000.0,
+           "youngs_modulus": 1e7, "poisson": 0.2, "tensile_strength": 1e9, "shear_strength": 1e9, "friction": 0.5,
+           "beta_n": 0.0, "beta_s": 0.0, "unbonded_contact": "material", "key": "dem_structures[0]"}
+    share = 2.0 * CONTACT_SHARE * model.bond_stiffness(2, blk)[0]
+    k = 0.5 * share                                            # the disc's k_n = share, in series
+    floor = {"name": "floor", "centre": np.array([0.01, 0.0]), "axis": np.array([1.0, 0.0]),     # touching
+             "half_length": 0.05, "axis2": None, "half_length2": 0.0, "friction": 0.5, "motion": {"type": "fixed"}}
+    m = 2500.0 * math.pi * r * r
+    overlap = {}
+    for engine in ("reference", "yade"):
+        sec = {"dim": 2, "domain": {"min": [-0.01, -0.01], "max": [0.03, 0.03]}, "gravity": [0.0, -9.81],
+               "local_damping": 0.7, "bonded_blocks": [blk], "walls": [floor], "constraints": [], "loads": [],
+               "particles": []}
+        a = registry.create(engine)
+        a.initialize(sec)
+        top = a.state().x
+        a.finalize()
+        top = top[np.argmax(top[:, 1] - 1e-3 * np.abs(top[:, 0] - 0.01))]
+        sec["particles"] = [{"name": "disc", "x": np.array([[top[0], top[1] + 2.01 * r]]), "radius": r,
+                             "density": 2500.0, "kn": share, "ks": 0.8 * share, "mu": 0.5, "beta_n": 0.3,
+                             "beta_s": 0.0, "v": None, "fixed": np.array([1 | 8], dtype=np.int8)}]
+        a = registry.create(engine)
+        a.initialize(sec)
+        try:
+            h = 0.2 * a.critical_dt()
+            a.advance_steps(h, int(0.05 / h))
+            st = a.state()
+        finally:
+            a.finalize()
+        assert np.abs(st.v).max() < 1e-4, engine                          # at rest
+        disc = int(np.argmin(st.kind))
+        others = np.delete(np.arange(st.id.size), disc)
+        overlap[engine] = 2 * r - np.linalg.norm(st.x[others] - st.x[disc], axis=1).min()
+    for engine, d in overlap.items():
+        assert d == pytest.approx(m * 9.81 / k, rel=1e-6), (engine, d, m * 9.81 / k)
 
 
 def test_free_particles_beside_structures_of_different_stiffness_are_refused_naming_the_key(tmp_path):

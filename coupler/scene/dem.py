@@ -224,7 +224,8 @@ def build_dem_section(scene):
               "ramp": ld["ramp"]} for ld in scene["dem_loads"]]
     return {"dim": dim, "domain": {"min": scene["domain"]["min"], "max": scene["domain"]["max"]},
             "gravity": gravity(scene).tolist(), "local_damping": scene["dem"]["local_damping"],
-            "attractive_normal_force": scene["dem"]["attractive_normal_force"], "resort_every": scene["dem"]["resort_every"], "particles": parts, "bonded_blocks": structures,
+            "attractive_normal_force": scene["dem"]["attractive_normal_force"],
+            "resort_every": scene["dem"]["resort_every"], "particles": parts, "bonded_blocks": structures,
             "walls": walls, "constraints": constraints, "loads": loads, "time_end": scene["time"]["end"],
             "liggghts_input": scene["dem"].get("liggghts_input"), "liggghts_ranks": scene["dem"].get("liggghts_ranks", 1)}
 

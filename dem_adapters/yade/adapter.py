@@ -185,7 +185,7 @@ class YadeAdapter(DEMAdapter):
             # cohesive: the touching pairs are found with 1% margin and bonded at the first
             # evaluation below (setCohesionNow), then contacts are found as usual and not bonded.
             # A free particle or a wall meets a structure particle through YADE's fallback for
-            # two different FrictMat kinds (model.mixed_contact_note): FrictPhys, Cundall-Strack
+            # two different FrictMat kinds (model.structure_contact): FrictPhys, Cundall-Strack
             bo1 = w.Bo1_Sphere_Aabb(aabbEnlargeFactor=1.01)
             ig2 = w.Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor=1.01)
             ip2 = w.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True, setCohesionOnNewContacts=False)

@@ -62,7 +62,8 @@ import math
 import numpy as np
 
 from dem_adapters.base import DEMInputError
-from dem_adapters.bonded_lattice import bond_section, lattice_stiffness_2d, lattice_stiffness_3d, split_stiffness
+from dem_adapters.bonded_lattice import (CONTACT_SHARE, bond_section, lattice_stiffness_2d, lattice_stiffness_3d,
+                                      split_stiffness)
 from dem_adapters.blocks import close_packed_dt, particle_mass, refuse_for_engine
 
 BOND_SCAN_STEPS = 20      # steps between full scans of the bonds for breaks
@@ -120,8 +121,8 @@ def structure_contact(dim, blk, bonded, key="dem_particles"):
     sides = set()
     for b in bonded:
         bond_n, bond_s = bond_stiffness(dim, b)
-        share = split_stiffness(bond_n, bond_s, 1.0)[2:]          # per particle: 2 · 0.01 A k̄ (n, s)
-        sides.add((round(share[0], 6), round(share[1], 6), round(2.0 * bond_n, 6), round(2.0 * bond_s, 6)))
+        share_n, share_s = 2.0 * CONTACT_SHARE * bond_n, 2.0 * CONTACT_SHARE * bond_s   # per particle (split_stiffness)
+        sides.add((round(share_n, 6), round(share_s, 6), round(2.0 * bond_n, 6), round(2.0 * bond_s, 6)))
     if len(sides) > 1:
         raise DEMInputError(f"scene key '{key}': free particles beside bonded structures of different stiffness are "
                             "not supported on the yade engine (one material cannot meet each of them at the "
