@@ -22,6 +22,7 @@ each other's machine code.
 Environment switches:
 - ``SPHDEM_NO_CACHE=1``  compile afresh (no on-disk cache), e.g. to measure cold start;
 - ``SPHDEM_SERIAL=1``    compile drivers without ``parallel=True`` (debugging, profiling).
+- ``SPHDEM_NUMBA_PATCH=0`` leave numba's copy propagation as it is (sph/compile_speed.py).
 
 `serial_builds()` does the same for the drivers `specialise` makes inside a `with` block (the
 test suite checks every term combination against plain Python in serial builds, which compile
@@ -31,6 +32,8 @@ import contextlib
 import os
 
 import numba
+
+from sph import compile_speed
 
 CACHE = os.environ.get("SPHDEM_NO_CACHE", "0") != "1"
 PARALLEL = os.environ.get("SPHDEM_SERIAL", "0") != "1"
@@ -89,6 +92,9 @@ if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
 # still overrides this.
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
+# numba's parallel compiler with an equivalent, faster copy propagation (sph/compile_speed.py)
+compile_speed.install()
 
 
 def kernel(fn):

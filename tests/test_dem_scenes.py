@@ -64,6 +64,42 @@ def test_dry_collapse_runs_to_half_a_second_and_the_front_advances(tmp_path):
     assert energy[-1] < energy[late][0]
 
 
+@pytest.mark.parametrize("name, sets", [("dry_collapse_2d.yaml", []),
+                                        ("cantilever_2d.yaml", ["dem_loads[0].start=0.0002", "dem_loads[0].ramp=0.0005"])])
+def test_a_batch_of_dem_steps_equals_single_steps_to_the_bit(name, sets):
+    """The reference engine runs a DEM-only batch (advance_steps) in its compiled step loop: 4000
+    steps end in the same state, to the last bit, as 4000 calls of advance(h, 1) — the dry
+    collapse (the plate lifting along the stack, list rebuilds and re-sorts) and the cantilever
+    with its tip load starting and ramping inside the batch (placed per step until it is
+    constant).  A step above the critical one is refused before it begins."""
+    from coupler.scene.dem import build_dem_section
+    from dem_adapters import registry
+    from dem_adapters.base import DEMInputError
+    sec = build_dem_section(load_scene(os.path.join(CASES, name), sets))
+    states = []
+    for batch in (True, False):
+        a = registry.create("reference")
+        a.initialize(sec)
+        h = 0.5 * a.critical_dt()
+        if batch:
+            assert 4000 * h > 0.0007            # past the end of the load's ramp
+            a.advance_steps(h, 4000)
+            assert a.steps_done == 4000
+        else:
+            for _ in range(4000):
+                a.advance(h, 1)
+        states.append(a.checkpoint())
+        if batch:
+            with pytest.raises(DEMInputError):
+                a.advance_steps(3.0 * a.critical_dt(), 10)
+            assert a.steps_done == 0
+    assert states[0]["step_count"] == states[1]["step_count"] == 4000
+    for key, val in states[0].items():
+        np.testing.assert_array_equal(val, states[1][key], err_msg=key)
+    if sets:
+        assert np.abs(states[0]["f_applied"]).sum() > 0.0
+
+
 def test_tension_block_case(tmp_path):
     """The grip-loaded block has the input modulus within 3% and fails in tension only; the
     first bonds break next to the moving grip (a stress concentration: the peak load is below

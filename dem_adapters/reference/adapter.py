@@ -158,6 +158,48 @@ class ReferenceAdapter(DEMAdapter):
                 numba.set_num_threads(threads)
         return p.id.copy(), p.impulse.copy()
 
+    def advance_steps(self, h, n):
+        """n steps of h [s] with no fluid (a DEM-only run's batch) in one call of the engine's
+        compiled step loop (engine.advance), not n calls of advance(h, 1): the same steps to the
+        last bit (no fluid force, so no impulse to collect), without ~30 µs of Python and thread
+        selection per step (measured on the 33-disc dry collapse: 51 µs per step against 21 µs in
+        the compiled loop).  Prescribed loads are placed at the start of every step while one of
+        them is still ramping or yet to start, and once after that (they are constant from then on).
+        `steps_done` counts the completed steps, also when one fails: a critical-step refusal
+        (DEMInputError) comes before its step begins, any other failure inside its step."""
+        d = self.dem
+        first = d.step_count
+        self.steps_done = 0
+        d.p.impulse[:] = 0.0
+        threads = numba.get_num_threads()
+        use = max(1, min(threads, d.p.n // PARTICLES_PER_THREAD))
+        if use != threads:
+            numba.set_num_threads(use)
+        d.threads = use
+        try:
+            done = 0
+            if self.loads:
+                constant_from = max(spec["start"] + max(spec.get("ramp", 0.0), 0.0) for spec in self._loads_spec)
+                while done < n and d.t < constant_from:
+                    self._place_loads(d.t)
+                    d.step(h)
+                    done += 1
+                if done < n:
+                    self._place_loads(d.t)
+            if done < n:
+                d.advance(h, n - done)
+        except DEMInputError:
+            self.steps_done = d.step_count - first
+            raise
+        except Exception:
+            self.steps_done = max(0, d.step_count - first - 1)
+            raise
+        finally:
+            d.threads = None
+            if use != threads:
+                numba.set_num_threads(threads)
+        self.steps_done = n
+
     def checkpoint(self):
         data = {k: v.copy() for k, v in self.dem.p.arrays().items()}
         data.update({"t": self.dem.t, "step_count": self.dem.step_count,
