@@ -126,6 +126,12 @@ class DEMAdapter(abc.ABC):
     def state(self):
         """DEMState at the current time (breaks since the last call)."""
 
+    def kinematics(self):
+        """A DEMState with at least id, x, v and mass now: what the coupling reads at every step.
+        Default: state().  An engine may return a lighter one (the other fields None) that leaves
+        its bond breaks for the next state() call (each break carries its time)."""
+        return self.state()
+
     @abc.abstractmethod
     def apply_fluid_coupling(self, coupling):
         """Set the fluid forces for the next advance() (FluidCoupling)."""

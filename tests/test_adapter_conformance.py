@@ -65,6 +65,19 @@ def test_state_is_keyed_by_id(engine):
     assert engine.critical_dt() > 0 and math.isfinite(engine.critical_dt())
 
 
+def test_kinematics_is_the_state_s_id_x_v_and_mass(engine, rng):
+    """kinematics() (the coupling's per-step read) gives state()'s id, x, v and mass, also after
+    the particles have moved."""
+    force = np.array([[0.3, -0.1], [0.0, 0.2], [-0.5, 0.0]])
+    c, _ = coupling(engine.state(), force, 0.0, 0.0, rng)
+    c.force = force[c.id]
+    engine.apply_fluid_coupling(c)
+    engine.advance(1e-4, 3)
+    k, s = engine.kinematics(), engine.state()
+    for name in ("x", "v", "mass"):
+        np.testing.assert_array_equal(by_id(k.id, getattr(k, name)), by_id(s.id, getattr(s, name)), err_msg=name)
+
+
 def test_impulse_equals_the_fluid_force_times_dt(engine, rng):
     force = np.array([[0.3, -0.1], [0.0, 0.2], [-0.5, 0.0]])
     c, _ = coupling(engine.state(), force, 0.0, 0.0, rng)

@@ -6,7 +6,7 @@ voidage, sampling, drag or spreading runs; without structures no structure excha
 fluid-only scene never builds one (coupler/run: the loop with the fluid part alone).
 
 Time levels of one call `advance(dt)` (n -> n+1):
- 1. `state = dem.state()`: solids at x^n, v^n.
+ 1. `dem.kinematics()`: solids at x^n, v^n (bond breaks are read with the outputs' state()).
  2. locate the solids on the coupling grid (cell list of h_c) and find the solid–fluid pairs
     within 2 h_c (and each solid's wall share S^w_p of its kernel support);
  3. voidage ε_f^n at fluid particles (eq. 18) and, by the Shepard filter, ε_p, the wet
@@ -220,6 +220,12 @@ class CouplingStep:
         self.breaks.extend(st.breaks)
         return st
 
+    def kinematics(self):
+        """dem.kinematics() (id, x, v, mass), keeping any bond breaks it carries (take_breaks)."""
+        st = self.dem.kinematics()
+        self.breaks.extend(st.breaks)
+        return st
+
     def checkpoint(self):
         """The coupling's own restart state: ({name: array}, {name: scalar}).  The arrays: the
         structure's velocities of the last step and the lubrication pair list as it stands
@@ -280,7 +286,7 @@ class CouplingStep:
         """Structure particles into the SPH sums at the DEM's current x, v (a from the change of v)."""
         if not self.has_structure:
             return
-        st = st or self.state()
+        st = st or self.kinematics()
         x = self._rows(st, self.struct_ids, st.x)
         v = self._rows(st, self.struct_ids, st.v)
         a = np.zeros_like(v) if self.struct_v_prev is None or dt <= 0.0 else (v - self.struct_v_prev) / dt
@@ -302,7 +308,7 @@ class CouplingStep:
         """One coupled step of dt [s] (module docstring, points 1-7)."""
         s, f = self.solver, self.solver.fluid
         tic = time.perf_counter()
-        st = self.state()                                                        # 1
+        st = self.kinematics()                                                   # 1
         tic = self.timers.add("dem_state", tic)
         if self.has_free:
             rows = self._rows_of(st.id, self.free_ids)

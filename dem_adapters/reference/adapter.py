@@ -110,6 +110,12 @@ class ReferenceAdapter(DEMAdapter):
                         p.kind.copy(), bonds, self.dem.take_breaks(), force=p.force.copy(), bond_pairs=pairs,
                         bond_sigma=sigma, bond_tau=tau, inertia=p.inertia.copy())
 
+    def kinematics(self):
+        """id, x, v, mass now (the rest None; bond breaks stay for state()): the coupling's
+        per-step read without state()'s bond listing (0.14 ms per call on the FPSI case)."""
+        p = self.dem.p
+        return DEMState(p.id.copy(), p.x.copy(), p.v.copy(), None, None, p.mass.copy(), None)
+
     def worst_overlap(self):
         """(largest overlap / smaller radius, id_a, id_b) over the particle pairs now."""
         if not self.dem._ready:

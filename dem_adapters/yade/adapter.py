@@ -73,7 +73,8 @@ class YadeAdapter(DEMAdapter):
     name = "yade"
     # supports_2d_discs: a 2D scene runs as spheres held in the plane with the discs' mass and
     # moment of inertia; the drag is held over a coupling step (no implicit drag); bonds through
-    # YADE's cohesive contact (structure-only scenes: no free particles or DEM walls beside them)
+    # YADE's cohesive contact (free particles and walls meet a structure through YADE's frictional
+    # contact, model.structure_contact)
     capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
                                 supports_checkpoint=True, supports_bonds=True)
 
