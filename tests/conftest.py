@@ -76,3 +76,37 @@ def pytest_collection_modifyitems(config, items):
     rest = [item for item in items if item not in grouped]
     long = [item for item in rest if item.name.startswith(LONG_TESTS)]
     items[:] = grouped + long + [item for item in rest if item not in long]
+
+
+# SPHDEM_TEST_TIMELINE=FILE: one line per test (worker, start, end [s since the epoch], node id),
+# to see how the two workers' time is spent and whether one idles at the end (docs/validation.md,
+# cold start); off by default.
+_TIMELINE = os.environ.get("SPHDEM_TEST_TIMELINE")
+_STARTS = {}
+
+
+def _records_timeline():
+    """Workers record their own tests; the xdist controller (which sees the same reports) does not."""
+    return bool(_TIMELINE) and (os.environ.get("PYTEST_XDIST_WORKER") is not None or not _CONTROLLER[0])
+
+
+_CONTROLLER = [False]
+
+
+def pytest_sessionstart(session):
+    _CONTROLLER[0] = bool(getattr(session.config.option, "numprocesses", None)) and \
+        os.environ.get("PYTEST_XDIST_WORKER") is None
+
+
+def pytest_runtest_logstart(nodeid, location):
+    if _records_timeline():
+        import time
+        _STARTS[nodeid] = time.time()
+
+
+def pytest_runtest_logfinish(nodeid, location):
+    if _records_timeline() and nodeid in _STARTS:
+        import time
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        with open(_TIMELINE, "a") as fh:
+            fh.write(f"{worker}\t{_STARTS.pop(nodeid):.2f}\t{time.time():.2f}\t{nodeid}\n")
