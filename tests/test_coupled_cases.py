@@ -197,6 +197,31 @@ def test_coupled_resume_is_bit_for_bit(tmp_path):
     assert json.load(open(tmp_path / "resumed" / "summary.json"))["status"] == "completed"
 
 
+def test_an_interrupt_between_dem_checks_keeps_every_bond_break(tmp_path, monkeypatch):
+    """A coupled run reads the DEM engine's bond breaks at its checks (every 20 steps and at
+    outputs).  A signal that stops the run while the engine holds breaks not yet read: they go to
+    breaks.csv before the checkpoint, so the run resumed from it logs the same breaks, with the
+    same counts, as the uninterrupted run."""
+    from coupler.run import interrupt
+    over = ["time.end=0.012", "output.checkpoint_every=0.006", "output.every=0.006", "output.snapshots=[]",
+            "dem_structures[0].tensile_strength=5.0e3", "dem_structures[0].shear_strength=1.0e4"]
+    full, sm_full = run("fpsi_failure_2d.yaml", tmp_path / "full", over)
+    assert len(breaks(tmp_path / "full")) > 5
+    scene = load_scene(case("fpsi_failure_2d.yaml"), over + ["output.progress=false"])
+    first = make_run(scene, str(tmp_path / "cut"), quiet=True)
+    # the signal arrives at the first step that starts with breaks the engine has not handed over
+    monkeypatch.setattr(interrupt, "pending", lambda: "SIGINT" if first.adapter.dem.breaks else None)
+    with pytest.raises(interrupt.Interrupted) as stop:
+        first.execute()
+    assert 0.0 < stop.value.t < 0.012
+    monkeypatch.undo()
+    res = make_run(scene, str(tmp_path / "cut"), quiet=True)
+    res.restore(stop.value.checkpoint)
+    sm = res.execute(fresh=False)
+    assert open(tmp_path / "full" / "breaks.csv").read() == open(tmp_path / "cut" / "breaks.csv").read()
+    assert sm["bond_breaks"] == sm_full["bond_breaks"]
+
+
 @pytest.mark.validate
 def test_two_phase_dam_break_3d(tmp_path):
     """The 3D slice: the surge runs out and carries the spheres, exchange exact to round-off."""

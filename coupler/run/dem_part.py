@@ -178,6 +178,9 @@ class DEMPart(Part):
     def before_finish(self):
         self.record_breaks(self.state())
 
+    def on_interrupt(self):
+        self.record_breaks(self.state())
+
     def close(self):
         self.adapter.finalize()
 

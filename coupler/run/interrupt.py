@@ -42,8 +42,11 @@ def catching():
 
 
 def stop(run):
-    """End an interrupted run: a checkpoint at the current step, the summary with status
-    'interrupted', then Interrupted (the command line prints the resume command)."""
+    """End an interrupted run: what the parts hold unwritten (the bond breaks since the last DEM
+    check), a checkpoint at the current step, the summary with status 'interrupted', then
+    Interrupted (the command line prints the resume command)."""
+    for p in run.parts:
+        p.on_interrupt()
     path = run.write_checkpoint()
     run.write_summary("interrupted")
     raise Interrupted(pending(), path, run.t if hasattr(run, "t") else run.solver.t)

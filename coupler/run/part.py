@@ -4,7 +4,7 @@ Every method has a do-nothing default, so a part implements only what it has.  T
 in a fresh run: `attach(loop)` (at construction), `start()`, then the first `check`/`write_rows`;
 per step (after the stepper advanced every part): `after_step()`, `check(due)`, and when output
 is due `write_rows(first=False)`; at the end `before_finish()`, the last frame, `finish()`; on an
-InstabilityError `on_failure()`.  `checkpoint()` / `restore()` carry the part's whole state.
+InstabilityError `on_failure()`; on a signal `on_interrupt()`, then the checkpoint.  `checkpoint()` / `restore()` carry the part's whole state.
 """
 
 
@@ -40,6 +40,10 @@ class Part:
 
     def on_failure(self):
         """The run is stopping unstable: write what would otherwise be lost (exclusions, breaks)."""
+
+    def on_interrupt(self):
+        """The run is stopping on a signal, before its checkpoint: write what would otherwise be
+        lost (the DEM engine's bond breaks since the last check: the checkpoint does not hold them)."""
 
     def close(self):
         """The run ended (any way): release what the part holds (an engine)."""
