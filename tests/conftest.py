@@ -1,4 +1,5 @@
 import os
+import time
 
 import numpy as np
 import pytest
@@ -80,17 +81,15 @@ def pytest_collection_modifyitems(config, items):
 
 # SPHDEM_TEST_TIMELINE=FILE: one line per test (worker, start, end [s since the epoch], node id),
 # to see how the two workers' time is spent and whether one idles at the end (docs/validation.md,
-# cold start); off by default.
+# cold start); off by default.  The workers record their own tests; the xdist controller, which
+# sees the same reports, does not.
 _TIMELINE = os.environ.get("SPHDEM_TEST_TIMELINE")
 _STARTS = {}
+_CONTROLLER = [False]
 
 
 def _records_timeline():
-    """Workers record their own tests; the xdist controller (which sees the same reports) does not."""
     return bool(_TIMELINE) and (os.environ.get("PYTEST_XDIST_WORKER") is not None or not _CONTROLLER[0])
-
-
-_CONTROLLER = [False]
 
 
 def pytest_sessionstart(session):
@@ -100,13 +99,11 @@ def pytest_sessionstart(session):
 
 def pytest_runtest_logstart(nodeid, location):
     if _records_timeline():
-        import time
         _STARTS[nodeid] = time.time()
 
 
 def pytest_runtest_logfinish(nodeid, location):
     if _records_timeline() and nodeid in _STARTS:
-        import time
         worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
         with open(_TIMELINE, "a") as fh:
             fh.write(f"{worker}\t{_STARTS.pop(nodeid):.2f}\t{time.time():.2f}\t{nodeid}\n")

@@ -4,7 +4,8 @@ Every method has a do-nothing default, so a part implements only what it has.  T
 in a fresh run: `attach(loop)` (at construction), `start()`, then the first `check`/`write_rows`;
 per step (after the stepper advanced every part): `after_step()`, `check(due)`, and when output
 is due `write_rows(first=False)`; at the end `before_finish()`, the last frame, `finish()`; on an
-InstabilityError `on_failure()`; on a signal `on_interrupt()`, then the checkpoint.  `checkpoint()` / `restore()` carry the part's whole state.
+InstabilityError `on_failure()`; on a signal `on_interrupt()`, then the checkpoint.
+`checkpoint()` / `restore()` carry the part's whole state.
 """
 
 

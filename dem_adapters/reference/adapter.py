@@ -15,6 +15,7 @@
 Fluid coupling arrives keyed by particle id and is applied at every sub-step, the drag
 implicitly (`supports_implicit_drag`).
 """
+import contextlib
 import math
 
 import numba
@@ -136,32 +137,38 @@ class ReferenceAdapter(DEMAdapter):
         p.u_fluid[rows] = c.u_fluid
         # c.torque is not applied: the paper's fluid forces act at the particle centre
 
+    @contextlib.contextmanager
+    def _threads_for_size(self):
+        """Within the block the engine runs on fewer threads for small particle counts (one per
+        PARTICLES_PER_THREAD): a parallel region over a few hundred particles costs more than it
+        saves, and on a busy host each launch waits for a core (measured on the two-phase dam
+        break, 180 discs, 2 threads on a loaded 2-core machine: 450 us per sub-step vs 70 us on
+        one).  The loops' sums are taken in a fixed order, so results do not depend on it."""
+        threads = numba.get_num_threads()
+        use = max(1, min(threads, self.dem.p.n // PARTICLES_PER_THREAD))
+        if use != threads:
+            numba.set_num_threads(use)
+        self.dem.threads = use                  # the steps need not ask numba again
+        try:
+            yield
+        finally:
+            self.dem.threads = None
+            if use != threads:
+                numba.set_num_threads(threads)
+
     def advance(self, dt, n_sub):
-        """n_sub leapfrog sub-steps of dt / n_sub; returns (ids, impulse from the fluid).  Runs on
-        fewer threads for small particle counts (one per PARTICLES_PER_THREAD): a parallel region
-        over a few hundred particles costs more than it saves, and on a busy host each launch
-        waits for a core (measured on the two-phase dam break, 180 discs, 2 threads on a loaded
-        2-core machine: 450 us per sub-step vs 70 us on one).  The loops' sums are taken in a
-        fixed order, so the result does not depend on the thread count."""
+        """n_sub leapfrog sub-steps of dt / n_sub; returns (ids, impulse from the fluid)
+        (_threads_for_size)."""
         p = self.dem.p
         p.impulse[:] = 0.0
         h = dt / n_sub
-        threads = numba.get_num_threads()
-        use = max(1, min(threads, p.n // PARTICLES_PER_THREAD))
-        if use != threads:
-            numba.set_num_threads(use)
-        self.dem.threads = use                  # the sub-steps need not ask numba again
-        try:
+        with self._threads_for_size():
             if self.loads:
                 for _ in range(n_sub):
                     self._place_loads(self.dem.t)
                     self.dem.step(h)
             else:
                 self.dem.advance(h, n_sub)
-        finally:
-            self.dem.threads = None
-            if use != threads:
-                numba.set_num_threads(threads)
         return p.id.copy(), p.impulse.copy()
 
     def advance_steps(self, h, n):
@@ -177,33 +184,25 @@ class ReferenceAdapter(DEMAdapter):
         first = d.step_count
         self.steps_done = 0
         d.p.impulse[:] = 0.0
-        threads = numba.get_num_threads()
-        use = max(1, min(threads, d.p.n // PARTICLES_PER_THREAD))
-        if use != threads:
-            numba.set_num_threads(use)
-        d.threads = use
         try:
-            done = 0
-            if self.loads:
-                constant_from = max(spec["start"] + max(spec.get("ramp", 0.0), 0.0) for spec in self._loads_spec)
-                while done < n and d.t < constant_from:
-                    self._place_loads(d.t)
-                    d.step(h)
-                    done += 1
+            with self._threads_for_size():
+                done = 0
+                if self.loads:
+                    constant_from = max(spec["start"] + max(spec.get("ramp", 0.0), 0.0) for spec in self._loads_spec)
+                    while done < n and d.t < constant_from:
+                        self._place_loads(d.t)
+                        d.step(h)
+                        done += 1
+                    if done < n:
+                        self._place_loads(d.t)
                 if done < n:
-                    self._place_loads(d.t)
-            if done < n:
-                d.advance(h, n - done)
+                    d.advance(h, n - done)
         except DEMInputError:
             self.steps_done = d.step_count - first
             raise
         except Exception:
             self.steps_done = max(0, d.step_count - first - 1)
             raise
-        finally:
-            d.threads = None
-            if use != threads:
-                numba.set_num_threads(threads)
         self.steps_done = n
 
     def checkpoint(self):
