@@ -1,5 +1,5 @@
 """sph/compile_speed.py: the faster copy propagation gives numba's own results on every call of a
-real parallel compile, and it is installed for the numba the setup pins."""
+real parallel compile, and it is installed wherever numba has the function it replaces."""
 import numba
 import numpy as np
 import pytest

@@ -69,7 +69,8 @@ def test_dry_collapse_runs_to_half_a_second_and_the_front_advances(tmp_path):
 def test_a_batch_of_dem_steps_equals_single_steps_to_the_bit(name, sets):
     """The reference engine runs a DEM-only batch (advance_steps) in its compiled step loop: 4000
     steps end in the same state, to the last bit, as 4000 calls of advance(h, 1) — the dry
-    collapse (the plate lifting along the stack, list rebuilds and re-sorts) and the cantilever
+    collapse (the stack under gravity as the plate starts to lift, a re-sort every 100 steps) and
+    the cantilever
     with its tip load starting and ramping inside the batch (placed per step until it is
     constant).  A step above the critical one is refused before it begins."""
     from coupler.scene.dem import build_dem_section
