@@ -1,8 +1,9 @@
-"""Dam-break run time against error (`make bench`): `sphdem bench accuracy dam_break_2d` with its
-outputs in benchmarks/results/accuracy/dam_break_2d/ (CSV, PNG with the Pareto front, markdown;
-coupler/studies/accuracy.py says what is swept and which norms).
+"""Run time against error (`make bench`): `sphdem bench accuracy dam_break_2d static_tank_2d
+poiseuille_2d` with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG with the Pareto
+front, markdown; coupler/studies/accuracy.py says what is swept and which norms).  About 17 min on
+one thread.
 
-    python benchmarks/dam_break_accuracy.py [--levels 20 40 80]
+    python benchmarks/dam_break_accuracy.py [--levels 20 40 80]   (--levels: the dam break only)
 """
 import argparse
 import os
@@ -17,9 +18,14 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--levels", type=int, nargs="+", default=[20, 40, 80], help="a / dx, each twice the one before")
     args = p.parse_args()
-    cmd = [sys.executable, "-m", "coupler.cli", "bench", "accuracy", "dam_break_2d",
-           "--out", os.path.join(HERE, "results", "accuracy"), "--levels", *map(str, args.levels)]
-    sys.exit(subprocess.run(cmd, cwd=ROOT).returncode)
+    out = os.path.join(HERE, "results", "accuracy")
+    cmd = [sys.executable, "-m", "coupler.cli", "bench", "accuracy", "dam_break_2d", "--out", out,
+           "--levels", *map(str, args.levels)]
+    code = subprocess.run(cmd, cwd=ROOT).returncode
+    if code == 0:
+        code = subprocess.run([sys.executable, "-m", "coupler.cli", "bench", "accuracy", "static_tank_2d",
+                               "poiseuille_2d", "--out", out], cwd=ROOT).returncode
+    sys.exit(code)
 
 
 if __name__ == "__main__":

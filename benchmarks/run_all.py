@@ -4,9 +4,15 @@
    1 and 2 threads, ns per particle-step, pair interactions/s, RSS, cold start.
 2. PySPH's own 2D dam break at the same particle count (~20k), 1 and 2 threads
    (benchmarks/peers/), and the ratio of ns per particle-step.
-3. Dam-break run time against error (`sphdem bench accuracy dam_break_2d`, benchmarks/dam_break_accuracy.py):
-   a/dx = 20, 40, 80 and the cost knobs, the front against Martin & Moyce (n² = 2), Koshizuka &
-   Oka and the Richardson-converged front, the Pareto front; benchmarks/results/accuracy/.
+3. Run time against error (`sphdem bench accuracy`, benchmarks/dam_break_accuracy.py): the dam
+   break at a/dx = 20, 40, 80 and the cost knobs, the front against Martin & Moyce (n² = 2),
+   Koshizuka & Oka and the Richardson-converged front; the static tank's probes against
+   hydrostatics and Poiseuille flow against its exact profile; the Pareto fronts;
+   benchmarks/results/accuracy/.
+3b. The run-time estimate (benchmarks/run_time_estimate.py): `sphdem bench costs` (this
+   machine's stage costs, benchmarks/results/stage_costs/), the cases run whole against
+   `sphdem check`'s estimate, the quality presets against their stated error and time;
+   benchmarks/results/run_time_estimate.{md,json}.
 4. Reference DEM throughput on the resting pile, 2D and 3D, ~10k and ~100k particles, and a
    bonded 2D beam (~10k / ~100k discs, steps/s) (benchmarks/dem_throughput.py).
 5. DEM peers on the same pile, run natively on one core / thread: LIGGGHTS 3.8 (3D;
@@ -115,6 +121,7 @@ def main():
             fh.write("\n".join(lines) + "\n")
         print("\n".join(lines))
     run([sys.executable, os.path.join(HERE, "dam_break_accuracy.py")], check=True)
+    run([sys.executable, os.path.join(HERE, "run_time_estimate.py")])      # exit 1: a preset missed (in its table)
     run([sys.executable, os.path.join(HERE, "dem_throughput.py")], check=True)
     run([sys.executable, os.path.join(HERE, "coupled_throughput.py")], check=True)
     if os.environ.get("SPHDEM_BENCH_SKIP_PEERS") != "1":

@@ -192,6 +192,19 @@ def cmd_bench_accuracy(args):
     return 0
 
 
+def cmd_bench_costs(args):
+    from coupler.studies import stage_costs
+    out = args.out or os.path.join("out", "bench_costs")
+    check_writable(out)
+    try:
+        stage_costs.measure(out, log=lambda line: print(line, flush=True))
+    except RuntimeError as exc:
+        print(f"sphdem: bench costs: {exc}", file=sys.stderr)
+        return 3
+    print(f"stage costs: {os.path.join(out, 'stage_costs')}.md, .json")
+    return 0
+
+
 def cmd_check(args):
     from coupler.scene.load import load_scene
     from dem_adapters import registry
@@ -334,7 +347,8 @@ def parser():
     k.add_argument("--out", help="figure path (default: comparison.png beside the first run)")
     k.set_defaults(fn=cmd_compare)
     b = sub.add_parser("bench", help="benchmarks users run: `bench accuracy` sweeps a case's resolution and cost knobs "
-                       "and writes error against run time with the Pareto front")
+                       "and writes error against run time with the Pareto front; `bench costs` measures the stage "
+                       "costs of the run-time estimate")
     bsub = b.add_subparsers(dest="bench", required=True)
     ba = bsub.add_parser("accuracy", help="run time against error of the cases with a reference")
     ba.add_argument("cases", nargs="*", metavar="CASE", help="cases to sweep (default: every case with a sweep)")
@@ -342,6 +356,9 @@ def parser():
     ba.add_argument("--levels", type=int, nargs="+", metavar="N", help="resolution levels (dam break: a/dx, each "
                     "twice the one before; default 20 40 80)")
     ba.set_defaults(fn=cmd_bench_accuracy)
+    bc = bsub.add_parser("costs", help="measure this machine's stage costs (the run-time estimate of `sphdem check`)")
+    bc.add_argument("--out", help="output folder (default out/bench_costs)")
+    bc.set_defaults(fn=cmd_bench_costs)
     d = sub.add_parser("schema", help="print the scene reference (markdown) generated from the schema")
     d.add_argument("--write", metavar="FILE")
     d.set_defaults(fn=cmd_schema)

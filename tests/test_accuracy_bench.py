@@ -61,21 +61,22 @@ def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatc
     its own report computed, the error against the extrapolated front and the Pareto marks; the
     PNG, the markdown and the reference series are written.  (A pipeline test: the physics of
     the extrapolation is the power-law test above.)  The front converges at these levels: the
-    differences between them shrink by more than √2 per halving (p > 0.5)."""
+    differences between them shrink by more than √2 per halving (p > 0.5).  The draft preset's
+    run (a/dx = 20 at CFL 0.4, coupler/scene/quality.py) is swept too, after the levels."""
     monkeypatch.setattr(accuracy.DamBreak, "knobs", ())
     monkeypatch.setattr(accuracy, "WARM_UP_END", None)       # the suite has compiled the dam break
     assert main(["bench", "accuracy", "dam_break_2d", "--levels", "5", "10", "20", "--out", str(tmp_path)]) == 0
     base = tmp_path / "dam_break_2d"
     rows = list(csv.DictReader(open(base / "dam_break_2d.csv")))
-    assert [r["run"] for r in rows] == ["a/dx=5", "a/dx=10", "a/dx=20"]
+    assert [r["run"] for r in rows] == ["a/dx=5", "a/dx=10", "a/dx=20", "a/dx=20 time.cfl=0.4"]
     for r in rows:
-        run = base / "runs" / r["run"].replace("/", "").replace("=", "-")
+        run = base / "runs" / r["run"].replace("/", "").replace(" ", "_").replace("=", "-")
         sm = json.load(open(run / "summary.json"))
         rep = json.load(open(run / "front_errors.json"))
         assert int(r["steps"]) == sm["steps"] and float(r["wall_s"]) == pytest.approx(sm["wall_seconds"], rel=1e-3)
         assert float(r["err_martin_moyce"]) == pytest.approx(rep["max_abs_rel_error"], rel=1e-4)
     front = accuracy.pareto([{"wall_s": float(r["wall_s"]), "err_converged": float(r["err_converged"])} for r in rows])
-    assert [int(r["pareto"]) for r in rows] == [int(i in front) for i in range(3)]
+    assert [int(r["pareto"]) for r in rows] == [int(i in front) for i in range(len(rows))]
     md = (base / "dam_break_2d.md").read_text()
     assert "Observed order" in md and "p = " in md
     order = float(md.split("p = ")[1].split(";")[0].split(" ")[0])
@@ -95,3 +96,20 @@ def test_bench_accuracy_refuses_what_it_cannot_sweep(capsys):
                  "/tmp/never-written-accuracy"]) == 2
     assert "> 0" in capsys.readouterr().err
     assert not os.path.exists("/tmp/never-written-accuracy/dam_break_2d")
+
+
+def test_the_poiseuille_sweep_converges_to_the_exact_profile(tmp_path, monkeypatch):
+    """`sphdem bench accuracy poiseuille_2d --levels 5 10 20` (no knobs): the steady profile's
+    largest error against u = F y (L - y) / 2ν falls with every halving of the spacing, and the
+    observed order the markdown states is log2 of the last two levels' errors."""
+    monkeypatch.setattr(accuracy.Poiseuille, "knobs", ())
+    monkeypatch.setattr(accuracy, "WARM_UP_END", None)
+    assert main(["bench", "accuracy", "poiseuille_2d", "--levels", "5", "10", "20", "--out", str(tmp_path)]) == 0
+    base = tmp_path / "poiseuille_2d"
+    rows = list(csv.DictReader(open(base / "poiseuille_2d.csv")))
+    assert [r["run"] for r in rows] == ["L/dx=5", "L/dx=10", "L/dx=20"]
+    err = [float(r["err_velocity"]) for r in rows]
+    assert err[0] > err[1] > err[2]
+    md = (base / "poiseuille_2d.md").read_text()
+    order = float(md.split("p = ")[1].split(" ")[0])
+    assert order == pytest.approx(math.log2(err[1] / err[2]), abs=0.01)

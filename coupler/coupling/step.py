@@ -102,6 +102,7 @@ class CouplingStep:
         self.last_residual = 0.0
         self.n_sub = 0
         self.steps = 0
+        self.substeps_total = 0        # DEM sub-steps run by this process (with the stage timers)
         radius_by_id = np.empty(self.ids.max() + 1 if self.ids.size else 0)
         radius_by_id[st.id] = st.radius
         self.radius_by_id = radius_by_id
@@ -353,6 +354,7 @@ class CouplingStep:
         self.dem.apply_fluid_coupling(FluidCoupling(self.coupling_ids, self.c_force, self.c_torque, self.c_beta,
                                                     self.c_u))                  # 5
         self.n_sub = self.n_substeps(dt)
+        self.substeps_total += self.n_sub
         ids, impulse = self.dem.advance(dt, self.n_sub)
         tic = self.timers.add("dem", tic)
         if self.has_free:                                                        # 6

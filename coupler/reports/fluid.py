@@ -66,9 +66,8 @@ def front_errors(t, x, a, g, names, t_range=(1.0, 3.0)):
 
 
 def dam_break_front(scene, out_dir):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from coupler.reports.dem import _plt
+    plt = _plt()
     a = scene["report"]["column_width"]
     g = 9.81 if scene["gravity"] is None else float(np.linalg.norm(scene["gravity"]))
     t, x = front_series(out_dir)

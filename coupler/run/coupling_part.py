@@ -156,9 +156,17 @@ class CouplingPart(Part):
     def progress(self):
         return f", n_sub {self.step_.n_sub}"
 
+    def cost_units(self):
+        from coupler.run.fluid_part import expected_dt
+        n_sub = self.step_.n_substeps(expected_dt(self.scene, self.fluid.solver.cfg))
+        c = self.step_
+        return {"coupling_free_solid": int(c.free_ids.size),
+                "coupling_structure_solid": int(c.struct_ids.size) if c.has_structure else 0, "coupling_step": 1,
+                "dem_particle_substep": self.dem.n * n_sub, "dem_substep": n_sub}
+
     def summary(self):
         c = self.step_
-        return {"dem_sub_step_max": self.dem.dt, "n_sub_last": c.n_sub,
+        return {"dem_sub_step_max": self.dem.dt, "n_sub_last": c.n_sub, "dem_sub_steps": c.substeps_total,
                 "momentum_to_dem": c.momentum_to_dem.tolist(), "momentum_from_fluid": c.momentum_from_fluid.tolist(),
                 "max_exchange_residual": c.max_residual, "fluid_inside_structure_max": self.fluid_inside_max}
 

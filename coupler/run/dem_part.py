@@ -30,7 +30,6 @@ from sph.boundaries import make_motion
 from sph.stability import InstabilityError
 
 SERIES_EVERY_STEPS = 100    # rows of dem_series.csv when output.series_every = 0
-EST_NS_PER_PARTICLE_STEP = 500.0
 
 
 def needed_capabilities(scene):
@@ -344,15 +343,21 @@ class DEMPart(Part):
             return [f"  DEM (engine {engine}): {self.n - n_struct} free solids + {n_struct} structure particles, "
                     f"{bonds} bonds, {len(self.scene['dem_walls'])} DEM walls"] + members
         end = self.scene["time"]["end"]
-        steps = int(round(end / self.dt))
-        est = EST_NS_PER_PARTICLE_STEP
         return [f"scene '{self.scene['name']}': {self.dim}D DEM only (engine {engine}): "
                 f"{self.n - n_struct} free + {n_struct} structure particles, {bonds} bonds, "
                 f"{len(self.scene['dem_walls'])} walls",
                 f"  DEM critical step {self.dt_critical:.4g} s (2/omega_max); dt = {self.dt:.4g} s "
-                f"({self.dt / self.dt_critical:.2f} of critical) -> {steps} steps to t = {end:g} s",
-                f"  estimated run time ~ {steps * self.n * est * 1e-9 + steps * 3e-5:.0f} s "
-                f"(~{est:.0f} ns per particle-step + ~30 us per step)"] + members
+                f"({self.dt / self.dt_critical:.2f} of critical) -> {self.expected_steps()} steps to t = {end:g} s"] + members
+
+    def cost_units(self):
+        if self.loop.part("fluid") is not None:
+            return {}                            # the coupling part states the sub-steps
+        return {"dem_only_particle_step": self.n, "dem_only_step": 1}
+
+    def expected_steps(self):
+        if self.loop.part("fluid") is not None:
+            return None
+        return int(round(self.scene["time"]["end"] / self.dt))
 
     def progress(self):
         return f"  breaks {self.breaks}"

@@ -11,11 +11,11 @@ import os
 
 from coupler.run.records import excluded_line, mach_line, write_exclusions
 from coupler.run.part import Part
+from coupler.scene import quality
 from coupler.scene.derived import expected_velocity, initial_dt_limits
+from coupler.scene.run_cost import expected_neighbours
 from coupler.scene.schema import SceneError
 from sph.solver import FluidSolver
-
-EST_NS_PER_PARTICLE_STEP = 400.0   # conservative, 2 cores (benchmarks/)
 
 
 def check_fixed_dt(cfg, v_expected=0.0):
@@ -30,17 +30,20 @@ def check_fixed_dt(cfg, v_expected=0.0):
                          + "); use a smaller dt or 'auto'.")
 
 
+def expected_dt(scene, cfg):
+    """The step [s] a run starts with: time.dt, or the binding SPH limit at the expected speed."""
+    return cfg.fixed_dt if cfg.fixed_dt > 0 else min(initial_dt_limits(cfg, expected_velocity(scene)).values())
+
+
 def describe_fluid(scene, solver):
     """What a scene implies for the fluid, before running: counts, h, c_s, dt limits and the
-    binding one, memory, time."""
+    binding one, memory."""
     cfg = solver.cfg
     v_exp = expected_velocity(scene)
     lim = initial_dt_limits(cfg, v_exp)
     binding = min(lim, key=lim.get)
-    n = solver.fluid.n + solver.walls.n
-    dt = cfg.fixed_dt if cfg.fixed_dt > 0 else lim[binding]
+    dt = expected_dt(scene, cfg)
     steps = scene["time"]["end"] / dt
-    est = EST_NS_PER_PARTICLE_STEP
     return [f"scene '{scene['name']}': {scene['dim']}D, {solver.fluid.n} fluid + {solver.walls.n} boundary particles",
             f"  dx = {cfg.dx:.4g} m, h = {cfg.h:.4g} m (h/dx = {cfg.h / cfg.dx:.3g}), kernel {cfg.kernel}, "
             f"support {2 * cfg.h:.4g} m",
@@ -50,8 +53,7 @@ def describe_fluid(scene, solver):
             + f"; binding: {binding}",
             f"  expected dt ~ {dt:.3g} s " + ("(fixed)" if cfg.fixed_dt > 0 else "(adaptive)") +
             f" -> ~{steps:.0f} steps to t = {scene['time']['end']:g} s",
-            f"  memory ~ {solver.memory_bytes() / 2**20:.1f} MiB particle data; "
-            f"estimated run time ~ {steps * n * est * 1e-9:.0f} s at {est:.0f} ns per particle-step"]
+            f"  memory ~ {solver.memory_bytes() / 2**20:.1f} MiB particle data"] + quality.describe(scene)
 
 
 class FluidPart(Part):
@@ -138,6 +140,14 @@ class FluidPart(Part):
 
     def particle_counts(self):
         return {"fluid": self.solver.fluid.n, "boundary": self.solver.walls.n}
+
+    def cost_units(self):
+        cfg = self.solver.cfg
+        return {f"sph_fluid_neighbour_{cfg.dim}d": self.solver.fluid.n * expected_neighbours(cfg.dim, cfg.h / cfg.dx),
+                f"sph_boundary_{cfg.dim}d": self.solver.walls.n, "sph_step": 1}
+
+    def expected_steps(self):
+        return math.ceil(self.scene["time"]["end"] / expected_dt(self.scene, self.solver.cfg) - 1e-9)
 
     def summary(self):
         return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded}

@@ -27,6 +27,7 @@ from coupler import VERSION
 from dem_adapters.base import EngineError
 from coupler.run.records import finish_run, run_meta
 from coupler.run import interrupt
+from coupler.scene import run_cost
 from coupler.scene.written import written_out
 from sph import output
 from sph.stability import InstabilityError
@@ -227,8 +228,21 @@ class RunLoop:
 
     # ------------------------------------------------------------------ printing
     def describe(self):
-        """What the scene implies before running: every part's lines."""
-        return "\n".join(line for p in self.parts for line in p.describe())
+        """What the scene implies before running: every part's lines, then the run-time estimate
+        from the stage costs (coupler/scene/run_cost.py)."""
+        lines = [line for p in self.parts for line in p.describe()]
+        lines.append(run_cost.describe(*self.cost_estimate_inputs()))
+        return "\n".join(lines)
+
+    def cost_estimate_inputs(self):
+        """(cost units per step of all parts, expected steps, the threads the stepping uses)."""
+        import numba
+        units = {}
+        for p in self.parts:
+            for unit, count in p.cost_units().items():
+                units[unit] = units.get(unit, 0) + count
+        steps = next(s for p in self.parts if (s := p.expected_steps()) is not None)
+        return units, steps, self.stepper.threads_for(numba.get_num_threads())
 
     def print_setup(self):
         if not self.quiet:
@@ -250,6 +264,8 @@ class RunLoop:
         for p in self.parts:
             particles.update(p.particle_counts())
         summary["particles"] = particles
+        import numba
+        summary["threads"] = self.stepper.threads_for(numba.get_num_threads())
         summary.update({"wall_seconds": self.wall_seconds, "setup_seconds": self.setup_seconds,
                         "ns_per_particle_step": 1e9 * self.wall_seconds / self.particle_steps
                         if self.particle_steps else None})

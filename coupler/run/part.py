@@ -77,6 +77,14 @@ class Part:
     def particle_counts(self):
         return {}
 
+    def cost_units(self):
+        """{cost unit: count per loop step} of this part's work (coupler/scene/run_cost.py)."""
+        return {}
+
+    def expected_steps(self):
+        """The loop steps to time.end, for the part that sets the step (None: not this part)."""
+        return None
+
     def summary(self):
         """The part's entries in summary.json."""
         return {}

@@ -44,6 +44,10 @@ class SPHStepper:
     def threads(self):
         return contextlib.nullcontext()
 
+    def threads_for(self, threads):
+        """The threads the stepping computes on when the run has `threads`."""
+        return threads
+
     def stage_summary(self, loop):
         """Seconds per stage: the solver's, and in a coupled run the coupling's and its share."""
         s = self.fluid.solver
@@ -109,11 +113,14 @@ class DEMStepper:
     def progress_ready(self, steps):
         return True
 
+    def threads_for(self, threads):
+        return max(1, min(threads, self.dem.n // PARTICLES_PER_THREAD))
+
     @contextlib.contextmanager
     def threads(self):
         import numba
         threads = numba.get_num_threads()
-        numba.set_num_threads(max(1, min(threads, self.dem.n // PARTICLES_PER_THREAD)))
+        numba.set_num_threads(self.threads_for(threads))
         try:
             yield
         finally:

@@ -148,8 +148,9 @@ def load_scene(path, overrides=()):
 def check_loaded(scene):
     """The whole-scene checks of a resolved scene (check_scene), then its size budget
     (coupler.scene.budget: particle counts and memory before anything is allocated)."""
-    from coupler.scene import budget
+    from coupler.scene import budget, quality
     scene["extends"] = None
+    quality.apply(scene)
     check_scene(scene)
     budget.check_budget(scene)
 

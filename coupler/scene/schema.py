@@ -96,6 +96,10 @@ SCHEMA = {
     "name": F("scene", "str", doc="name of the scene (used for output file names)"),
     "extends": F(None, "str", doc="path of a scene this one overrides (relative to this file)"),
     "dim": F(2, "choice", doc="spatial dimension", choices=[2, 3]),
+    "quality": F(None, "choice", doc="a measured resolution preset for fluid scenes: sets sph.dx (the smallest side "
+                 "of the largest fluid block / 20, 40 or 80) and time.cfl, replacing the scene's values; its error "
+                 "and run time are printed by `sphdem check` (coupler/scene/quality.py, docs/validation.md)",
+                 choices=["draft", "standard", "fine"]),
     "gravity": F(None, "vector", "m/s^2", "gravitational acceleration; default (0, -9.81) in 2D, "
                                          "(0, 0, -9.81) in 3D; a body force for periodic channels"),
     "domain": {

@@ -31,25 +31,82 @@ T_GRID = np.round(np.arange(1.0, 3.0 + 1e-9, 0.05), 10)
 WARM_UP_END = 2e-4                  # [s] a few steps (None: no warm-up; the timings then include compiling)
 
 
-class DamBreak:
-    """The dam_break_2d sweep: column width a = 0.05715 m, resolutions a/Δx, knobs at the middle one."""
+class Sweep:
+    """A case swept over resolution levels (each with half the spacing of the one before) and
+    cost knobs (each alone, at the middle level).  A subclass gives the scene, its levels and
+    knobs, `resolution(n)` (the --set of level n), `measure(run_dir)` (the run's errors that need
+    no other run, and a series for `finish`) and `finish(rows, series, levels, base)` (the
+    observed order, whether the levels converge, and the summary's lines)."""
+    name = scene = None
+    end = None                   # time.end of every run [s]
+    levels = ()
+    level_name = "n"             # what a level counts: a/dx, H/dx, L/dx
+    knobs = ()
+    primary = ("err", "error")   # (the error column of the Pareto front, its plot title)
+    secondary = None             # a second error column plotted beside it, or None
+    columns = ()                 # (error column, markdown header, percent?) after the common ones
+
+    def runs(self, levels=None):
+        """(label, --set overrides, level) of every run: the levels at the case's settings, then
+        each knob value alone at the middle level."""
+        levels = tuple(levels or self.levels)
+        out = [(f"{self.level_name}={n}", self.resolution(n), n) for n in levels]
+        mid = levels[len(levels) // 2]
+        for key, values in self.knobs:
+            for v in values:
+                out.append((f"{self.level_name}={mid} {key}={v}", self.resolution(mid) + [f"{key}={v}"], mid))
+        return out
+
+
+def observed_order(errors):
+    """(p, converging) from the errors of three levels against an exact answer: p = log2(e_m / e_f),
+    converging when p > 0.5 (module docstring)."""
+    e_m, e_f = errors[-2], errors[-1]
+    if not (e_m > 0.0 and e_f > 0.0):
+        return (math.inf if e_f == 0.0 else math.nan), e_f == 0.0
+    p = math.log2(e_m / e_f)
+    return p, p > 0.5
+
+
+class AnalyticSweep(Sweep):
+    """A sweep whose reference is exact: the primary error's observed order over the finest three
+    levels is the convergence order; no extrapolation."""
+
+    def finish(self, rows, series, levels, base):
+        errs = [r[self.primary[0]] for r in rows[:len(levels)]][-3:]
+        order, converging = observed_order(errs)
+        first = math.log2(errs[0] / errs[1]) if errs[0] > 0 and errs[1] > 0 else math.nan
+        lines = [f"Observed order of {self.primary[1]} over {self.level_name} = {', '.join(str(n) for n in levels[-3:])}: "
+                 f"p = {order:.2f} (the first halving: {first:.2f})"
+                 + ("." if converging else "; not converging at these levels."),
+                 f"The reference is exact: {self.reference_text}."]
+        return order, converging, lines
+
+
+class DamBreak(Sweep):
+    """The dam_break_2d sweep: column width a = 0.05715 m, resolutions a/Δx, knobs at the middle
+    one, and the quality presets' runs (coupler/scene/quality.py) that are not among those."""
     name = "dam_break_2d"
     scene = os.path.join(ROOT, "cases", "dam_break_2d.yaml")
     width = 0.05715
     end = 0.175                                   # T* = 3.2
     levels = (20, 40, 80)                         # a / Δx; the spacing halves from level to level
+    level_name = "a/dx"
     knobs = (("time.cfl", (0.125, 0.4)), ("sph.h_over_dx", (1.6,)), ("sph.kernel", ("cubic_spline",)),
              ("sph.density_diffusion", ("fourtakas",)), ("sph.artificial_viscosity", (0.02,)))
+    primary = ("err_converged", "against the converged SPH front (method error)")
+    secondary = ("err_martin_moyce", "against Martin & Moyce 1952 (experiment)")
+    columns = (("err_martin_moyce", "vs Martin & Moyce", True), ("mean_err_martin_moyce", "mean vs Martin & Moyce", True),
+               ("err_koshizuka_oka", "vs Koshizuka & Oka", True), ("err_converged", "vs converged", True))
+    ylabel = "largest relative front error, 1 <= T* <= 3"
 
     def runs(self, levels=None):
-        """(label, --set overrides, a/Δx) of every run: the levels at the case's settings, then
-        each knob value alone at the middle level."""
+        from coupler.scene.quality import PRESETS
         levels = tuple(levels or self.levels)
-        out = [(f"a/dx={n}", self.resolution(n), n) for n in levels]
-        mid = levels[len(levels) // 2]
-        for key, values in self.knobs:
-            for v in values:
-                out.append((f"a/dx={mid} {key}={v}", self.resolution(mid) + [f"{key}={v}"], mid))
+        out = super().runs(levels)
+        for p in PRESETS.values():
+            if p.sweep_run not in [label for label, _, _ in out] and p.per_length in levels:
+                out.append((p.sweep_run, self.resolution(p.per_length) + [f"time.cfl={p.cfl}"], p.per_length))
         return out
 
     def resolution(self, n):
@@ -66,12 +123,33 @@ class DamBreak:
         T = t * math.sqrt(2.0 * 9.81 / self.width)
         return np.where(T_GRID <= T.max(), np.interp(T_GRID, T, x / self.width), np.nan)
 
-    def experiment_errors(self, run_dir):
+    def measure(self, run_dir):
+        """The front errors against the experiments (the run's own report), and its front."""
         with open(os.path.join(run_dir, "front_errors.json")) as fh:
             rep = json.load(fh)
-        return {"err_martin_moyce": rep["max_abs_rel_error"], "mean_err_martin_moyce": rep["mean_signed_rel_error"],
-                "err_koshizuka_oka": rep["max_abs_rel_error_koshizuka_oka"]}
+        return ({"err_martin_moyce": rep["max_abs_rel_error"], "mean_err_martin_moyce": rep["mean_signed_rel_error"],
+                 "err_koshizuka_oka": rep["max_abs_rel_error_koshizuka_oka"]}, self.front(run_dir))
 
+    def finish(self, rows, fronts, levels, base):
+        """The converged front from the finest three levels (Richardson), every run's error
+        against it, the reference CSV, and the experiment's offset from the converged front."""
+        level_fronts = fronts[:len(levels)][-3:]
+        order, reference, converging = richardson(*level_fronts)
+        for row, z in zip(rows, fronts):
+            row["err_converged"] = float(np.nanmax(np.abs(z - reference) / reference))
+        offset = self.reference_offset(reference)
+        with open(os.path.join(base, f"{self.name}_reference.csv"), "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["T_star", "Z_star_converged"] + [f"Z_star_a_over_dx_{n}" for n in levels[-3:]])
+            for k, t in enumerate(T_GRID):
+                w.writerow([f"{t:.3f}", f"{reference[k]:.6g}"] + [f"{z[k]:.6g}" for z in level_fronts])
+        lines = [f"Observed order of the front over a/dx = {', '.join(str(n) for n in levels[-3:])}: "
+                 + (f"p = {order:.2f}; converged reference = Richardson extrapolation." if converging else
+                    f"p = {order:.2f} (not converging at these levels: the finest run is the reference)."),
+                 f"The converged front against Martin & Moyce (n² = 2), 1 <= T* <= 3: largest offset {100 * offset:.1f}% "
+                 "(the part of the experiment error no resolution removes)."]
+        self.offset = offset
+        return order, converging, lines
 
     def reference_offset(self, reference):
         """Largest |Z_∞ - Z_MM| / Z_MM of the converged front at Martin & Moyce's points, 1 <= T* <= 3."""
@@ -82,7 +160,81 @@ class DamBreak:
         return max((abs(r["rel_error"]) for r in rows), default=math.nan)
 
 
-CASES = {"dam_break_2d": DamBreak}
+class StaticTank(AnalyticSweep):
+    """static_tank_2d: water H = 0.2 m deep at rest, levels H/Δx; its probes (the case's, on the
+    left wall at depths d = 0.05, 0.1, 0.15 m, the level gauge and the right wall's force) time-
+    averaged over 0.5-1 s against ρ g d, H and ρ g H²/2."""
+    name = "static_tank_2d"
+    scene = os.path.join(ROOT, "cases", "static_tank_2d.yaml")
+    end = 1.0
+    levels = (20, 40, 80)
+    level_name = "H/dx"
+    knobs = (("time.cfl", (0.4,)), ("sph.density_diffusion", ("fourtakas",)), ("sph.kernel", ("cubic_spline",)))
+    primary = ("err_pressure", "the wall pressure against ρ g d")
+    secondary = ("err_force", "the wall force against ρ g H²/2")
+    columns = (("err_pressure", "pressure vs ρgd (largest of 3)", True), ("err_force", "force vs ρgH²/2", True),
+               ("err_level", "level vs H", True))
+    ylabel = "relative error of the 0.5-1 s average"
+    reference_text = "hydrostatic pressure ρ g d at the three wall probes, the level H and the force ρ g H²/2"
+    H, rho, g = 0.2, 1000.0, 9.81
+
+    def resolution(self, n):
+        dx = self.H / n
+        margin = 0.01 + 4.0 * dx
+        return [f"sph.dx={dx!r}", f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{0.2 + margin!r}, 0.3]"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "probes.csv")) as fh:
+            rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+        t = np.array([float(r["time_s"]) for r in rows])
+        late = t >= 0.5
+
+        def mean(col):
+            return float(np.mean([float(r[col]) for r, ok in zip(rows, late) if ok]))
+        p_err = max(abs(mean(f"pressure_{name}_Pa") - self.rho * self.g * d) / (self.rho * self.g * d)
+                    for name, d in (("p_d050", 0.05), ("p_d100", 0.10), ("p_d150", 0.15)))
+        force = 0.5 * self.rho * self.g * self.H**2
+        return ({"err_pressure": p_err, "err_force": abs(mean("force_right_wall_x_N_per_m") - force) / force,
+                 "err_level": abs(mean("level_level_mid_m") - self.H) / self.H}, None)
+
+
+class Poiseuille(AnalyticSweep):
+    """poiseuille_2d: the body-force-driven periodic channel L = 1 mm wide, levels L/Δx (the
+    periodic length 12 Δx, walls 4 Δx thick at every level); the largest |u - u_exact| / u_max
+    over the fluid at t = 1 s (steady: the slowest mode has decayed by e^-π² ν t / L² = 5e-5)."""
+    name = "poiseuille_2d"
+    scene = os.path.join(ROOT, "cases", "poiseuille_2d.yaml")
+    end = 1.0
+    levels = (10, 20, 40)
+    level_name = "L/dx"
+    knobs = (("sph.kernel", ("wendland_c2",)), ("sph.h_over_dx", (1.6,)), ("time.viscous_factor", (0.25,)))
+    primary = ("err_velocity", "the steady velocity profile")
+    columns = (("err_velocity", "max |u - u_exact| / u_max", True),)
+    ylabel = "largest |u - u_exact| / u_max at t = 1 s"
+    reference_text = "u(y) = F y (L - y) / (2 ν) (Morris et al. 1997)"
+    L = 1.0e-3
+
+    def resolution(self, n):
+        dx = self.L / n
+        w, t = 12 * dx, 4 * dx
+        return [f"sph.dx={dx!r}", f"domain.min=[0.0, {-t!r}]", f"domain.max=[{w!r}, {self.L + t!r}]",
+                f"fluid_blocks[0].max=[{w!r}, {self.L!r}]", f"walls[0].min=[0.0, {-t!r}]", f"walls[0].max=[{w!r}, 0.0]",
+                f"walls[1].min=[0.0, {self.L!r}]", f"walls[1].max=[{w!r}, {self.L + t!r}]"]
+
+    def measure(self, run_dir):
+        from sph.output import read_frame
+        frames = sorted(os.listdir(os.path.join(run_dir, "frames")))
+        fr = read_frame(os.path.join(run_dir, "frames", frames[-1]))
+        with open(os.path.join(run_dir, "scene.resolved.yaml")) as fh:
+            import yaml
+            sc = yaml.safe_load(fh)
+        F, nu = sc["gravity"][0], sc["fluid"]["viscosity"] / sc["fluid"]["density"]
+        y, u = fr["fluid"]["x"][:, 1], fr["fluid"]["velocity"][:, 0]
+        exact = F * y * (self.L - y) / (2.0 * nu)
+        return {"err_velocity": float(np.abs(u - exact).max() / (F * self.L**2 / (8.0 * nu)))}, None
+
+
+CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille}
 
 
 def richardson(coarse, medium, fine):
@@ -127,8 +279,7 @@ def run_one(case, label, sets, out_dir, python=sys.executable):
 
 def sweep(name, out, levels=None, python=sys.executable, log=print):
     """Run the case's sweep into out/<name>/ and write <name>.csv, <name>.png and <name>.md there.
-    Returns (rows, the Pareto front's indices, the observed order, the converged front's largest
-    offset from the experiment)."""
+    Returns (rows, the Pareto front's indices, the observed order, converging)."""
     if name not in CASES:
         raise SceneError(f"bench accuracy: no sweep for case {name!r}; cases with one: {', '.join(CASES)} (the "
                          "others report their error at one resolution: docs/validation.md).")
@@ -139,7 +290,7 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
                          "three resolutions, each with half the spacing of the one before.")
     base = os.path.join(out, name)
     os.makedirs(base, exist_ok=True)
-    rows, fronts = [], []
+    rows, series = [], []
     # warm-up: a few steps of every run first, so that no timed run compiles (numba compiles
     # some drivers at their first call inside the loop, which would count as stepping)
     for label, sets, n in case.runs(levels) if WARM_UP_END else ():
@@ -147,66 +298,53 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
     for label, sets, n in case.runs(levels):
         run_dir = os.path.join(base, "runs", label.replace("/", "").replace(" ", "_").replace("=", "-"))
         sm = run_one(case, label, sets, run_dir, python)
-        row = {"run": label, "a_over_dx": n, "particles": sm["particles"]["fluid"] + sm["particles"]["boundary"],
+        row = {"run": label, "level": n, "particles": sm["particles"]["fluid"] + sm["particles"]["boundary"],
                "steps": sm["steps"], "wall_s": sm["wall_seconds"], "ns_per_particle_step": sm["ns_per_particle_step"]}
-        row.update(case.experiment_errors(run_dir))
+        errors, s = case.measure(run_dir)
+        row.update(errors)
         rows.append(row)
-        fronts.append(case.front(run_dir))
+        series.append(s)
         log(f"{label}: {row['particles']} particles, {row['steps']} steps, {row['wall_s']:.1f} s, "
-            f"{row['ns_per_particle_step']:.0f} ns/particle-step; front vs Martin & Moyce {100 * row['err_martin_moyce']:.1f}%")
-    level_fronts = fronts[:len(levels)][-3:]
-    order, reference, converging = richardson(*level_fronts)
-    for row, z in zip(rows, fronts):
-        row["err_converged"] = float(np.nanmax(np.abs(z - reference) / reference))
-    offset = case.reference_offset(reference)
-    front = pareto(rows)
-    write(base, name, rows, front, order, converging, reference, level_fronts, levels[-3:], offset)
-    log(f"observed order p = {order:.2f}; the converged front against Martin & Moyce: largest offset "
-        f"{100 * offset:.1f}%; Pareto front: {', '.join(rows[i]['run'] for i in front)}")
-    return rows, front, order, offset
+            f"{row['ns_per_particle_step']:.0f} ns/particle-step"
+            + "".join(f"; {head} {100 * row[k]:.2f}%" for k, head, _ in case.columns if k in row))
+    order, converging, lines = case.finish(rows, series, levels, base)
+    front = pareto(rows, error=case.primary[0])
+    write(base, case, rows, front, order, converging, lines)
+    log(" ".join(lines) + f" Pareto front ({case.primary[1]}): {', '.join(rows[i]['run'] for i in front)}")
+    return rows, front, order, converging
 
 
-def write(base, name, rows, front, order, converging, reference, level_fronts, levels, offset):
-    """The CSV (one row per run, `pareto` marks the front), the PNG and a markdown table."""
-    cols = ["run", "a_over_dx", "particles", "steps", "wall_s", "ns_per_particle_step", "err_martin_moyce",
-            "mean_err_martin_moyce", "err_koshizuka_oka", "err_converged", "pareto"]
+def write(base, case, rows, front, order, converging, lines):
+    """The CSV (one row per run, `pareto` marks the front of the primary error), the PNG and a
+    markdown table."""
+    name = case.name
+    errs = [k for k, _, _ in case.columns]
+    cols = ["run", case.level_name.replace("/", "_over_"), "particles", "steps", "wall_s", "ns_per_particle_step"] + errs + ["pareto"]
     with open(os.path.join(base, f"{name}.csv"), "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for i, r in enumerate(rows):
-            w.writerow([r["run"], r["a_over_dx"], r["particles"], r["steps"], f"{r['wall_s']:.4g}",
-                        f"{r['ns_per_particle_step']:.4g}", f"{r['err_martin_moyce']:.5g}",
-                        f"{r['mean_err_martin_moyce']:.5g}", f"{r['err_koshizuka_oka']:.5g}",
-                        f"{r['err_converged']:.5g}", int(i in front)])
-    with open(os.path.join(base, f"{name}_reference.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["T_star", "Z_star_converged"] + [f"Z_star_a_over_dx_{n}" for n in levels[:3]])
-        for k, t in enumerate(T_GRID):
-            w.writerow([f"{t:.3f}", f"{reference[k]:.6g}"] + [f"{z[k]:.6g}" for z in level_fronts])
-    _plot(base, name, rows, front, order, converging)
-    lines = [f"# {name}: run time against error", "",
-             f"Observed order of the front over a/dx = {', '.join(str(n) for n in levels[:3])}: "
-             + (f"p = {order:.2f}; converged reference = Richardson extrapolation." if converging else
-                f"p = {order:.2f} (not converging at these levels: the finest run is the reference)."),
-             f"The converged front against Martin & Moyce (n² = 2), 1 <= T* <= 3: largest offset {100 * offset:.1f}% "
-             "(the part of the experiment error no resolution removes).", "",
-             "| run | particles | steps | wall s | ns/p-step | vs Martin & Moyce | vs Koshizuka & Oka | vs converged | Pareto |",
-             "|---|---|---|---|---|---|---|---|---|"]
+            w.writerow([r["run"], r["level"], r["particles"], r["steps"], f"{r['wall_s']:.4g}",
+                        f"{r['ns_per_particle_step']:.4g}"] + [f"{r[k]:.5g}" for k in errs] + [int(i in front)])
+    _plot(base, case, rows, order, converging)
+    md = [f"# {name}: run time against error", ""] + lines + ["",
+          "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " | Pareto |",
+          "|---|---|---|---|---|" + "---|" * len(case.columns) + "---|"]
     for i, r in enumerate(rows):
-        lines.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | {r['ns_per_particle_step']:.0f} "
-                     f"| {100 * r['err_martin_moyce']:.1f}% | {100 * r['err_koshizuka_oka']:.1f}% "
-                     f"| {100 * r['err_converged']:.2f}% | {'yes' if i in front else ''} |")
+        md.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | {r['ns_per_particle_step']:.0f} | "
+                  + " | ".join(f"{100 * r[k]:.2f}%" if pct else f"{r[k]:.4g}" for k, _, pct in case.columns)
+                  + f" | {'yes' if i in front else ''} |")
     with open(os.path.join(base, f"{name}.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write("\n".join(md) + "\n")
 
 
-def _plot(base, name, rows, front, order, converging):
+def _plot(base, case, rows, order, converging):
     from coupler.reports.dem import _plt
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    panels = [case.primary] + ([case.secondary] if case.secondary else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.5), squeeze=False)
     wall = np.array([r["wall_s"] for r in rows])
-    for ax, key, title in ((axes[0], "err_converged", "against the converged SPH front (method error)"),
-                           (axes[1], "err_martin_moyce", "against Martin & Moyce 1952 (experiment)")):
+    for ax, (key, title) in zip(axes[0], panels):
         err = np.array([r[key] for r in rows])
         levels = [i for i, r in enumerate(rows) if " " not in r["run"]]
         ax.loglog(wall, err, "o", mfc="none", color="0.4", label="runs")
@@ -217,10 +355,10 @@ def _plot(base, name, rows, front, order, converging):
             ax.annotate(r["run"].split(" ", 1)[-1], (wall[i], err[i]), fontsize=6, xytext=(3, 3),
                         textcoords="offset points")
         ax.set_xlabel("wall time [s] (1 thread)")
-        ax.set_ylabel("largest relative front error, 1 <= T* <= 3")
+        ax.set_ylabel(case.ylabel)
         ax.set_title(title, fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle(f"{name}: observed order p = {order:.2f}" + ("" if converging else " (not converging)"))
+    fig.suptitle(f"{case.name}: observed order p = {order:.2f}" + ("" if converging else " (not converging)"))
     fig.tight_layout()
-    fig.savefig(os.path.join(base, f"{name}.png"), dpi=120)
+    fig.savefig(os.path.join(base, f"{case.name}.png"), dpi=120)
     plt.close(fig)

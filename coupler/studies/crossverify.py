@@ -412,9 +412,8 @@ def _value(row, engine):
 
 def plot(histories, out):
     """One PNG per scene: its history on every engine, overlaid."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from coupler.reports.dem import _plt
+    plt = _plt()
     paths = []
     for scene, by_engine in histories.items():
         if not by_engine:

@@ -1,0 +1,143 @@
+"""The run-time estimate (coupler/scene/run_cost.py, `sphdem check`): the neighbour count it
+scales with, the work each part states, the steps it expects against a real run, the fit of the
+stage costs (coupler/studies/stage_costs.py) on data with a known answer, and which table it uses."""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from conftest import case, run_scene
+from coupler.run import make_run
+from coupler.run.fluid_part import expected_dt
+from coupler.scene import run_cost
+from coupler.scene.load import load_scene
+from coupler.studies import stage_costs
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("h_over_dx", [1.3, 1.6, 2.0])
+def test_expected_neighbours_count_the_lattice_inside_the_support(dim, h_over_dx):
+    """The row-by-row count against a brute-force count of the square (cubic) lattice's points
+    strictly inside the support radius 2h, the particle itself included, and within the
+    geometric bounds of a lattice count in a ball."""
+    r = 2.0 * h_over_dx
+    k = np.arange(-int(r) - 1, int(r) + 2)
+    grid = np.stack(np.meshgrid(*([k] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
+    inside = int(((grid**2).sum(axis=1) < r * r - 1e-9).sum())
+    assert run_cost.expected_neighbours(dim, h_over_dx) == inside
+    # each point's unit cell lies within half a cell diagonal of the point: the cells of the
+    # points inside r cover the ball of radius r - d/2 and lie within the ball of radius r + d/2
+    half_diag = math.sqrt(dim) / 2.0
+    ball = (lambda q: math.pi * q * q) if dim == 2 else (lambda q: 4.0 / 3.0 * math.pi * q**3)
+    assert ball(r - half_diag) <= inside <= ball(r + half_diag)
+
+
+def _inputs(scene_file, sets=()):
+    scene = load_scene(case(scene_file), list(sets))
+    run = make_run(scene, os.devnull, quiet=True)
+    try:
+        return scene, run, run.cost_estimate_inputs()
+    finally:
+        for p in run.parts:
+            p.close()
+
+
+def test_a_coupled_run_states_the_work_of_each_part():
+    """gate_failure_2d: fluid x neighbours, the boundary, every DEM particle coupled, the DEM
+    sub-steps of the step the run starts with; the steps are time.end over that step."""
+    scene, run, (units, steps, threads) = _inputs("gate_failure_2d.yaml")
+    s = run.solver
+    cpl = run.part("coupling").step_
+    dt = expected_dt(scene, s.cfg)
+    n_sub = cpl.n_substeps(dt)
+    k = run_cost.expected_neighbours(2, s.cfg.h / s.cfg.dx)
+    assert k == 21
+    assert units["sph_fluid_neighbour_2d"] == pytest.approx(s.fluid.n * k, rel=1e-12)
+    assert units["sph_boundary_2d"] == s.walls.n and units["sph_step"] == 1
+    assert units["coupling_structure_solid"] == run.part("dem").n == 161 and units["coupling_free_solid"] == 0
+    assert units["dem_particle_substep"] == 161 * n_sub and units["dem_substep"] == n_sub > 1
+    assert steps == math.ceil(scene["time"]["end"] / dt - 1e-9)
+
+
+def test_a_dem_only_run_states_its_steps_and_steps_on_one_thread():
+    """cantilever_2d: particles x steps of the fixed DEM step; fewer than 4000 particles step on
+    one thread whatever the run has (coupler/run/steppers.py), and the estimate uses that."""
+    scene, run, (units, steps, threads) = _inputs("cantilever_2d.yaml")
+    dem = run.part("dem")
+    assert units == {"dem_only_particle_step": dem.n, "dem_only_step": 1}
+    assert steps == round(scene["time"]["end"] / dem.dt)
+    assert run.stepper.threads_for(2) == 1 and run.stepper.threads_for(64) == 1
+
+
+def test_the_expected_steps_are_those_of_a_real_run(tmp_path):
+    """The whole dam break at a/dx = 20 (0.175 s): the estimate's step count, time.end over the
+    CFL step at the expected speed, against the steps the adaptive run takes (within 10%: the
+    front is slower than 2 sqrt(g H) at first, so the run takes fewer)."""
+    from coupler.studies.accuracy import DamBreak
+    sets = DamBreak().resolution(20) + ["time.end=0.175", "output.snapshots=[]", "output.every=0.175",
+                                        "output.checkpoint_every=0.175"]
+    _, _, (_, expected, _) = _inputs("dam_break_2d.yaml", sets)
+    run = run_scene(case("dam_break_2d.yaml"), tmp_path, sets)
+    actual = run.solver.step_count
+    assert 0.9 * expected <= actual <= 1.02 * expected, (actual, expected)
+
+
+def test_the_fit_recovers_known_stage_costs():
+    """Rows made from y = 30 ns x N k + 250 us (relative noise 0 and 1%): the non-negative
+    relative least squares returns both coefficients (exactly, then to 2%)."""
+    rng = np.random.default_rng(3)
+    x = [1e4, 3e4, 1e5, 4e5, 1.5e6]
+    for noise, tol in ((0.0, 1e-9), (0.01, 0.02)):
+        rows = [(3e-8 * n + 2.5e-4 * (1.0 + noise * rng.standard_normal()), {"sph_fluid_neighbour_2d": n, "sph_step": 1})
+                for n in x]
+        c = stage_costs.fit(rows)
+        assert c["sph_fluid_neighbour_2d"] == pytest.approx(3e-8, rel=tol)
+        assert c["sph_step"] == pytest.approx(2.5e-4, rel=max(tol, 10 * noise))
+
+
+def test_the_differenced_run_removes_the_start():
+    """Two runs of N and 2N steps with the same one-off start: their difference is N steps at the
+    steady rate, and the start is the short run's excess."""
+    short = {"steps": 100, "wall_seconds": 0.6 + 100 * 0.01, "dem_sub_steps": 500,
+             "stage_seconds": {"coupling:dem": 0.1 + 100 * 0.002, "sph:momentum": 0.5 + 100 * 0.008}}
+    long = {"steps": 200, "wall_seconds": 0.6 + 200 * 0.01, "dem_sub_steps": 1000,
+            "stage_seconds": {"coupling:dem": 0.1 + 200 * 0.002, "sph:momentum": 0.5 + 200 * 0.008}}
+    d = stage_costs.difference(long, short)
+    assert d["steps"] == 100 and d["dem_sub_steps"] == 500
+    assert d["wall_seconds"] == pytest.approx(1.0) and d["stage_seconds"]["coupling:dem"] == pytest.approx(0.2)
+
+
+def test_this_machines_table_wins_and_a_bad_one_is_ignored(tmp_path, monkeypatch):
+    """$XDG_CACHE_HOME/sphdem/stage_costs.json, when it is a table, is used and named; a file that
+    is not a table falls back to the shipped table, which names its machine."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    path = run_cost.machine_file()
+    os.makedirs(os.path.dirname(path))
+    own = {"machine": "here", "measured": "2026-12-21", "start_seconds": {"1": 0.5},
+           "seconds_per_unit": {"1": {u: 1e-9 for u in run_cost.UNITS}}}
+    with open(path, "w") as fh:
+        json.dump(own, fh)
+    table, source = run_cost.load_table()
+    assert "this machine" in source and table["seconds_per_unit"][1]["sph_step"] == 1e-9
+    assert run_cost.estimate({"sph_step": 1, "dem_substep": 4}, 1000, 8, table) == \
+        pytest.approx({"SPH": 1e-6, "DEM": 4e-6, "start": 0.5})
+    with open(path, "w") as fh:
+        fh.write("{not json")
+    table, source = run_cost.load_table()
+    shipped = run_cost.read_table(run_cost.SHIPPED)
+    assert table == shipped and shipped["machine"] in source and "bench costs" in source
+
+
+def test_the_shipped_table_estimates_every_case():
+    """Every unit has a cost at 1 and 2 threads, and every case of cases/ gets a finite positive
+    estimate from the shipped table."""
+    table = run_cost.read_table(run_cost.SHIPPED)
+    assert sorted(table["seconds_per_unit"]) == [1, 2]
+    for name in sorted(os.listdir(os.path.dirname(case("x")))):
+        if not name.endswith(".yaml"):
+            continue
+        _, _, (units, steps, threads) = _inputs(name)
+        total = sum(run_cost.estimate(units, steps, threads, table).values())
+        assert math.isfinite(total) and total > 0.0, name
