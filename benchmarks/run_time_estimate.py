@@ -54,15 +54,8 @@ def estimate(case, sets, threads):
 
 
 def run(case, sets, threads, out):
-    cmd = [sys.executable, "-m", "coupler.cli", "--threads", str(threads), "run", os.path.join(ROOT, "cases", f"{case}.yaml"),
-           "--quiet", "--overwrite", "--out", out, "--set", "output.snapshots=[]", "--set", "output.progress=false"]
-    for s in sets:
-        cmd += ["--set", s]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise SystemExit(f"{case}: exit {done.returncode}\n{done.stderr[-2000:]}")
-    with open(os.path.join(out, "summary.json")) as fh:
-        return json.load(fh)
+    from coupler.studies.runs import sphdem_run
+    return sphdem_run(os.path.join(ROOT, "cases", f"{case}.yaml"), out, sets, threads)
 
 
 def converged_front():

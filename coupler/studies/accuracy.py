@@ -19,12 +19,12 @@ import csv
 import json
 import math
 import os
-import subprocess
 import sys
 
 import numpy as np
 
 from coupler.scene.schema import SceneError
+from coupler.studies.runs import sphdem_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 T_GRID = np.round(np.arange(1.0, 3.0 + 1e-9, 0.05), 10)
@@ -266,15 +266,7 @@ def pareto(rows, cost="wall_s", error="err_converged"):
 
 def run_one(case, label, sets, out_dir, python=sys.executable):
     """One `sphdem run` of the case on one thread; returns its summary.json."""
-    cmd = [python, "-m", "coupler.cli", "--threads", "1", "run", case.scene, "--quiet", "--overwrite", "--out", out_dir,
-           "--set", f"time.end={case.end}", "--set", "output.snapshots=[]", "--set", "output.progress=false"]
-    for s in sets:
-        cmd += ["--set", s]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{label}: sphdem run exited {done.returncode}:\n{done.stderr[-2000:]}")
-    with open(os.path.join(out_dir, "summary.json")) as fh:
-        return json.load(fh)
+    return sphdem_run(case.scene, out_dir, [f"time.end={case.end}"] + list(sets), 1, label, python)
 
 
 def sweep(name, out, levels=None, python=sys.executable, log=print):

@@ -31,12 +31,12 @@ import datetime
 import json
 import os
 import platform
-import subprocess
 import sys
 
 import numpy as np
 
 from coupler.scene import run_cost
+from coupler.studies.runs import sphdem_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 THREADS = (1, 2)
@@ -111,20 +111,6 @@ def run_case(case, sets, end, threads, out_dir):
         numba.set_num_threads(before)
 
 
-def run_subprocess(case, sets, end, threads, out_dir, python=sys.executable):
-    """One `sphdem run` process (as a user starts one); its summary."""
-    cmd = [python, "-m", "coupler.cli", "--threads", str(threads), "run", os.path.join(ROOT, "cases", f"{case}.yaml"),
-           "--quiet", "--overwrite", "--out", out_dir, "--set", f"time.end={end!r}", "--set", "output.snapshots=[]",
-           "--set", "output.progress=false", "--set", "report.type=none"]
-    for s in sets:
-        cmd += ["--set", s]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{case}: sphdem run exited {done.returncode}:\n{done.stderr[-2000:]}")
-    with open(os.path.join(out_dir, "summary.json")) as fh:
-        return json.load(fh)
-
-
 def difference(long, short):
     """The figures of the steps the long run made beyond the short one (module docstring)."""
     out = {"steps": long["steps"] - short["steps"], "wall_seconds": long["wall_seconds"] - short["wall_seconds"],
@@ -193,7 +179,8 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
                 raise RuntimeError(f"{label}: the long run made no steps or took no time beyond the short one "
                                    f"({sm['steps']} steps, {sm['wall_seconds']:.3g} s)")
             if case in START_CASES:            # a new process's start, against this steady rate
-                fresh = run_subprocess(case, sets, end, t, os.path.join(out, "start"), python)
+                fresh = sphdem_run(os.path.join(ROOT, "cases", f"{case}.yaml"), os.path.join(out, "start"),
+                                   list(sets) + [f"time.end={end!r}", "report.type=none"], t, label, python)
                 starts[t].append(fresh["wall_seconds"] - fresh["steps"] * sm["wall_seconds"] / sm["steps"])
             groups = measured_groups(sm, units)
             for g, (y, x) in groups.items():
