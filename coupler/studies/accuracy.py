@@ -3,7 +3,9 @@ knobs, every run's wall time and error in a stated norm, the Pareto front, the o
 convergence order and a converged reference by Richardson extrapolation.
 
 Cases wired so far: dam_break_2d (the surge front against Martin & Moyce 1952 n² = 2, Koshizuka
-& Oka 1996 and the converged SPH front).  Each run is a `sphdem run` subprocess on one thread, one
+& Oka 1996 and the converged SPH front), static_tank_2d (its probes against hydrostatics),
+poiseuille_2d (the exact profile), sedimentation_2d (the settling disc's slip against the drag
+law).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
 
@@ -234,7 +236,43 @@ class Poiseuille(AnalyticSweep):
         return {"err_velocity": float(np.abs(u - exact).max() / (F * self.L**2 / (8.0 * nu)))}, None
 
 
-CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille}
+class Sedimentation(AnalyticSweep):
+    """sedimentation_2d: a disc (d = 2.5 mm) settling through a box W = 19.5 mm wide, levels W/Δx
+    (the case is 13; the coupling's h_c = 5 mm stays fixed, so the coupling is unresolved at every
+    level).  The error is the drag law's own statement: the disc's mean slip |ū_f - v_p| over the
+    report's plateau against the law's terminal velocity at the voidage the run measured.  The
+    disc's velocity also carries the fluid's return flow around it, so it is given beside, with
+    the single-particle value at ε = 1."""
+    name = "sedimentation_2d"
+    scene = os.path.join(ROOT, "cases", "sedimentation_2d.yaml")
+    end = 1.0
+    levels = (6, 12, 24)
+    level_name = "W/dx"
+    knobs = (("dem.dt_factor", (0.25,)), ("coupling.smoothing_length", (0.0075,)))
+    primary = ("err_slip", "the slip against the drag law at the run's voidage")
+    secondary = ("err_velocity", "the disc's velocity against the same")
+    columns = (("err_slip", "slip vs drag law", True), ("err_velocity", "velocity vs drag law", True),
+               ("err_eps1", "velocity vs ε = 1 value", True), ("terminal_velocity", "terminal velocity m/s", False))
+    ylabel = "relative error against the drag law's terminal velocity"
+    reference_text = ("the drag law's terminal velocity (ergun_wen_yu, archimedes buoyancy) at the voidage the run "
+                      "measured")
+    W = 0.0195
+
+    def resolution(self, n):
+        dx = self.W / n
+        margin = 0.006 + 4.0 * dx
+        return [f"sph.dx={dx!r}", f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{self.W + margin!r}, 0.07]"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "sedimentation.json")) as fh:
+            rep = json.load(fh)
+        return ({"err_slip": abs(rep["slip_ratio"] - 1.0), "err_velocity": abs(rep["velocity_ratio"] - 1.0),
+                 "err_eps1": abs(rep["velocity_ratio_eps1"] - 1.0), "terminal_velocity": rep["terminal_velocity_m_s"]},
+                None)
+
+
+CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
+         "sedimentation_2d": Sedimentation}
 
 
 def richardson(coarse, medium, fine):
@@ -298,7 +336,8 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
         series.append(s)
         log(f"{label}: {row['particles']} particles, {row['steps']} steps, {row['wall_s']:.1f} s, "
             f"{row['ns_per_particle_step']:.0f} ns/particle-step"
-            + "".join(f"; {head} {100 * row[k]:.2f}%" for k, head, _ in case.columns if k in row))
+            + "".join(f"; {head} {100 * row[k]:.2f}%" if pct else f"; {head} {row[k]:.4g}"
+                      for k, head, pct in case.columns if k in row))
     order, converging, lines = case.finish(rows, series, levels, base)
     front = pareto(rows, error=case.primary[0])
     write(base, case, rows, front, order, converging, lines)
