@@ -52,13 +52,39 @@ def test_a_coupled_run_states_the_work_of_each_part():
     cpl = run.part("coupling").step_
     dt = expected_dt(scene, s.cfg)
     n_sub = cpl.n_substeps(dt)
-    k = run_cost.expected_neighbours(2, s.cfg.h / s.cfg.dx)
-    assert k == 21
-    assert units["sph_fluid_neighbour_2d"] == pytest.approx(s.fluid.n * k, rel=1e-12)
+    pairs = run_cost.initial_neighbours(s.fluid.x, s.walls.x, 2.0 * s.cfg.h, s.grid.period)
+    assert units["sph_fluid_neighbour_2d"] == pairs
+    # a lattice particle inside the water has 20 neighbours (expected_neighbours less itself); the
+    # free surface has fewer, the walls add theirs
+    assert 0.7 * 20 * s.fluid.n < pairs < 1.2 * 20 * s.fluid.n
     assert units["sph_boundary_2d"] == s.walls.n and units["sph_step"] == 1
     assert units["coupling_structure_solid"] == run.part("dem").n == 161 and units["coupling_free_solid"] == 0
     assert units["dem_particle_substep"] == 161 * n_sub and units["dem_substep"] == n_sub > 1
     assert steps == math.ceil(scene["time"]["end"] / dt - 1e-9)
+
+
+@pytest.mark.parametrize("scene_file, sets", [
+    ("dam_break_2d.yaml", ["sph.dx=0.005715", "domain.min=[-0.04, -0.04]", "domain.max=[0.4972, 0.2]"]),
+    ("poiseuille_2d.yaml", []),                # periodic along x
+    ("static_tank_2d.yaml", ["probes=[]"])])
+def test_the_initial_neighbours_are_the_pairs_the_solver_counts(scene_file, sets):
+    """initial_neighbours (a k-d tree over the initial particles) against the solver's own count
+    of the same state (momentum_rate's n_pairs, summed into its pair count each step): equal."""
+    scene = load_scene(case(scene_file), list(sets) + ["output.progress=false"])
+    run = make_run(scene, os.devnull, quiet=True)
+    try:
+        s = run.solver
+        s.evaluate()
+        assert run_cost.initial_neighbours(s.fluid.x, s.walls.x, 2.0 * s.cfg.h, s.grid.period) == \
+            float(s.fluid.n_pairs.sum())
+        # the sampled count (a large scene): half the particles give the whole count within 3%
+        whole = run_cost.initial_neighbours(s.fluid.x, s.walls.x, 2.0 * s.cfg.h, s.grid.period)
+        part = run_cost.initial_neighbours(s.fluid.x, s.walls.x, 2.0 * s.cfg.h, s.grid.period,
+                                           sample=s.fluid.n // 2)
+        assert part == pytest.approx(whole, rel=0.03)
+    finally:
+        for p in run.parts:
+            p.close()
 
 
 def test_a_dem_only_run_states_its_steps_and_steps_on_one_thread():

@@ -13,7 +13,7 @@ from coupler.run.records import excluded_line, mach_line, write_exclusions
 from coupler.run.part import Part
 from coupler.scene import quality
 from coupler.scene.derived import expected_velocity, initial_dt_limits
-from coupler.scene.run_cost import expected_neighbours
+from coupler.scene.run_cost import initial_neighbours
 from coupler.scene.schema import SceneError
 from sph.solver import FluidSolver
 
@@ -142,15 +142,17 @@ class FluidPart(Part):
         return {"fluid": self.solver.fluid.n, "boundary": self.solver.walls.n}
 
     def cost_units(self):
-        cfg = self.solver.cfg
-        return {f"sph_fluid_neighbour_{cfg.dim}d": self.solver.fluid.n * expected_neighbours(cfg.dim, cfg.h / cfg.dx),
-                f"sph_boundary_{cfg.dim}d": self.solver.walls.n, "sph_step": 1}
+        s = self.solver
+        cfg = s.cfg
+        pairs = initial_neighbours(s.fluid.x, s.walls.x, 2.0 * cfg.h, s.grid.period)
+        return {f"sph_fluid_neighbour_{cfg.dim}d": pairs, f"sph_boundary_{cfg.dim}d": s.walls.n, "sph_step": 1}
 
     def expected_steps(self):
         return math.ceil(self.scene["time"]["end"] / expected_dt(self.scene, self.solver.cfg) - 1e-9)
 
     def summary(self):
-        return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded}
+        return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded,
+                "fluid_pairs": self.solver.pair_count}
 
     def summary_lines(self, sm):
         lines = [excluded_line(sm["excluded"]), mach_line(sm["fluid_extremes"], self.solver.cfg.sound_speed)]

@@ -3,8 +3,9 @@ measured cost of each stage of the parts the scene runs.
 
 Every part of a run states its work per loop step in cost units (Part.cost_units):
 
-  sph_fluid_neighbour_2d fluid particles x expected neighbours in the kernel support
-  sph_fluid_neighbour_3d (the initial lattice's points inside 2h): neighbour search,
+  sph_fluid_neighbour_2d the fluid particles' neighbours inside the kernel support 2h, fluid and
+  sph_fluid_neighbour_3d wall, counted on the initial particles (initial_neighbours; what the
+                         solver's pair count counts each step): neighbour search,
                          continuity, momentum, EOS, integration and the loop's own work per step
                          (checks, series rows); apart for 2D and 3D (the cell stencil differs)
   sph_boundary_2d        boundary particles (their pressure and velocity, sph:boundary)
@@ -30,7 +31,9 @@ nearest one below it (the estimate is then an upper bound).
 
 What the estimate leaves out: output (frames, checkpoints, series rows; a few percent at the
 cases' rates), probes, the compile on a cold cache (`setup_seconds` in summary.json), and any
-change of the time step or of the neighbour count as the flow develops.
+change of the time step or of the neighbour count as the flow develops (a collapsing column
+that spreads into a thin layer: the dam break at a/dx = 20 averages 0.9 of its initial pairs
+over 0.175 s; summary.json's `fluid_pairs` is what a run counted).
 """
 import json
 import math
@@ -56,6 +59,44 @@ def expected_neighbours(dim, h_over_dx):
     if dim == 2:
         return sum(row(r2 - i * i) for i in range(-m, m + 1))
     return sum(row(r2 - i * i - j * j) for i in range(-m, m + 1) for j in range(-m, m + 1))
+
+
+def initial_neighbours(xf, xw, radius, period, sample=50_000, seed=0):
+    """Sum over the fluid particles xf [m] of their neighbours closer than `radius` [m] (the kernel
+    support 2h), among the other fluid particles and the wall particles xw: the count the solver
+    adds to its pair count each step (sph/solver.py, momentum_rate's n_pairs), here on the given
+    positions.  period[d] > 0 [m] makes axis d periodic.  Above `sample` fluid particles the
+    count is taken over a fixed random sample of them and scaled (a tree over all of them is
+    still built).  A surface, a thin layer or a corner has fewer neighbours than the lattice
+    inside (expected_neighbours); a wall adds its own."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+    xf = np.asarray(xf, dtype=float)
+    xw = np.asarray(xw, dtype=float).reshape(-1, xf.shape[1])
+    if xf.shape[0] == 0:
+        return 0.0
+    dim = xf.shape[1]
+    both = np.vstack([xf, xw])
+    lo = both.min(axis=0)
+    box = np.empty(dim)
+    for d in range(dim):
+        p = float(period[d]) if d < len(period) else 0.0
+        # a periodic axis wraps at its period; any other gets a box wider than the points plus
+        # the radius, so that no pair forms across its wrap
+        box[d] = p if p > 0.0 else float(both[:, d].max() - lo[d]) + 3.0 * radius + 1.0
+    wrap = lambda x: np.mod(x - lo, box)  # noqa: E731
+    r = radius * (1.0 - 1e-12)            # the solver's test is r < 2h
+    queries = wrap(xf)
+    scale = 1.0
+    if xf.shape[0] > sample:
+        pick = np.random.default_rng(seed).choice(xf.shape[0], sample, replace=False)
+        scale = xf.shape[0] / sample
+        queries = queries[pick]
+    fluid = cKDTree(wrap(xf), boxsize=box).query_ball_point(queries, r, return_length=True)
+    count = float(np.sum(fluid) - queries.shape[0])          # each particle finds itself
+    if xw.shape[0]:
+        count += float(np.sum(cKDTree(wrap(xw), boxsize=box).query_ball_point(queries, r, return_length=True)))
+    return count * scale
 
 
 def machine_file():

@@ -15,10 +15,11 @@ step of the difference:
                                                    = c_f x N_free + c_t x N_structure + c_s
   SPH             sph:boundary                     = c_b x N_boundary (each run's ratio, median;
                                                      2D and 3D apart)
-                  the rest of the wall time        = c_2 x N_fluid x k (2D) + c_3 x N_fluid x k (3D) + c_s
+                  the rest of the wall time        = c_2 x P (2D) + c_3 x P (3D) + c_s
   DEM-only        wall time                        = c_p x N_dem + c_s
 
-(k: expected neighbours; n_sub: the runs' mean sub-steps per step).  This host's speed
+(P: the fluid particles' neighbours per step, the pairs the segment's steps counted
+(summary.json `fluid_pairs`), where an estimate counts them on the initial particles; n_sub: the runs' mean sub-steps per step).  This host's speed
 drifts by tens of percent over minutes (docs/validation.md, "Run-time estimate"); a short
 probe run beside each sample was tried and dropped: its own noise (a spread of 4x over 27
 probes) was larger than the drift it was to remove.  The fits minimise the
@@ -64,6 +65,7 @@ RUNS = (("dam break 2D a/dx=10", "dam_break_2d", _dam(10)),
         ("cantilever 2D", "cantilever_2d", []),
         ("tension block 2D", "tension_block_2d", []),
         ("dry collapse 2D", "dry_collapse_2d", []))
+RETRIES = 2                  # a pair of runs measured again when the host stalled in it
 SEGMENT_SECONDS = 1.5        # the short run's length on one thread (prior), and the difference's
 START_CASES = ("dam_break_2d", "fpsi_failure_2d")   # a fluid and a coupled run: a new process's start
 
@@ -114,7 +116,8 @@ def run_case(case, sets, end, threads, out_dir):
 def difference(long, short):
     """The figures of the steps the long run made beyond the short one (module docstring)."""
     out = {"steps": long["steps"] - short["steps"], "wall_seconds": long["wall_seconds"] - short["wall_seconds"],
-           "dem_sub_steps": long.get("dem_sub_steps", 0) - short.get("dem_sub_steps", 0)}
+           "dem_sub_steps": long.get("dem_sub_steps", 0) - short.get("dem_sub_steps", 0),
+           "fluid_pairs": long.get("fluid_pairs", 0) - short.get("fluid_pairs", 0)}
     st_l, st_s = long.get("stage_seconds", {}), short.get("stage_seconds", {})
     out["stage_seconds"] = {k: st_l[k] - st_s.get(k, 0.0) for k in st_l}
     return out
@@ -133,9 +136,11 @@ def measured_groups(sm, units):
     cpl = sum(v for k, v in st.items() if k.startswith("coupling:") and k != "coupling:dem") + st.get("sph:structure_forces", 0.0)
     bnd = st.get("sph:boundary", 0.0)
     b_unit = next(u for u in units if u.startswith("sph_boundary"))
+    # the pairs the segment's steps counted, not the initial state's (the flow has moved on)
+    pairs = {u: (sm["fluid_pairs"] / steps if sm.get("fluid_pairs") else units[u])
+             for u in units if u.startswith("sph_fluid_neighbour")}
     out = {b_unit: (bnd / steps, {b_unit: units[b_unit]}),
-           "sph": ((sm["wall_seconds"] - dem - cpl - bnd) / steps,
-                   {u: units[u] for u in units if u.startswith("sph_fluid_neighbour")} | {"sph_step": 1})}
+           "sph": ((sm["wall_seconds"] - dem - cpl - bnd) / steps, pairs | {"sph_step": 1})}
     if coupled:
         n_sub = sm["dem_sub_steps"] / steps
         n_dem = units["dem_particle_substep"] / units["dem_substep"]
@@ -172,12 +177,18 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
             if "dem_only_step" in units and t > 1:
                 continue                      # steps on one thread below 4000 particles (module docstring)
             run_dir = os.path.join(out, "runs", f"{case}_{len(table_rows)}")
-            short = run_case(case, sets, end, t, run_dir)
-            long = run_case(case, sets, 2.0 * end, t, run_dir)
-            sm = difference(long, short)
-            if sm["steps"] <= 0 or sm["wall_seconds"] <= 0.0:
+            for attempt in range(RETRIES + 1):
+                short = run_case(case, sets, end, t, run_dir)
+                long = run_case(case, sets, 2.0 * end, t, run_dir)
+                sm = difference(long, short)
+                if sm["steps"] > 0 and sm["wall_seconds"] > 0.0:
+                    break
+                # a stall of the host during the short run (seen once: 9 s) leaves no difference
+                log(f"{label}, {t} thread(s): the long run took {sm['wall_seconds']:.3g} s and {sm['steps']} steps "
+                    f"beyond the short one ({short['wall_seconds']:.3g} s); measuring the pair again")
+            else:
                 raise RuntimeError(f"{label}: the long run made no steps or took no time beyond the short one "
-                                   f"({sm['steps']} steps, {sm['wall_seconds']:.3g} s)")
+                                   f"({sm['steps']} steps, {sm['wall_seconds']:.3g} s) in {RETRIES + 1} tries")
             if case in START_CASES:            # a new process's start, against this steady rate
                 fresh = sphdem_run(os.path.join(ROOT, "cases", f"{case}.yaml"), os.path.join(out, "start"),
                                    list(sets) + [f"time.end={end!r}", "report.type=none"], t, label, python)
@@ -185,8 +196,10 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
             groups = measured_groups(sm, units)
             for g, (y, x) in groups.items():
                 samples[t].setdefault(g, []).append((y, x))
+            counted = {u: (sm["fluid_pairs"] / sm["steps"] if u.startswith("sph_fluid_neighbour") and
+                           sm.get("fluid_pairs") else n) for u, n in units.items()}
             table_rows.append({"run": label, "threads": t, "steps": sm["steps"], "wall_s": sm["wall_seconds"],
-                               "units": units})
+                               "units": counted, "units_initial": units})
             log(f"{label}, {t} thread(s): {sm['steps']} steps, {sm['wall_seconds']:.2f} s beyond the first "
                 f"{short['steps']} ({short['wall_seconds']:.2f} s)")
     costs = {}
@@ -206,10 +219,14 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
     for r in table_rows:
         per_unit = costs[r["threads"]]
         r["estimated_s"] = r["steps"] * sum(n * per_unit[u] for u, n in r["units"].items())
+        nb = [u for u in r["units"] if u.startswith("sph_fluid_neighbour")]
+        r["pairs_over_initial"] = (r["units"][nb[0]] / r["units_initial"][nb[0]]
+                                   if nb and r["units_initial"][nb[0]] > 0 else None)
     table = {"machine": machine_name(), "measured": datetime.date.today().isoformat(),
              "seconds_per_unit": {str(t): v for t, v in costs.items()},
              "start_seconds": {str(t): float(max(0.0, np.median(v))) for t, v in starts.items() if v},
-             "runs": [{k: r[k] for k in ("run", "threads", "steps", "wall_s", "estimated_s")} for r in table_rows]}
+             "runs": [{k: r[k] for k in ("run", "threads", "steps", "wall_s", "estimated_s", "pairs_over_initial")}
+                      for r in table_rows]}
     write(out, table)
     path = run_cost.machine_file()
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -239,10 +256,13 @@ def write(out, table):
         lines.append(f"| {u} | " + " | ".join(f"{1e9 * v[u]:.4g} ns" for v in table["seconds_per_unit"].values()) + " |")
     lines.append("| start (one-off, per run) | " + " | ".join(f"{v:.3g} s" for v in table["start_seconds"].values()) + " |")
     lines += ["", "The calibration runs: the steps of the long run beyond the short one, their wall time and the "
-              "model's.", "",
-              "| calibration run | threads | steps | wall s | model s | model / wall |", "|---|---|---|---|---|---|"]
+              "model's (from the pairs those steps counted), and those pairs against the initial particles' "
+              "(the count an estimate uses).", "",
+              "| calibration run | threads | steps | wall s | model s | model / wall | pairs / initial pairs |",
+              "|---|---|---|---|---|---|---|"]
     for r in table["runs"]:
+        ratio = r.get("pairs_over_initial")
         lines.append(f"| {r['run']} | {r['threads']} | {r['steps']} | {r['wall_s']:.3f} | {r['estimated_s']:.3f} "
-                     f"| {r['estimated_s'] / r['wall_s']:.2f} |")
+                     f"| {r['estimated_s'] / r['wall_s']:.2f} | {'' if ratio is None else f'{ratio:.3f}'} |")
     with open(os.path.join(out, "stage_costs.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
