@@ -1,6 +1,7 @@
 """Run time against error (`make bench`): `sphdem bench accuracy dam_break_2d static_tank_2d
-poiseuille_2d sedimentation_2d` with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG with the Pareto
-front, markdown; coupler/studies/accuracy.py says what is swept and which norms).  About 22 min on
+poiseuille_2d sedimentation_2d cantilever_2d` with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG
+with the Pareto front, markdown; coupler/studies/accuracy.py says what is swept and which norms).  The dam
+break's plot has PySPH's runs on it when its venv is here (run_all.py installs it first).  About 35 min on
 one thread.
 
     python benchmarks/dam_break_accuracy.py [--levels 20 40 80]   (--levels: the dam break only)
@@ -24,7 +25,7 @@ def main():
     code = subprocess.run(cmd, cwd=ROOT).returncode
     if code == 0:
         code = subprocess.run([sys.executable, "-m", "coupler.cli", "bench", "accuracy", "static_tank_2d",
-                               "poiseuille_2d", "sedimentation_2d", "--out", out], cwd=ROOT).returncode
+                               "poiseuille_2d", "sedimentation_2d", "cantilever_2d", "--out", out], cwd=ROOT).returncode
     sys.exit(code)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from coupler.cli import main
-from coupler.studies import accuracy
+from coupler.studies import accuracy, peer_pysph
 
 
 def test_richardson_recovers_the_order_and_the_limit_of_a_power_law():
@@ -55,7 +55,7 @@ def test_the_pareto_front_keeps_the_runs_no_other_run_beats_on_both():
     assert accuracy.pareto(rows) == [3, 0, 1, 4, 5]      # 2 is beaten by 1 (cheaper and better)
 
 
-def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatch):
+def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatch, capsys):
     """`sphdem bench accuracy dam_break_2d --levels 5 10 20` (no knobs, no warm-up): one CSV row
     per run with its particles, steps and wall time as its summary.json says, the front errors
     its own report computed, the error against the extrapolated front and the Pareto marks; the
@@ -65,7 +65,9 @@ def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatc
     run (a/dx = 20 at CFL 0.4, coupler/scene/quality.py) is swept too, after the levels."""
     monkeypatch.setattr(accuracy.DamBreak, "knobs", ())
     monkeypatch.setattr(accuracy, "WARM_UP_END", None)       # the suite has compiled the dam break
+    monkeypatch.setattr(peer_pysph, "available", lambda: False)   # PySPH's runs: the test below
     assert main(["bench", "accuracy", "dam_break_2d", "--levels", "5", "10", "20", "--out", str(tmp_path)]) == 0
+    assert "benchmarks/peers/setup_pysph.sh" in capsys.readouterr().out
     base = tmp_path / "dam_break_2d"
     rows = list(csv.DictReader(open(base / "dam_break_2d.csv")))
     assert [r["run"] for r in rows] == ["a/dx=5", "a/dx=10", "a/dx=20", "a/dx=20 time.cfl=0.4"]
@@ -86,9 +88,33 @@ def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatc
     assert ref.shape == (41, 5) and np.all(np.isfinite(ref[:, 1]))
 
 
+def test_a_pysph_front_is_measured_from_its_wall_face_in_the_sweeps_norms():
+    """peer_pysph.row on a harness result whose front is Martin & Moyce's series itself (a 1 m
+    column, its wall face half-way between the wall's inner layer at x = 0 and the first fluid
+    column at x = dx): no error against Martin & Moyce at their points, and none against a
+    converged reference equal to that series; the column's width and T* come from the face."""
+    from coupler.reports.fluid import KO, MM_N2_2, front_errors, read_series
+    dx, g = 0.02, 9.81
+    face, a = 0.5 * dx, 1.0 + 0.5 * dx        # fluid columns at dx .. 1 + dx: a = 1 + dx - face + dx / 2
+    T, Z = read_series(MM_N2_2[-1])
+    T = np.concatenate([[0.0], T])
+    Z = np.concatenate([[(a - 0.5 * dx) / a], Z])             # t = 0: the column's last particles
+    t = T / math.sqrt(2.0 * g / a)
+    res = {"dx": dx, "particles_total": 1000, "steps": 500, "wall_run_s": 2.0, "ns_per_particle_step": 4000.0,
+           "pysph_version": "1.0b2",
+           "front": {"t": t.tolist(), "x_max": (Z * a + face).tolist(), "wall_face_x": face,
+                     "column_width": float(Z[0] * a + face + 0.5 * dx - face)}}
+    reference = np.interp(accuracy.T_GRID, T, Z)
+    r = peer_pysph.row(res, accuracy.T_GRID, reference, front_errors, [MM_N2_2[-1]], KO)
+    assert r["err_martin_moyce"] == pytest.approx(0.0, abs=1e-12)
+    assert r["err_converged"] == pytest.approx(0.0, abs=1e-12)
+    assert r["a_over_dx"] == pytest.approx(a / dx, rel=1e-12) and r["run"] == "PySPH a/dx=50"
+    assert r["err_koshizuka_oka"] > 0.0                      # another experiment
+
+
 def test_bench_accuracy_refuses_what_it_cannot_sweep(capsys):
-    assert main(["bench", "accuracy", "cantilever_2d", "--out", "/tmp/never-written-accuracy"]) == 2
-    assert "no sweep for case 'cantilever_2d'" in capsys.readouterr().err
+    assert main(["bench", "accuracy", "impact_2d", "--out", "/tmp/never-written-accuracy"]) == 2
+    assert "no sweep for case 'impact_2d'" in capsys.readouterr().err
     assert main(["bench", "accuracy", "dam_break_2d", "--levels", "10", "20", "30", "--out",
                  "/tmp/never-written-accuracy"]) == 2
     assert "twice the one before" in capsys.readouterr().err

@@ -101,6 +101,24 @@ print(json.dumps(res))
 """
 
 
+# The surge front of every output file of a run: the largest fluid x, with the first file's
+# innermost left wall layer and leftmost fluid column (the wall face lies half-way between them).
+_FRONT_SNIPPET = r"""
+import json, sys
+from pysph.solver.utils import get_files, load
+files = get_files(sys.argv[1], sys.argv[2])
+t, x_max = [], []
+for f in files:
+    d = load(f)
+    t.append(float(d['solver_data']['t']))
+    x_max.append(float(d['arrays']['fluid'].get('x').max()))
+first = load(files[0])['arrays']
+xf, xb, yb = first['fluid'].get('x'), first['boundary'].get('x'), first['boundary'].get('y')
+x_min = float(xf.min())
+print(json.dumps(dict(t=t, x_max=x_max, fluid_x_min0=x_min, wall_x0=float(xb[xb < x_min].max()))))
+"""
+
+
 def venv_python(venv: Path) -> Path:
     py = venv / "bin" / "python"
     if not py.exists():
@@ -158,10 +176,10 @@ def parse_log(text: str) -> dict:
 
 
 def run_pysph(py: Path, script: Path, outdir: Path, dx: float, tf: float,
-              threads: int, extra: list[str]) -> dict:
+              threads: int, extra: list[str], pfreq: int = 1000000000) -> dict:
     """Run the patched example once; return parsed log + wall + rusage of that child."""
     cmd = [str(py), str(script), "--dx", repr(dx), "--tf", repr(tf),
-           "-d", str(outdir), "-q", "--pfreq", "1000000000", *extra]
+           "-d", str(outdir), "-q", "--pfreq", str(pfreq), *extra]
     if threads > 1:
         cmd.append("--openmp")
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
@@ -250,6 +268,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1,
                     help="measured runs (default 1); the one with the smallest wall_run_s is reported")
     ap.add_argument("--keep", type=Path, help="keep PySPH output/logs in this directory instead of a temp dir")
+    ap.add_argument("--front-every", type=int, default=0, metavar="N",
+                    help="write PySPH's particles every N steps in the measured runs and put the surge front "
+                         "(largest fluid x per output, and the wall face) in the JSON under 'front' (the dumps "
+                         "are inside the timed loop: ~1%% at N = 100)")
     a = ap.parse_args(argv)
     if a.threads < 1:
         ap.error("--threads must be >= 1")
@@ -294,9 +316,12 @@ def _run(a, py: Path, info: dict, dx: float, target) -> int:
                 if not warm["compiled"]:
                     break
 
-        runs = [run_pysph(py, script, work / f"run{i}", dx, a.tf, a.threads, [])
+        pfreq = a.front_every if a.front_every > 0 else 1000000000
+        runs = [run_pysph(py, script, work / f"run{i}", dx, a.tf, a.threads, [], pfreq)
                 for i in range(a.repeat)]
-        r = min(runs, key=lambda x: x["run_s"] if x["run_s"] is not None else float("inf"))
+        best = min(range(len(runs)), key=lambda i: runs[i]["run_s"] if runs[i]["run_s"] is not None else float("inf"))
+        r = runs[best]
+        front = run_snippet(py, _FRONT_SNIPPET, str(work / f"run{best}"), APP_NAME) if a.front_every > 0 else None
     finally:
         if a.keep is None:
             shutil.rmtree(work, ignore_errors=True)
@@ -344,6 +369,12 @@ def _run(a, py: Path, info: dict, dx: float, target) -> int:
         host=dict(cpu=cpu_model(), nproc=os.cpu_count(), platform=platform.platform()),
         timestamp=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     )
+    if front is not None:
+        # the wall face half-way between the wall's inner layer and the first fluid column; the
+        # column's width from that face to half a spacing beyond its last column
+        face = 0.5 * (front["fluid_x_min0"] + front["wall_x0"])
+        res["front"] = dict(t=front["t"], x_max=front["x_max"], wall_face_x=face,
+                            column_width=front["x_max"][0] + 0.5 * dx - face, every_steps=a.front_every)
     if warm is not None:
         res["warmup"] = dict(wall_total_s=warm["wall_total_s"], setup_s=warm["setup_s"],
                              run_s=warm["run_s"], compiled=warm["compiled"])

@@ -5,7 +5,8 @@ convergence order and a converged reference by Richardson extrapolation.
 Cases wired so far: dam_break_2d (the surge front against Martin & Moyce 1952 n² = 2, Koshizuka
 & Oka 1996 and the converged SPH front), static_tank_2d (its probes against hydrostatics),
 poiseuille_2d (the exact profile), sedimentation_2d (the settling disc's slip against the drag
-law).  Each run is a `sphdem run` subprocess on one thread, one
+law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli); PySPH's own dam
+break on the dam break's plot when its venv is here (coupler/studies/peer_pysph.py).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
 
@@ -47,6 +48,10 @@ class Sweep:
     primary = ("err", "error")   # (the error column of the Pareto front, its plot title)
     secondary = None             # a second error column plotted beside it, or None
     columns = ()                 # (error column, markdown header, percent?) after the common ones
+
+    def peers(self, base, python=sys.executable, log=print):
+        """Rows of other codes' runs of the case for the same plot (none but for the dam break)."""
+        return []
 
     def runs(self, levels=None):
         """(label, --set overrides, level) of every run: the levels at the case's settings, then
@@ -139,6 +144,7 @@ class DamBreak(Sweep):
         order, reference, converging = richardson(*level_fronts)
         for row, z in zip(rows, fronts):
             row["err_converged"] = float(np.nanmax(np.abs(z - reference) / reference))
+        self.reference = reference
         offset = self.reference_offset(reference)
         with open(os.path.join(base, f"{self.name}_reference.csv"), "w", newline="") as fh:
             w = csv.writer(fh)
@@ -152,6 +158,33 @@ class DamBreak(Sweep):
                  "(the part of the experiment error no resolution removes)."]
         self.offset = offset
         return order, converging, lines
+
+    def peers(self, base, python=sys.executable, log=print):
+        """PySPH's dam break at four spacings (coupler/studies/peer_pysph.py), in the same norms,
+        against this sweep's converged front; written to dam_break_2d_pysph.csv.  Without PySPH's
+        venv, a line says how to get it and there are none."""
+        from coupler.reports.fluid import KO, MM_N2_2, front_errors
+        from coupler.studies import peer_pysph
+        if not peer_pysph.available():
+            log("PySPH is not installed here: `bash benchmarks/peers/setup_pysph.sh` (about 4 min) puts its dam "
+                "break on this plot.")
+            return []
+        rows = []
+        for dx in peer_pysph.SPACINGS:
+            res = peer_pysph.run(dx, os.path.join(base, "pysph"), python)
+            r = peer_pysph.row(res, T_GRID, self.reference, front_errors, MM_N2_2, KO)
+            rows.append(r)
+            log(f"{r['run']} (dx = {dx:g} m): {r['particles']} particles, {r['steps']} steps, {r['wall_s']:.1f} s, "
+                f"{r['ns_per_particle_step']:.0f} ns/particle-step; vs Martin & Moyce {100 * r['err_martin_moyce']:.2f}%, "
+                f"vs converged {100 * r['err_converged']:.2f}%")
+        cols = ["run", "dx_m", "a_over_dx", "particles", "steps", "wall_s", "ns_per_particle_step", "T_end",
+                "err_martin_moyce", "mean_err_martin_moyce", "err_koshizuka_oka", "err_converged", "pysph_version"]
+        with open(os.path.join(base, f"{self.name}_pysph.csv"), "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for r in rows:
+                w.writerow([f"{r[c]:.5g}" if isinstance(r[c], float) else r[c] for c in cols])
+        return rows
 
     def reference_offset(self, reference):
         """Largest |Z_∞ - Z_MM| / Z_MM of the converged front at Martin & Moyce's points, 1 <= T* <= 3."""
@@ -271,8 +304,49 @@ class Sedimentation(AnalyticSweep):
                 None)
 
 
+class Cantilever(AnalyticSweep):
+    """cantilever_2d: the bonded hexagonal beam of the case (L/H = 20, H = 10.10 mm, E = 10 MPa,
+    ν = 0.2, tip load 0.06 N/m ramped over 0.1 s, local damping) at 3, 6 and 12 rows of discs,
+    the beam's size held and the radius R = H / (√3 (n − c/(1 + c))), c = (1 − 3ν)/2, refined
+    (the spacing halves to 3%: R ratios 2.06 and 2.03).  The error is the static tip deflection
+    at t = 1.5 s against Euler–Bernoulli with the equivalent depth H (the case's report); beside
+    it, against the lattice beam theory (bond moments, discrete rows and shear: docs/theory.md).
+    The knob `calibrate: bending` compares with Euler–Bernoulli of the box it fills instead (the
+    continuum it stands for, coupler/reports/dem.py)."""
+    name = "cantilever_2d"
+    scene = os.path.join(ROOT, "cases", "cantilever_2d.yaml")
+    end = 1.5
+    levels = (3, 6, 12)
+    level_name = "rows"
+    knobs = (("dem_structures[0].calibrate", ("bending",)), ("dem.local_damping", (0.7,)), ("dem.dt_factor", (0.45,)))
+    primary = ("err_euler_bernoulli", "the tip deflection against Euler-Bernoulli")
+    secondary = ("err_lattice", "against the lattice beam theory")
+    columns = (("err_euler_bernoulli", "vs Euler-Bernoulli", True), ("err_lattice", "vs lattice theory", True),
+               ("ratio", "δ / δ_EB", False))
+    ylabel = "|δ/δ_EB − 1| at t = 1.5 s"
+    reference_text = "δ_EB = F L³ / (3 E H³/12) with the beam's equivalent depth H, held at every level"
+    rows_case, radius_case, nu = 6, 1.0e-3, 0.2
+
+    def resolution(self, n):
+        from dem_adapters.bonded_lattice import block_depth_2d
+        depth = block_depth_2d(self.rows_case, self.radius_case, self.nu)
+        c = (1.0 - 3.0 * self.nu) / 2.0
+        r = depth / (math.sqrt(3.0) * (n - c / (1.0 + c)))
+        length = 7.0 * r + 20.0 * depth                  # the root's 5.5 R, 20 H, the tip's 1.5 R
+        top = (2.0 + (n - 1) * math.sqrt(3.0) + 0.01) * r  # n rows of the hexagonal packing
+        return [f"dem_structures[0].radius={r!r}", f"dem_structures[0].max=[{length!r}, {top!r}]",
+                f"dem_constraints[0].min=[0.0, {-r!r}]", f"dem_constraints[0].max=[{6.5 * r!r}, {top + r!r}]",
+                f"dem_loads[0].min=[{length - 2.99 * r!r}, {-r!r}]", f"dem_loads[0].max=[{length!r}, {top + r!r}]"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "cantilever.json")) as fh:
+            rep = json.load(fh)
+        return {"err_euler_bernoulli": abs(rep["ratio"] - 1.0), "err_lattice": abs(rep["ratio_to_lattice"] - 1.0),
+                "ratio": rep["ratio"]}, None
+
+
 CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
-         "sedimentation_2d": Sedimentation}
+         "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever}
 
 
 def richardson(coarse, medium, fine):
@@ -328,7 +402,7 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
     for label, sets, n in case.runs(levels):
         run_dir = os.path.join(base, "runs", label.replace("/", "").replace(" ", "_").replace("=", "-"))
         sm = run_one(case, label, sets, run_dir, python)
-        row = {"run": label, "level": n, "particles": sm["particles"]["fluid"] + sm["particles"]["boundary"],
+        row = {"run": label, "level": n, "particles": sum(sm["particles"].values()),
                "steps": sm["steps"], "wall_s": sm["wall_seconds"], "ns_per_particle_step": sm["ns_per_particle_step"]}
         errors, s = case.measure(run_dir)
         row.update(errors)
@@ -340,14 +414,16 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
                       for k, head, pct in case.columns if k in row))
     order, converging, lines = case.finish(rows, series, levels, base)
     front = pareto(rows, error=case.primary[0])
-    write(base, case, rows, front, order, converging, lines)
+    peers = case.peers(base, python, log)
+    write(base, case, rows, front, order, converging, lines, peers)
     log(" ".join(lines) + f" Pareto front ({case.primary[1]}): {', '.join(rows[i]['run'] for i in front)}")
     return rows, front, order, converging
 
 
-def write(base, case, rows, front, order, converging, lines):
+def write(base, case, rows, front, order, converging, lines, peers=()):
     """The CSV (one row per run, `pareto` marks the front of the primary error), the PNG and a
-    markdown table."""
+    markdown table; other codes' runs (`peers`, rows with the same error columns) go on the plot
+    and in a table of their own."""
     name = case.name
     errs = [k for k, _, _ in case.columns]
     cols = ["run", case.level_name.replace("/", "_over_"), "particles", "steps", "wall_s", "ns_per_particle_step"] + errs + ["pareto"]
@@ -357,7 +433,7 @@ def write(base, case, rows, front, order, converging, lines):
         for i, r in enumerate(rows):
             w.writerow([r["run"], r["level"], r["particles"], r["steps"], f"{r['wall_s']:.4g}",
                         f"{r['ns_per_particle_step']:.4g}"] + [f"{r[k]:.5g}" for k in errs] + [int(i in front)])
-    _plot(base, case, rows, order, converging)
+    _plot(base, case, rows, order, converging, peers)
     md = [f"# {name}: run time against error", ""] + lines + ["",
           "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " | Pareto |",
           "|---|---|---|---|---|" + "---|" * len(case.columns) + "---|"]
@@ -365,11 +441,21 @@ def write(base, case, rows, front, order, converging, lines):
         md.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | {r['ns_per_particle_step']:.0f} | "
                   + " | ".join(f"{100 * r[k]:.2f}%" if pct else f"{r[k]:.4g}" for k, _, pct in case.columns)
                   + f" | {'yes' if i in front else ''} |")
+    if peers:
+        md += ["", f"Other codes on the same case (PySPH {peers[0]['pysph_version']}'s own dam break, WCSPH, one "
+               f"thread; its column is 1 m wide, its runs end at T* = {min(r['T_end'] for r in peers):.2f}; "
+               "coupler/studies/peer_pysph.py):", "",
+               "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " |",
+               "|---|---|---|---|---|" + "---|" * len(case.columns)]
+        for r in peers:
+            md.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | "
+                      f"{r['ns_per_particle_step']:.0f} | "
+                      + " | ".join(f"{100 * r[k]:.2f}%" if pct else f"{r[k]:.4g}" for k, _, pct in case.columns) + " |")
     with open(os.path.join(base, f"{name}.md"), "w") as fh:
         fh.write("\n".join(md) + "\n")
 
 
-def _plot(base, case, rows, order, converging):
+def _plot(base, case, rows, order, converging, peers=()):
     from coupler.reports.dem import _plt
     plt = _plt()
     panels = [case.primary] + ([case.secondary] if case.secondary else [])
@@ -385,6 +471,12 @@ def _plot(base, case, rows, order, converging):
         for i, r in enumerate(rows):
             ax.annotate(r["run"].split(" ", 1)[-1], (wall[i], err[i]), fontsize=6, xytext=(3, 3),
                         textcoords="offset points")
+        if peers:
+            pw, pe = np.array([r["wall_s"] for r in peers]), np.array([r[key] for r in peers])
+            ax.loglog(pw, pe, "b^--", mfc="none", label=f"PySPH {peers[0]['pysph_version']} (WCSPH)")
+            for r in peers:
+                ax.annotate(r["run"].split(" ", 1)[-1], (r["wall_s"], r[key]), fontsize=6, color="b",
+                            xytext=(3, -8), textcoords="offset points")
         ax.set_xlabel("wall time [s] (1 thread)")
         ax.set_ylabel(case.ylabel)
         ax.set_title(title, fontsize=9)
