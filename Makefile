@@ -21,7 +21,10 @@ TEST_WORKERS ?= 2
 test: setup
 	OMP_WAIT_POLICY=PASSIVE $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15 tests
 
+# the paper's cases whole (their section of docs/validation.md and docs/validation/*.png are
+# regenerated from these runs), then the long validation tests
 validate: setup
+	$(PY) -m coupler.cli validate
 	$(PY) -m pytest -q -m validate tests
 
 bench: setup

@@ -205,6 +205,26 @@ def cmd_bench_costs(args):
     return 0
 
 
+def cmd_validate(args):
+    from coupler.studies import validate
+    names = [c for c, _, _ in validate.CASES]
+    unknown = [c for c in args.cases if c not in names]
+    if unknown:
+        raise SceneError(f"validate: unknown case(s) {unknown}; the paper's cases: {', '.join(names)}.")
+    out = args.out or os.path.join("out", "validate")
+    check_writable(out)
+    check_writable(os.path.join(args.docs, "validation"))
+    try:
+        validate.validate(out, args.docs, threads=args.threads or 2, cases=args.cases or None,
+                          log=lambda line: print(line, flush=True))
+    except RuntimeError as exc:                 # a case's run failed: its own message and log
+        print(f"sphdem: validate: {exc}", file=sys.stderr)
+        return 3
+    print(f"validation: {os.path.join(args.docs, 'validation.md')} (the generated section), plots in "
+          f"{os.path.join(args.docs, 'validation')}/")
+    return 0
+
+
 def cmd_check(args):
     from coupler.scene.load import load_scene
     from dem_adapters import registry
@@ -359,6 +379,12 @@ def parser():
     bc = bsub.add_parser("costs", help="measure this machine's stage costs (the run-time estimate of `sphdem check`)")
     bc.add_argument("--out", help="output folder (default out/bench_costs)")
     bc.set_defaults(fn=cmd_bench_costs)
+    v = sub.add_parser("validate", help="run the paper's cases whole and regenerate their section of "
+                       "docs/validation.md (`make validate`)")
+    v.add_argument("cases", nargs="*", metavar="CASE", help="only these cases (default: all)")
+    v.add_argument("--out", help="run folders (default out/validate)")
+    v.add_argument("--docs", default="docs", help="folder of validation.md and its plots (default docs)")
+    v.set_defaults(fn=cmd_validate)
     d = sub.add_parser("schema", help="print the scene reference (markdown) generated from the schema")
     d.add_argument("--write", metavar="FILE")
     d.set_defaults(fn=cmd_schema)
