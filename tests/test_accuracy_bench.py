@@ -95,7 +95,7 @@ def test_a_pysph_front_is_measured_from_its_wall_face_in_the_sweeps_norms():
     converged reference equal to that series; the column's width and T* come from the face."""
     from coupler.reports.fluid import KO, MM_N2_2, front_errors, read_series
     dx, g = 0.02, 9.81
-    face, a = 0.5 * dx, 1.0 + 0.5 * dx        # fluid columns at dx .. 1 + dx: a = 1 + dx - face + dx / 2
+    face, a = 0.5 * dx, 1.0 + dx              # fluid columns at dx .. 1 + dx: a = (1 + dx + dx / 2) - face
     T, Z = read_series(MM_N2_2[-1])
     T = np.concatenate([[0.0], T])
     Z = np.concatenate([[(a - 0.5 * dx) / a], Z])             # t = 0: the column's last particles
@@ -108,7 +108,7 @@ def test_a_pysph_front_is_measured_from_its_wall_face_in_the_sweeps_norms():
     r = peer_pysph.row(res, accuracy.T_GRID, reference, front_errors, [MM_N2_2[-1]], KO)
     assert r["err_martin_moyce"] == pytest.approx(0.0, abs=1e-12)
     assert r["err_converged"] == pytest.approx(0.0, abs=1e-12)
-    assert r["a_over_dx"] == pytest.approx(a / dx, rel=1e-12) and r["run"] == "PySPH a/dx=50"
+    assert r["a_over_dx"] == pytest.approx(a / dx, rel=1e-12) and r["run"] == "PySPH a/dx=51"
     assert r["err_koshizuka_oka"] > 0.0                      # another experiment
 
 

@@ -113,9 +113,11 @@ for f in files:
     t.append(float(d['solver_data']['t']))
     x_max.append(float(d['arrays']['fluid'].get('x').max()))
 first = load(files[0])['arrays']
-xf, xb, yb = first['fluid'].get('x'), first['boundary'].get('x'), first['boundary'].get('y')
-x_min = float(xf.min())
-print(json.dumps(dict(t=t, x_max=x_max, fluid_x_min0=x_min, wall_x0=float(xb[xb < x_min].max()))))
+xf, xb = first['fluid'].get('x'), first['boundary'].get('x')
+x_min, dx = float(xf.min()), float(sys.argv[3])
+# the left wall's inner layer: the boundary's largest x left of the first fluid column (the
+# floor's particles have every x, so stay half a spacing clear of it)
+print(json.dumps(dict(t=t, x_max=x_max, fluid_x_min0=x_min, wall_x0=float(xb[xb < x_min - 0.5 * dx].max()))))
 """
 
 
@@ -321,7 +323,7 @@ def _run(a, py: Path, info: dict, dx: float, target) -> int:
                 for i in range(a.repeat)]
         best = min(range(len(runs)), key=lambda i: runs[i]["run_s"] if runs[i]["run_s"] is not None else float("inf"))
         r = runs[best]
-        front = run_snippet(py, _FRONT_SNIPPET, str(work / f"run{best}"), APP_NAME) if a.front_every > 0 else None
+        front = run_snippet(py, _FRONT_SNIPPET, str(work / f"run{best}"), APP_NAME, repr(dx)) if a.front_every > 0 else None
     finally:
         if a.keep is None:
             shutil.rmtree(work, ignore_errors=True)

@@ -8,8 +8,10 @@ WCSPH, patched only so that h and m follow --dx; its README says what runs).  He
 runs once on one thread (the serial build) to t = 0.7 s with its particles written every 100
 steps; the front is the largest fluid x less the wall face (half-way between the wall's inner
 layer and the first fluid column), Z* = front / a and T* = t sqrt(2 g / a) with a the column's
-width from that face (1 m + half a spacing).  PySPH's column is 1 m wide in a 4 m tank, so
-Z* stays below 4 (Martin & Moyce reach 3.7 at T* = 3).  0.7 s is T* = 3.10: PySPH's example
+width from that face to half a spacing beyond its last column.  PySPH's example fills its 1 m x
+2 m column with 1/dx + 1 by 2/dx + 1 particles (both ends included), so a = 1 m + dx and the
+column is 2 m + dx high (aspect 1.95-1.98 at these spacings, against Martin & Moyce's 2).  The
+tank is 4 m long, so Z* stays below 4 (Martin & Moyce reach 3.7 at T* = 3).  0.7 s is T* = 3.10: PySPH's example
 goes unstable beyond that at these spacings and below dx = 0.02 m before it (the harness's
 README), so the norm's window 1 <= T* <= 3 is covered; sphdem's runs go to T* = 3.24.
 
