@@ -123,6 +123,42 @@ def test_the_fit_recovers_known_stage_costs():
         assert c["sph_step"] == pytest.approx(2.5e-4, rel=max(tol, 10 * noise))
 
 
+def test_the_coupling_costs_what_a_coupled_step_adds_beyond_its_sph():
+    """Synthetic runs with known costs: fluid-only runs (pairs x 25 ns + 130 us per step, the
+    boundary 100 ns each) and coupled runs that add free solids x 1 us, structure particles x 0.1 us
+    and 60 us per step, of which the coupling's stage timers hold only 60% (the coupled loop's own
+    work is timed by none).  fit_costs recovers every cost from measured_groups' samples."""
+    cost = {"sph_fluid_neighbour_2d": 25e-9, "sph_step": 130e-6, "sph_boundary_2d": 100e-9,
+            "coupling_free_solid": 1e-6, "coupling_structure_solid": 0.1e-6, "coupling_step": 60e-6,
+            "dem_particle_substep": 150e-9, "dem_substep": 15e-6}
+    samples = {}
+    runs = [(2e4, 900, 0, 0), (8e4, 1800, 0, 0), (3e5, 4000, 0, 0),
+            (5e4, 1300, 0, 450), (6e4, 1400, 300, 0), (4e4, 1100, 150, 120)]
+    for pairs, wall_n, free, structure in runs:
+        steps, n_sub, n_dem = 100, 3.0, free + structure
+        units = {"sph_fluid_neighbour_2d": pairs, "sph_boundary_2d": wall_n, "sph_step": 1}
+        sph = pairs * cost["sph_fluid_neighbour_2d"] + cost["sph_step"]
+        bnd = wall_n * cost["sph_boundary_2d"]
+        stages = {"sph:boundary": steps * bnd, "sph:momentum": steps * sph}
+        wall = sph + bnd
+        if n_dem:
+            cpl = free * cost["coupling_free_solid"] + structure * cost["coupling_structure_solid"] + cost["coupling_step"]
+            dem = n_sub * (n_dem * cost["dem_particle_substep"] + cost["dem_substep"])
+            units |= {"coupling_free_solid": free, "coupling_structure_solid": structure, "coupling_step": 1,
+                      "dem_particle_substep": n_dem * n_sub, "dem_substep": n_sub}
+            stages |= {"coupling:dem": steps * dem, "coupling:locate": steps * 0.6 * cpl}
+            wall += cpl + dem
+        else:                                   # a fluid-only run names its stages without 'sph:'
+            stages = {k.split(":")[1]: v for k, v in stages.items()}
+        sm = {"steps": steps, "wall_seconds": steps * wall, "stage_seconds": stages, "fluid_pairs": steps * pairs,
+              "dem_sub_steps": steps * n_sub}
+        for g, sample in stage_costs.measured_groups(sm, units).items():
+            samples.setdefault(g, []).append(sample)
+    fitted = stage_costs.fit_costs(samples)
+    for unit, value in cost.items():
+        assert fitted[unit] == pytest.approx(value, rel=1e-6), unit
+
+
 def test_the_differenced_run_removes_the_start():
     """Two runs of N and 2N steps with the same one-off start: their difference is N steps at the
     steady rate, and the start is the short run's excess."""
@@ -167,3 +203,23 @@ def test_the_shipped_table_estimates_every_case():
         _, _, (units, steps, threads) = _inputs(name)
         total = sum(run_cost.estimate(units, steps, threads, table).values())
         assert math.isfinite(total) and total > 0.0, name
+
+
+def test_the_machine_table_is_the_median_of_its_calibrations(tmp_path):
+    """Calibrations of one machine accumulate (the last HISTORY), and each unit's cost is their
+    median; a table of another machine, or an older table without a history, starts it afresh or
+    counts as one calibration."""
+    def cal(scale, when):
+        return {"measured": when, "seconds_per_unit": {"1": {u: scale * 1e-8 for u in run_cost.UNITS}},
+                "start_seconds": {"1": scale * 0.1}}
+    path = tmp_path / "stage_costs.json"
+    history = [cal(1.0, "a"), cal(3.0, "b"), cal(2.0, "c")]
+    path.write_text(json.dumps({"machine": "m", "calibrations": history} | stage_costs.combine(history)))
+    got = stage_costs.earlier_calibrations(str(path), "m")
+    assert [h["measured"] for h in got] == ["a", "b", "c"]
+    assert stage_costs.earlier_calibrations(str(path), "another") == []
+    table = stage_costs.combine(got + [cal(10.0, "d")])
+    assert table["seconds_per_unit"]["1"]["sph_step"] == pytest.approx(2.5e-8)    # median of 1, 2, 3, 10
+    assert table["start_seconds"]["1"] == pytest.approx(0.25)
+    path.write_text(json.dumps({"machine": "m", "measured": "old"} | stage_costs.combine([cal(4.0, "old")])))
+    assert [h["measured"] for h in stage_costs.earlier_calibrations(str(path), "m")] == ["old"]

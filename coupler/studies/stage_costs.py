@@ -11,15 +11,20 @@ steps at the rate measured in this process (the median).  Per
 step of the difference:
 
   DEM (coupled)   coupling:dem                     = c_p x N_dem x n_sub + c_s x n_sub
-  coupling        the other coupling stages and sph:structure_forces
+  coupling        the rest of a coupled run's wall time beyond its SPH at the fluid-only runs'
+                  costs (the coupling stages, sph:structure_forces and the coupled loop's own work)
                                                    = c_f x N_free + c_t x N_structure + c_s
   SPH             sph:boundary                     = c_b x N_boundary (each run's ratio, median;
                                                      2D and 3D apart)
-                  the rest of the wall time        = c_2 x P (2D) + c_3 x P (3D) + c_s
+                  the rest of a fluid-only run's wall time
+                                                   = c_2 x P (2D) + c_3 x P (3D) + c_s
   DEM-only        wall time                        = c_p x N_dem + c_s
 
 (P: the fluid particles' neighbours per step, the pairs the segment's steps counted
-(summary.json `fluid_pairs`), where an estimate counts them on the initial particles; n_sub: the runs' mean sub-steps per step).  This host's speed
+(summary.json `fluid_pairs`), where an estimate counts them on the initial particles; n_sub: the
+runs' mean sub-steps per step).  The machine's table keeps its last HISTORY calibrations and
+gives, unit by unit, their median: the same run on this host takes up to 2x longer from one
+minute to the next, so one calibration is one moment of it, and every `bench costs` adds one.  This host's speed
 drifts by tens of percent over minutes (docs/validation.md, "Run-time estimate"); a short
 probe run beside each sample was tried and dropped: its own noise (a spread of 4x over 27
 probes) was larger than the drift it was to remove.  The fits minimise the
@@ -66,6 +71,7 @@ RUNS = (("dam break 2D a/dx=10", "dam_break_2d", _dam(10)),
         ("tension block 2D", "tension_block_2d", []),
         ("dry collapse 2D", "dry_collapse_2d", []))
 RETRIES = 2                  # a pair of runs measured again when the host stalled in it
+HISTORY = 5                  # calibrations of this machine kept; the table is their median
 SEGMENT_SECONDS = 1.5        # the short run's length on one thread (prior), and the difference's
 START_CASES = ("dam_break_2d", "fpsi_failure_2d")   # a fluid and a coupled run: a new process's start
 
@@ -139,14 +145,20 @@ def measured_groups(sm, units):
     # the pairs the segment's steps counted, not the initial state's (the flow has moved on)
     pairs = {u: (sm["fluid_pairs"] / steps if sm.get("fluid_pairs") else units[u])
              for u in units if u.startswith("sph_fluid_neighbour")}
-    out = {b_unit: (bnd / steps, {b_unit: units[b_unit]}),
-           "sph": ((sm["wall_seconds"] - dem - cpl - bnd) / steps, pairs | {"sph_step": 1})}
-    if coupled:
-        n_sub = sm["dem_sub_steps"] / steps
-        n_dem = units["dem_particle_substep"] / units["dem_substep"]
-        out["coupling"] = (cpl / steps, {"coupling_free_solid": units["coupling_free_solid"],
-                                         "coupling_structure_solid": units["coupling_structure_solid"], "coupling_step": 1})
-        out["dem"] = (dem / steps, {"dem_particle_substep": n_dem * n_sub, "dem_substep": n_sub})
+    sph = pairs | {"sph_step": 1}
+    out = {b_unit: (bnd / steps, {b_unit: units[b_unit]})}
+    if not coupled:
+        out["sph"] = ((sm["wall_seconds"] - dem - cpl - bnd) / steps, sph)
+        return out
+    n_sub = sm["dem_sub_steps"] / steps
+    n_dem = units["dem_particle_substep"] / units["dem_substep"]
+    # the coupling is what a coupled step costs beyond its SPH (at the fluid-only runs' costs),
+    # its DEM and its boundary: the coupling stages and the coupled loop's own work, which no
+    # stage timer holds.  `sph` rides along for measure() to subtract.
+    out["coupling"] = ((sm["wall_seconds"] - dem - bnd) / steps,
+                       {"coupling_free_solid": units["coupling_free_solid"],
+                        "coupling_structure_solid": units["coupling_structure_solid"], "coupling_step": 1}, sph)
+    out["dem"] = (dem / steps, {"dem_particle_substep": n_dem * n_sub, "dem_substep": n_sub})
     return out
 
 
@@ -158,6 +170,24 @@ def fit(rows):
     A = np.array([[x.get(u, 0.0) / y for u in units] for y, x in rows])
     c, _ = nnls(A, np.ones(len(rows)))
     return dict(zip(units, c.tolist()))
+
+
+def fit_costs(samples):
+    """{unit: seconds per unit} from one thread count's samples {group: [measured_groups' samples]}:
+    the boundary as the median ratio, then SPH, DEM and DEM-only fitted, then the coupling on what
+    a coupled run's wall time leaves beyond its SPH at the fitted SPH costs (module docstring)."""
+    c = {}
+    for dim in ("2d", "3d"):
+        bnd = [y / x[f"sph_boundary_{dim}"] for y, x in samples.get(f"sph_boundary_{dim}", [])
+               if x[f"sph_boundary_{dim}"] > 0]
+        c[f"sph_boundary_{dim}"] = float(np.median(bnd)) if bnd else 0.0
+    for g in ("sph", "dem", "dem_only"):
+        if samples.get(g):
+            c.update(fit(samples[g]))
+    if samples.get("coupling"):
+        rest = [(y - sum(c.get(u, 0.0) * n for u, n in sph.items()), x) for y, x, sph in samples["coupling"]]
+        c.update(fit([(y, x) for y, x in rest if y > 0.0]))
+    return {u: c.get(u, 0.0) for u in run_cost.UNITS}
 
 
 def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS, python=sys.executable):
@@ -194,25 +224,15 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
                                    list(sets) + [f"time.end={end!r}", "report.type=none"], t, label, python)
                 starts[t].append(fresh["wall_seconds"] - fresh["steps"] * sm["wall_seconds"] / sm["steps"])
             groups = measured_groups(sm, units)
-            for g, (y, x) in groups.items():
-                samples[t].setdefault(g, []).append((y, x))
+            for g, sample in groups.items():
+                samples[t].setdefault(g, []).append(sample)
             counted = {u: (sm["fluid_pairs"] / sm["steps"] if u.startswith("sph_fluid_neighbour") and
                            sm.get("fluid_pairs") else n) for u, n in units.items()}
             table_rows.append({"run": label, "threads": t, "steps": sm["steps"], "wall_s": sm["wall_seconds"],
                                "units": counted, "units_initial": units})
             log(f"{label}, {t} thread(s): {sm['steps']} steps, {sm['wall_seconds']:.2f} s beyond the first "
                 f"{short['steps']} ({short['wall_seconds']:.2f} s)")
-    costs = {}
-    for t in threads:
-        c = {}
-        s = samples[t]
-        for dim in ("2d", "3d"):
-            bnd = [y / x[f"sph_boundary_{dim}"] for y, x in s.get(f"sph_boundary_{dim}", []) if x[f"sph_boundary_{dim}"] > 0]
-            c[f"sph_boundary_{dim}"] = float(np.median(bnd)) if bnd else 0.0
-        for g in ("sph", "coupling", "dem", "dem_only"):
-            if s.get(g):
-                c.update(fit(s[g]))
-        costs[t] = {u: c.get(u, 0.0) for u in run_cost.UNITS}
+    costs = {t: fit_costs(samples[t]) for t in threads}
     for t in threads[1:]:                     # DEM-only: the 1-thread costs (module docstring)
         for u in ("dem_only_particle_step", "dem_only_step"):
             costs[t][u] = costs[threads[0]][u]
@@ -222,18 +242,51 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
         nb = [u for u in r["units"] if u.startswith("sph_fluid_neighbour")]
         r["pairs_over_initial"] = (r["units"][nb[0]] / r["units_initial"][nb[0]]
                                    if nb and r["units_initial"][nb[0]] > 0 else None)
-    table = {"machine": machine_name(), "measured": datetime.date.today().isoformat(),
-             "seconds_per_unit": {str(t): v for t, v in costs.items()},
-             "start_seconds": {str(t): float(max(0.0, np.median(v))) for t, v in starts.items() if v},
-             "runs": [{k: r[k] for k in ("run", "threads", "steps", "wall_s", "estimated_s", "pairs_over_initial")}
-                      for r in table_rows]}
-    write(out, table)
+    this = {"measured": datetime.datetime.now().isoformat(timespec="minutes"),
+            "seconds_per_unit": {str(t): v for t, v in costs.items()},
+            "start_seconds": {str(t): float(max(0.0, np.median(v))) for t, v in starts.items() if v}}
     path = run_cost.machine_file()
+    history = (earlier_calibrations(path, machine_name()) + [this])[-HISTORY:]
+    table = combine(history)
+    table.update(machine=machine_name(), measured=datetime.date.today().isoformat(), calibrations=history,
+                 runs=[{k: r[k] for k in ("run", "threads", "steps", "wall_s", "estimated_s", "pairs_over_initial")}
+                       for r in table_rows])
+    write(out, table)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "w") as fh:
         json.dump(table, fh, indent=2)
     log(f"this machine's stage costs: {path}")
     return table
+
+
+def earlier_calibrations(path, machine):
+    """The calibrations kept in the machine table at path when it was measured on `machine`
+    (a table from before calibrations were kept counts as one), else none."""
+    try:
+        with open(path) as fh:
+            old = json.load(fh)
+    except (OSError, ValueError):
+        return []
+    if not isinstance(old, dict) or old.get("machine") != machine or not isinstance(old.get("seconds_per_unit"), dict):
+        return []
+    return list(old.get("calibrations") or [{k: old[k] for k in ("measured", "seconds_per_unit", "start_seconds")
+                                              if k in old}])
+
+
+def combine(history):
+    """seconds_per_unit and start_seconds of a table from its calibrations: each the median over
+    the calibrations that have its thread count.  A calibration is one moment of a host whose
+    speed drifts (module docstring); the median of several taken at different times is nearer
+    its typical speed than any one of them."""
+    threads = sorted({t for h in history for t in h["seconds_per_unit"]}, key=int)
+    per_unit, start = {}, {}
+    for t in threads:
+        have = [h for h in history if t in h["seconds_per_unit"]]
+        per_unit[t] = {u: float(np.median([h["seconds_per_unit"][t].get(u, 0.0) for h in have])) for u in run_cost.UNITS}
+        starts = [h["start_seconds"][t] for h in have if t in h.get("start_seconds", {})]
+        if starts:
+            start[t] = float(np.median(starts))
+    return {"seconds_per_unit": per_unit, "start_seconds": start}
 
 
 def machine_name():
@@ -249,7 +302,11 @@ def machine_name():
 def write(out, table):
     with open(os.path.join(out, "stage_costs.json"), "w") as fh:
         json.dump(table, fh, indent=2)
+    cal = table.get("calibrations") or []
     lines = [f"# Stage costs: {table['machine']}, {table['measured']}", "",
+             f"Each cost is the median over this machine's last {len(cal)} calibration(s) "
+             f"({', '.join(c['measured'] for c in cal)}); the calibration runs below are the last one's, "
+             "with its own costs.", "",
              "| unit | " + " | ".join(f"{t} thread(s)" for t in table["seconds_per_unit"]) + " |",
              "|---|" + "---|" * len(table["seconds_per_unit"])]
     for u in run_cost.UNITS:
