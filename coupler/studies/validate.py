@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from coupler.reports.coupled import read_csv
 from coupler.studies.runs import sphdem_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -62,7 +63,7 @@ def static_tank_plot(run_dir, png):
         sc = yaml.safe_load(fh)
     rho, g = sc["fluid"]["density"], abs(sc["gravity"][1])
     depth = sc["fluid_blocks"][0]["max"][1] - sc["fluid_blocks"][0]["min"][1]
-    data = np.genfromtxt(os.path.join(run_dir, "probes.csv"), delimiter=",", names=True, comments="#")
+    data = read_csv(os.path.join(run_dir, "probes.csv"))
     t = data["time_s"]
     late = t >= 0.5 * t.max()
     plt = _plt()
@@ -72,7 +73,7 @@ def static_tank_plot(run_dir, png):
         if p["type"] != "pressure":
             continue
         d = depth - p["point"][1]
-        col = [c for c in data.dtype.names if c.startswith(p["name"])][0]
+        col = f"pressure_{p['name']}_Pa"
         ax.plot(t, data[col] / (rho * g * d), label=f"{p['name']} (depth {d:g} m)")
         errors[p["name"]] = float(np.mean(data[col][late]) / (rho * g * d) - 1.0)
     ax.axhline(1.0, color="k", ls="--", label="ρ g d")
@@ -89,7 +90,7 @@ def static_tank_plot(run_dir, png):
 def impact_plot(run_dir, png):
     """The DEM's total momentum against time (dem_series.csv): no gravity, no walls, so it holds."""
     from coupler.reports.dem import _plt
-    data = np.genfromtxt(os.path.join(run_dir, "dem_series.csv"), delimiter=",", names=True, comments="#")
+    data = read_csv(os.path.join(run_dir, "dem_series.csv"))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     for a in ("x", "y"):
