@@ -443,7 +443,7 @@ def write(base, case, rows, front, order, converging, lines, peers=()):
                   + f" | {'yes' if i in front else ''} |")
     if peers:
         md += ["", f"Other codes on the same case (PySPH {peers[0]['pysph_version']}'s own dam break, WCSPH, one "
-               f"thread; its column is 1 m wide, its runs end at T* = {min(r['T_end'] for r in peers):.2f}; "
+               f"thread; its column is 1 m + dx wide, its runs end at T* = {min(r['T_end'] for r in peers):.2f}; "
                "coupler/studies/peer_pysph.py):", "",
                "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " |",
                "|---|---|---|---|---|" + "---|" * len(case.columns)]
