@@ -139,3 +139,28 @@ def test_the_poiseuille_sweep_converges_to_the_exact_profile(tmp_path, monkeypat
     md = (base / "poiseuille_2d.md").read_text()
     order = float(md.split("p = ")[1].split(" ")[0])
     assert order == pytest.approx(math.log2(err[1] / err[2]), abs=0.01)
+
+
+def test_the_cantilever_sweep_at_six_rows_is_the_case_itself():
+    """Cantilever.resolution(6) rebuilds cases/cantilever_2d.yaml's beam, clamp and tip boxes (the
+    case's 6 rows at R = 1 mm) to 1e-5 m, and every level keeps the beam's depth H_n and length."""
+    import yaml
+
+    from dem_adapters.bonded_lattice import block_depth_2d
+    with open(os.path.join(os.path.dirname(accuracy.Cantilever.scene), "cantilever_2d.yaml")) as fh:
+        sc = yaml.safe_load(fh)
+    sets = dict(s.split("=", 1) for s in accuracy.Cantilever().resolution(6))
+    assert float(sets["dem_structures[0].radius"]) == pytest.approx(sc["dem_structures"][0]["radius"], rel=1e-12)
+    for key, value in (("dem_structures[0].max", sc["dem_structures"][0]["max"]),
+                       ("dem_constraints[0].max", [sc["dem_constraints"][0]["max"][0], None]),
+                       ("dem_loads[0].min", [sc["dem_loads"][0]["min"][0], None]),
+                       ("dem_loads[0].max", [sc["dem_loads"][0]["max"][0], None])):
+        got = yaml.safe_load(sets[key])
+        for g, want in zip(got, value):
+            if want is not None:
+                assert g == pytest.approx(want, abs=1e-5), key
+    for n in (3, 12):
+        s = dict(x.split("=", 1) for x in accuracy.Cantilever().resolution(n))
+        r = float(s["dem_structures[0].radius"])
+        assert block_depth_2d(n, r, 0.2) == pytest.approx(block_depth_2d(6, 1e-3, 0.2), rel=1e-12)
+        assert yaml.safe_load(s["dem_structures[0].max"])[0] == pytest.approx(7 * r + 20 * block_depth_2d(n, r, 0.2))
