@@ -33,3 +33,28 @@ def test_validate_regenerates_its_section_from_the_runs(tmp_path):
 def test_validate_refuses_an_unknown_case(tmp_path, capsys):
     assert main(["validate", "no_such_case", "--out", str(tmp_path), "--docs", str(tmp_path)]) == 2
     assert "unknown case" in capsys.readouterr().err
+
+
+def test_the_static_tank_section_reads_its_probes_against_rho_g_d(tmp_path):
+    """validate.static_tank_plot on a run folder whose probes read exactly ρ g d from t = 0.5 s
+    on (the case's scene, gravity left at its default): no error at any sensor; a sensor that
+    reads 2% high says +2%."""
+    import yaml
+
+    from conftest import case
+    from coupler.scene.load import load_scene
+    scene = load_scene(case("static_tank_2d.yaml"), [])
+    assert scene["gravity"] is None                    # the default, 9.81 m/s² down
+    (tmp_path / "scene.resolved.yaml").write_text(yaml.safe_dump(scene))
+    depth = scene["fluid_blocks"][0]["max"][1] - scene["fluid_blocks"][0]["min"][1]
+    sensors = [p for p in scene["probes"] if p["type"] == "pressure"]
+    rho, g = scene["fluid"]["density"], 9.81
+    lines = ["# probes", "time_s," + ",".join(f"pressure_{p['name']}_Pa" for p in sensors)]
+    for t in (0.0, 0.5, 0.75, 1.0):
+        vals = [rho * g * (depth - p["point"][1]) * (1.02 if k == 0 else 1.0) for k, p in enumerate(sensors)]
+        lines.append(f"{t}," + ",".join(repr(v) for v in vals))
+    (tmp_path / "probes.csv").write_text("\n".join(lines) + "\n")
+    errors = validate.static_tank_plot(str(tmp_path), str(tmp_path / "p.png"))
+    assert set(errors) == {p["name"] for p in sensors}
+    first, *rest = [errors[p["name"]] for p in sensors]
+    assert abs(first - 0.02) < 1e-12 and all(abs(e) < 1e-12 for e in rest)

@@ -61,7 +61,8 @@ def static_tank_plot(run_dir, png):
     from coupler.reports.dem import _plt
     with open(os.path.join(run_dir, "scene.resolved.yaml")) as fh:
         sc = yaml.safe_load(fh)
-    rho, g = sc["fluid"]["density"], abs(sc["gravity"][1])
+    rho = sc["fluid"]["density"]
+    g = 9.81 if sc["gravity"] is None else float(np.linalg.norm(sc["gravity"]))   # None: the default
     depth = sc["fluid_blocks"][0]["max"][1] - sc["fluid_blocks"][0]["min"][1]
     data = read_csv(os.path.join(run_dir, "probes.csv"))
     t = data["time_s"]
