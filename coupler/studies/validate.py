@@ -112,7 +112,7 @@ def run_case(case, out, threads, python=sys.executable):
     sm = sphdem_run(os.path.join(ROOT, "cases", f"{case}.yaml"), run_dir, [], threads, case, python)
     rep = sm.get("report") or {}
     # the report's own lines, without the paths of its files (the section shows the plot)
-    text = re.sub(r";?\s*plots?: \S+", "", describe(rep)) if rep else ""
+    text = re.sub(r";?\s*plots?:?\s+\S+\.(?:png|pdf|svg)", "", describe(rep)) if rep else ""
     lines = [line.strip() for line in text.split("\n") if line.strip() and not line.strip().startswith(("plot", "output"))]
     png = os.path.join(run_dir, f"{case}_validation.png")
     if case == "static_tank_2d":
