@@ -31,9 +31,9 @@ nearest one below it (the estimate is then an upper bound).
 
 What the estimate leaves out: output (frames, checkpoints, series rows; a few percent at the
 cases' rates), probes, the compile on a cold cache (`setup_seconds` in summary.json), and any
-change of the time step or of the neighbour count as the flow develops (a collapsing column
-that spreads into a thin layer: the dam break at a/dx = 20 averages 0.9 of its initial pairs
-over 0.175 s; summary.json's `fluid_pairs` is what a run counted).
+change of the time step or of the neighbour count as the flow develops (the cases' runs count
+within 5% of their initial pairs per step, benchmarks/results/run_time_estimate.md;
+summary.json's `fluid_pairs` is what a run counted).
 """
 import json
 import math

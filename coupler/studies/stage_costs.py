@@ -22,10 +22,10 @@ step of the difference:
 
 (P: the fluid particles' neighbours per step, the pairs the segment's steps counted
 (summary.json `fluid_pairs`), where an estimate counts them on the initial particles; n_sub: the
-runs' mean sub-steps per step).  The machine's table keeps its last HISTORY calibrations and
-gives, unit by unit, their median: the same run on this host takes up to 2x longer from one
-minute to the next, so one calibration is one moment of it, and every `bench costs` adds one.  This host's speed
-drifts by tens of percent over minutes (docs/validation.md, "Run-time estimate"); a short
+runs' mean sub-steps per step).  This host's speed drifts: the same run takes up to 2x longer
+from one minute to the next (docs/validation.md, "Run-time estimate"), so one calibration is one
+moment of it.  The machine's table therefore keeps its last HISTORY calibrations and gives, unit
+by unit, their median; every `bench costs` adds one.  A short
 probe run beside each sample was tried and dropped: its own noise (a spread of 4x over 27
 probes) was larger than the drift it was to remove.  The fits minimise the
 relative residual over the group's runs with non-negative coefficients; the table keeps every
@@ -129,6 +129,13 @@ def difference(long, short):
     return out
 
 
+def counted_units(sm, units):
+    """The run's cost units with the fluid pairs its (differenced) steps counted per step in place
+    of the initial state's count (the flow has moved on since)."""
+    return {u: (sm["fluid_pairs"] / sm["steps"] if u.startswith("sph_fluid_neighbour") and sm.get("fluid_pairs")
+                else n) for u, n in units.items()}
+
+
 def measured_groups(sm, units):
     """{group: (seconds per step, {unit: count per step})} of a (differenced) run."""
     steps = sm["steps"]
@@ -142,10 +149,8 @@ def measured_groups(sm, units):
     cpl = sum(v for k, v in st.items() if k.startswith("coupling:") and k != "coupling:dem") + st.get("sph:structure_forces", 0.0)
     bnd = st.get("sph:boundary", 0.0)
     b_unit = next(u for u in units if u.startswith("sph_boundary"))
-    # the pairs the segment's steps counted, not the initial state's (the flow has moved on)
-    pairs = {u: (sm["fluid_pairs"] / steps if sm.get("fluid_pairs") else units[u])
-             for u in units if u.startswith("sph_fluid_neighbour")}
-    sph = pairs | {"sph_step": 1}
+    counted = counted_units(sm, units)
+    sph = {u: counted[u] for u in units if u.startswith("sph_fluid_neighbour")} | {"sph_step": 1}
     out = {b_unit: (bnd / steps, {b_unit: units[b_unit]})}
     if not coupled:
         out["sph"] = ((sm["wall_seconds"] - dem - cpl - bnd) / steps, sph)
@@ -226,10 +231,8 @@ def measure(out, log=print, runs=RUNS, threads=THREADS, seconds=SEGMENT_SECONDS,
             groups = measured_groups(sm, units)
             for g, sample in groups.items():
                 samples[t].setdefault(g, []).append(sample)
-            counted = {u: (sm["fluid_pairs"] / sm["steps"] if u.startswith("sph_fluid_neighbour") and
-                           sm.get("fluid_pairs") else n) for u, n in units.items()}
             table_rows.append({"run": label, "threads": t, "steps": sm["steps"], "wall_s": sm["wall_seconds"],
-                               "units": counted, "units_initial": units})
+                               "units": counted_units(sm, units), "units_initial": units})
             log(f"{label}, {t} thread(s): {sm['steps']} steps, {sm['wall_seconds']:.2f} s beyond the first "
                 f"{short['steps']} ({short['wall_seconds']:.2f} s)")
     costs = {t: fit_costs(samples[t]) for t in threads}
