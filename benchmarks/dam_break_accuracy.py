@@ -1,8 +1,8 @@
 """Run time against error (`make bench`): `sphdem bench accuracy dam_break_2d static_tank_2d
-poiseuille_2d sedimentation_2d cantilever_2d` with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG
+poiseuille_2d sedimentation_2d cantilever_2d packed_bed_2d restitution_2d` with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG
 with the Pareto front, markdown; coupler/studies/accuracy.py says what is swept and which norms).  The dam
-break's plot has PySPH's runs on it when its venv is here (run_all.py installs it first).  About 35 min on
-one thread.
+break's plot has PySPH's runs on it when its venv is here (run_all.py installs it first).  About 50 min on
+one thread (the packed bed's sweep ~12 min of it).
 
     python benchmarks/dam_break_accuracy.py [--levels 20 40 80]   (--levels: the dam break only)
 """
@@ -25,7 +25,8 @@ def main():
     code = subprocess.run(cmd, cwd=ROOT).returncode
     if code == 0:
         code = subprocess.run([sys.executable, "-m", "coupler.cli", "bench", "accuracy", "static_tank_2d",
-                               "poiseuille_2d", "sedimentation_2d", "cantilever_2d", "--out", out], cwd=ROOT).returncode
+                               "poiseuille_2d", "sedimentation_2d", "cantilever_2d", "packed_bed_2d",
+                               "restitution_2d", "--out", out], cwd=ROOT).returncode
     sys.exit(code)
 
 

@@ -63,6 +63,7 @@ class Capabilities:
     supports_implicit_drag: bool = False   # re-evaluates β (u_f - v) at every sub-step
     supports_checkpoint: bool = False
     supports_mpi: bool = False
+    clips_normal_force: bool = False       # the normal force is never attractive, whatever dem.attractive_normal_force says
 
 
 @dataclass

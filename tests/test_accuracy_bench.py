@@ -53,6 +53,9 @@ def test_the_pareto_front_keeps_the_runs_no_other_run_beats_on_both():
             {"wall_s": 3.0, "err_converged": 0.2}, {"wall_s": 0.5, "err_converged": 0.5},
             {"wall_s": 2.0, "err_converged": 0.1}, {"wall_s": 4.0, "err_converged": 0.05}]
     assert accuracy.pareto(rows) == [3, 0, 1, 4, 5]      # 2 is beaten by 1 (cheaper and better)
+    # two runs at one cost whose errors differ by round-off are both on the front
+    tie = [{"steps": 10, "err": 0.3}, {"steps": 20, "err": 0.1}, {"steps": 20, "err": 0.1 * (1 - 1e-13)}]
+    assert accuracy.pareto(tie, cost="steps", error="err") == [0, 1, 2]
 
 
 def test_the_dam_break_sweep_writes_its_table_from_the_runs(tmp_path, monkeypatch, capsys):
@@ -164,3 +167,36 @@ def test_the_cantilever_sweep_at_six_rows_is_the_case_itself():
         r = float(s["dem_structures[0].radius"])
         assert block_depth_2d(n, r, 0.2) == pytest.approx(block_depth_2d(6, 1e-3, 0.2), rel=1e-12)
         assert yaml.safe_load(s["dem_structures[0].max"])[0] == pytest.approx(7 * r + 20 * block_depth_2d(n, r, 0.2))
+
+
+def test_the_packed_bed_sweep_at_twelve_is_the_case_itself():
+    """PackedBed.resolution(12) is cases/packed_bed_2d.yaml's Δx with its coupling length (the
+    case's h_c = 'auto' = h = 1.3 Δx), and every level keeps that h_c (the bed seen the same)."""
+    from coupler.scene.load import load_scene
+    case_scene = load_scene(accuracy.PackedBed.scene)
+    h_case = case_scene["sph"]["dx"] * case_scene["sph"]["h_over_dx"]
+    for n in (12, 24, 48):
+        sc = load_scene(accuracy.PackedBed.scene, accuracy.PackedBed().resolution(n))
+        assert sc["sph"]["dx"] * n == pytest.approx(0.012, rel=1e-12)
+        assert sc["coupling"]["smoothing_length"] == pytest.approx(h_case, rel=1e-12)
+    assert load_scene(accuracy.PackedBed.scene, accuracy.PackedBed().resolution(12))["sph"]["dx"] == case_scene["sph"]["dx"]
+
+
+def test_the_restitution_sweep_is_first_order_in_the_step(tmp_path, monkeypatch):
+    """`sphdem bench accuracy restitution_2d --levels 20 40 80` (no knobs): the restitution's error
+    against exp(−πβ/√(1−β²)) halves with the step (observed order 0.8-1.2: the dashpot sees the
+    half-step velocity), the front is ranked by the runs' steps (the cost axis of this case), and
+    every level's steps are t_end / (t_c / n)."""
+    monkeypatch.setattr(accuracy.Restitution, "knobs", ())
+    monkeypatch.setattr(accuracy, "WARM_UP_END", None)
+    assert main(["bench", "accuracy", "restitution_2d", "--levels", "20", "40", "80", "--out", str(tmp_path)]) == 0
+    base = tmp_path / "restitution_2d"
+    rows = list(csv.DictReader(open(base / "restitution_2d.csv")))
+    err = [float(r["err_restitution"]) for r in rows]
+    assert err[0] > err[1] > err[2]
+    order = float((base / "restitution_2d.md").read_text().split("p = ")[1].split(" ")[0])
+    assert 0.8 < order < 1.2 and order == pytest.approx(math.log2(err[1] / err[2]), abs=0.01)
+    t_c = accuracy.Restitution.t_contact
+    for r, n in zip(rows, (20, 40, 80)):
+        assert int(r["steps"]) == math.ceil(0.02 / (t_c / n) - 1e-9)
+    assert [int(r["pareto"]) for r in rows] == [1, 1, 1]       # more steps, less error: all on the front

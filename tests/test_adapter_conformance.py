@@ -10,6 +10,7 @@ import pytest
 from dem_adapters import fake as fake_engine
 from dem_adapters import registry
 from dem_adapters.base import FluidCoupling
+from tests.engine_checks import bonded_pair
 
 X = np.array([[0.1, 0.1], [0.3, 0.12], [0.5, 0.1]])
 R = 0.01
@@ -137,7 +138,6 @@ def test_an_engine_with_bonds_reports_a_break_once_and_its_bonds(name):
     pulled apart reports its one bond in state() (bonds per particle, the pair, its stresses)
     until the bond breaks in tension, then a single BondBreak with the pair's ids, and no bonds."""
     from dem_adapters.base import TENSION
-    from tests.engine_checks import bonded_pair
     a = ENGINES[name].load()()
     a.initialize(bonded_pair((0.01, 0.0)))
     try:

@@ -11,6 +11,9 @@
   predictions of docs/theory.md.
 - cantilever: tip deflection (mean displacement of the loaded particles) against the
   Euler–Bernoulli value F L³ / (3 E I) and the lattice beam theory (2D).
+- restitution: the coefficient of restitution and the contact time of two free particles meeting
+  head-on, from their free flight before and after, against the linear spring-dashpot's closed
+  forms (or the clipped law's, Schwager & Pöschel 2007).
 """
 import json
 import math
@@ -224,6 +227,74 @@ def cantilever(scene, out_dir):
     return rep
 
 
+def restitution(scene, out_dir):
+    """Two free particles meeting head-on (cases/restitution_2d.yaml).  From the first and the last
+    frame (both outside the contact): the closing speed v_in and the opening speed v_out along the
+    line of centres, e = v_out / v_in, and the contact time t_c = t_end − t_start (the overlap's
+    duration) with t_start = g_0 / v_in and t_end = t_last − g_last / v_out (g the surface gap; free
+    flight before and after).
+    Against the damped oscillator of the overlap (PAPER.md eqs. 9, 15; k = K^n_i K^n_j/(K^n_i + K^n_j),
+    m = m_i m_j/(m_i + m_j), ω0 = √(k/m)): e = exp(−π β/√(1 − β²)), t_c = π/(ω0 √(1 − β²)); with
+    dem.attractive_normal_force false, or on an engine whose law is always clipped (YADE), the clipped
+    law's (coupler.studies.crossverify.clipped_restitution)."""
+    import glob
+    from sph.output import read_frame
+    from coupler.studies.crossverify import clipped_restitution
+    from coupler.scene.schema import SceneError
+    frames = sorted(glob.glob(os.path.join(out_dir, "frames", "frame_*.h5")))
+    first, last = read_frame(frames[0]), read_frame(frames[-1])
+    dim = scene["dim"]
+    blocks = [b for b in scene["dem_particles"]]
+    if first["dem"]["x"].shape[0] != 2 or len(blocks) != 2:
+        raise SceneError("scene key 'report.type': restitution needs exactly two DEM particles (two dem_particles "
+                         f"blocks of one particle each); the run has {first['dem']['x'].shape[0]}.")
+
+    def line(fr):
+        order = np.argsort(fr["dem"]["id"])
+        x, v = fr["dem"]["x"][order, :dim], fr["dem"]["velocity"][order, :dim]
+        r = fr["dem"]["radius"][order]
+        d = x[1] - x[0]
+        n = d / np.linalg.norm(d)
+        return float(np.linalg.norm(d) - r.sum()), float(np.dot(v[1] - v[0], n)), fr["dem"]["mass"][order]
+    g0, w0_rel, mass = line(first)
+    g1, w1_rel, _ = line(last)
+    t0, t1 = float(first["time"]), float(last["time"])
+    v_in, v_out = -w0_rel, w1_rel
+    e = v_out / v_in if v_in > 0 else math.nan
+    t_start = t0 + g0 / v_in if v_in > 0 else math.nan
+    t_end = t1 - g1 / v_out if v_out > 0 else math.nan
+    a, b = blocks
+    k = a["kn"] * b["kn"] / (a["kn"] + b["kn"])
+    m = float(mass[0] * mass[1] / (mass[0] + mass[1]))
+    beta = a["damping_normal"]
+    if b["damping_normal"] != beta:
+        raise SceneError(f"scene key 'dem_particles[1].damping_normal': got {b['damping_normal']!r}; the restitution "
+                         f"report compares with one damping ratio: give both blocks {beta!r}.")
+    omega0 = math.sqrt(k / m)
+    from dem_adapters.registry import ENGINES
+    # YADE's law is clipped whatever the scene says (docs/engines.md): compare with the law that ran
+    attractive = scene["dem"]["attractive_normal_force"] and not ENGINES[scene["dem"]["engine"]].capabilities.clips_normal_force
+    if attractive:
+        e_exact = math.exp(-math.pi * beta / math.sqrt(1.0 - beta * beta))
+        tc_exact = math.pi / (omega0 * math.sqrt(1.0 - beta * beta))
+    else:
+        # the clipped force vanishes at t_f (Schwager & Pöschel's contact time) with the overlap still
+        # δ_f = v_in e^(−β ω0 t_f) sin(ω_d t_f)/ω_d > 0, which then opens force-free at e v_in: the
+        # overlap lasts t_f + δ_f / (e v_in), the time measured here
+        e_exact, w0_tf = clipped_restitution(beta)
+        wd = math.sqrt(1.0 - beta * beta)
+        tc_exact = (w0_tf + math.exp(-beta * w0_tf) * math.sin(wd * w0_tf) / (wd * e_exact)) / omega0
+    tc = t_end - t_start
+    rep = {"type": "restitution", "restitution": e, "restitution_exact": e_exact, "ratio": e / e_exact,
+           "contact_time_s": tc, "contact_time_exact_s": tc_exact, "contact_time_ratio": tc / tc_exact,
+           "closing_speed_m_s": v_in, "opening_speed_m_s": v_out, "contact_start_s": t_start,
+           "contact_end_s": t_end, "beta_n": beta, "omega0_rad_s": omega0, "attractive_normal_force": attractive,
+           "after_contact": bool(g1 > 0.0 and v_out > 0.0 and t_end < t1)}
+    with open(os.path.join(out_dir, "restitution.json"), "w") as fh:
+        json.dump(rep, fh, indent=2)
+    return rep
+
+
 def cantilever_3d(scene, out_dir):
     """As cantilever for an FCC beam along x (dem_adapters/bonded_lattice.py): equivalent
     section B x H = (n_z - 1/2) h x (n_y - 1/2) h with n node lines across (h = √2 R, the outer
@@ -279,4 +350,8 @@ def describe(rep):
         return (f"cantilever ({rep['rows']} rows): tip deflection / (F L³/3EI) = {rep['ratio']:.4f}, / lattice theory "
                 f"= {rep['ratio_to_lattice']:.4f} (last 10% of the run spans {rep['last_10pct_spread']:.1e} of δ_EB); "
                 f"plot {rep['plot']}")
+    if rep["type"] == "restitution":
+        return (f"restitution: e = {rep['restitution']:.5f} vs {rep['restitution_exact']:.5f} (ratio {rep['ratio']:.5f}); "
+                f"contact time {1e3 * rep['contact_time_s']:.5f} ms vs {1e3 * rep['contact_time_exact_s']:.5f} ms "
+                f"(ratio {rep['contact_time_ratio']:.5f})")
     return ""

@@ -382,7 +382,8 @@ SCHEMA = {
         "type": F("none", "choice", doc="plot and figures written after the run: dam_break_front (surge "
                   "front vs Martin & Moyce); granular_collapse (DEM pile front and centre of mass vs time); "
                   "tension_test (stress-strain of a gripped structure, E and failure stress); cantilever "
-                  "(tip deflection vs F L^3 / (3 E I))",
+                  "(tip deflection vs F L^3 / (3 E I)); restitution (two particles head-on: restitution and "
+                  "contact time vs the spring-dashpot's closed forms)",
                   choices=_reports),
         "column_width": F(None, "float", "m", "dam_break_front: initial column width a", positive=True),
         "structure": F(0, "int", doc="tension_test/cantilever: index of the structure in dem_structures",

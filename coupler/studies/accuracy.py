@@ -5,7 +5,9 @@ convergence order and a converged reference by Richardson extrapolation.
 Cases wired so far: dam_break_2d (the surge front against Martin & Moyce 1952 n² = 2, Koshizuka
 & Oka 1996 and the converged SPH front), static_tank_2d (its probes against hydrostatics),
 poiseuille_2d (the exact profile), sedimentation_2d (the settling disc's slip against the drag
-law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli); PySPH's own dam
+law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli), packed_bed_2d (the
+bed's pressure gradient against the body-force balance and Ergun), restitution_2d (two discs
+head-on against the spring-dashpot's closed forms; its cost axis is the DEM steps); PySPH's own dam
 break on the dam break's plot when its venv is here (coupler/studies/peer_pysph.py).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
@@ -48,6 +50,7 @@ class Sweep:
     primary = ("err", "error")   # (the error column of the Pareto front, its plot title)
     secondary = None             # a second error column plotted beside it, or None
     columns = ()                 # (error column, markdown header, percent?) after the common ones
+    cost = ("wall_s", "wall time [s] (1 thread)")   # (the cost column of the Pareto front, its axis label)
 
     def peers(self, base, python=sys.executable, log=print):
         """Rows of other codes' runs of the case for the same plot (none but for the dam break)."""
@@ -345,8 +348,84 @@ class Cantilever(AnalyticSweep):
                 "ratio": rep["ratio"]}, None
 
 
+class PackedBed(AnalyticSweep):
+    """packed_bed_2d: the fixed bed of discs (d = 0.4 mm, pitch 0.5 mm, ε = 0.4973) in the doubly
+    periodic channel H = 12 mm high, levels H/Δx (the case is 12; the coupling's h_c = 1.3 mm, the
+    case's, stays fixed: the voidage field and the drag see the same bed at every level, and the
+    periodic height admits no larger h_c, so the coarsest level is the case's).  The primary error
+    is the steady state's own statement: the pressure gradient across the bed against the body-force
+    balance ρ0 g_x L_x / L_bed (exact once the flow is steady, whatever the drag law); beside it,
+    against Ergun's equation at the bed's voidage and the superficial velocity the run measured (an
+    empirical correlation, itself ± a few %: a level's agreement with it is not a method error)."""
+    name = "packed_bed_2d"
+    scene = os.path.join(ROOT, "cases", "packed_bed_2d.yaml")
+    end = 0.024
+    levels = (12, 24, 48)
+    level_name = "H/dx"
+    knobs = (("time.cfl", (0.4,)), ("sph.kernel", ("cubic_spline",)), ("sph.h_over_dx", (1.6,)))
+    primary = ("err_balance", "the pressure gradient against the body-force balance")
+    secondary = ("err_ergun", "against Ergun at the run's voidage and flow rate")
+    columns = (("err_balance", "gradient vs balance", True), ("err_ergun", "gradient vs Ergun", True),
+               ("velocity_spread", "U spread", True), ("superficial_velocity", "U m/s", False))
+    ylabel = "relative error of the 12-24 ms average"
+    reference_text = ("the body-force balance ρ0 g_x L_x / L_bed of the steady state (Ergun 1952 at the run's voidage "
+                      "and U beside it)")
+    H, h_c = 0.012, 0.0013
+
+    def resolution(self, n):
+        return [f"sph.dx={self.H / n!r}", f"coupling.smoothing_length={self.h_c!r}"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "packed_bed.json")) as fh:
+            rep = json.load(fh)
+        return ({"err_balance": abs(rep["ratio_to_balance"] - 1.0), "err_ergun": abs(rep["ratio_to_ergun"] - 1.0),
+                 "velocity_spread": rep["velocity_spread"], "superficial_velocity": rep["superficial_velocity_m_s"]},
+                None)
+
+
+class Restitution(AnalyticSweep):
+    """restitution_2d: two discs head-on (β_n = 0.3), levels the DEM steps per contact time t_c of
+    the linear spring-dashpot (dem.dt = t_c / n); the error is the coefficient of restitution
+    against exp(−πβ/√(1 − β²)), the contact time beside it.  A run is ~300 steps of two particles,
+    so its wall time is start-up noise: the cost axis is the steps.  Knobs at the middle level: the
+    clipped law (dem.attractive_normal_force false, against Schwager & Pöschel) and every other DEM
+    engine installed here (YADE's law is always the clipped one; the report compares each run with
+    the law it ran)."""
+    name = "restitution_2d"
+    scene = os.path.join(ROOT, "cases", "restitution_2d.yaml")
+    end = 0.02
+    levels = (10, 20, 40)
+    level_name = "steps/contact"
+    primary = ("err_restitution", "the restitution against the closed form")
+    secondary = ("err_contact_time", "the contact time against the closed form")
+    columns = (("err_restitution", "e vs closed form", True), ("err_contact_time", "t_c vs closed form", True),
+               ("restitution", "e", False))
+    cost = ("steps", "DEM steps of the run")
+    ylabel = "relative error"
+    reference_text = ("e = exp(−πβ/√(1 − β²)), t_c = π/(ω0 √(1 − β²)) of the damped overlap (or the clipped law's, "
+                      "Schwager & Pöschel 2007)")
+    t_contact = math.pi / (math.sqrt(5.0e5 / (2500.0 * math.pi * 1.0e-4 / 2.0)) * math.sqrt(1.0 - 0.3**2))
+
+    @property
+    def knobs(self):
+        from dem_adapters.registry import ENGINES
+        others = tuple(name for name, e in ENGINES.items()
+                       if name not in ("reference", "fake") and e.unavailable() is None)
+        return (("dem.attractive_normal_force", (False,)),) + ((("dem.engine", others),) if others else ())
+
+    def resolution(self, n):
+        return [f"dem.dt={self.t_contact / n!r}"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "restitution.json")) as fh:
+            rep = json.load(fh)
+        return ({"err_restitution": abs(rep["ratio"] - 1.0), "err_contact_time": abs(rep["contact_time_ratio"] - 1.0),
+                 "restitution": rep["restitution"]}, None)
+
+
 CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
-         "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever}
+         "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever,
+         "packed_bed_2d": PackedBed, "restitution_2d": Restitution}
 
 
 def richardson(coarse, medium, fine):
@@ -368,11 +447,16 @@ def richardson(coarse, medium, fine):
 
 
 def pareto(rows, cost="wall_s", error="err_converged"):
-    """Indices of the rows no other row beats on both cost and error (the Pareto front), by cost."""
+    """Indices of the rows no other row beats on both cost and error (the Pareto front), by cost.
+    Errors within 1e-9 relative of each other are equal (two engines with the same law differ by
+    round-off)."""
     idx = [i for i, r in enumerate(rows) if r.get(error) is not None and not math.isnan(r[error])]
+
+    def less(a, b):
+        return a < b * (1.0 - 1e-9)
     front = [i for i in idx
-             if not any(rows[j][cost] <= rows[i][cost] and rows[j][error] <= rows[i][error]
-                        and (rows[j][cost] < rows[i][cost] or rows[j][error] < rows[i][error]) for j in idx)]
+             if not any(rows[j][cost] <= rows[i][cost] and not less(rows[i][error], rows[j][error])
+                        and (rows[j][cost] < rows[i][cost] or less(rows[j][error], rows[i][error])) for j in idx)]
     return sorted(front, key=lambda i: rows[i][cost])
 
 
@@ -413,7 +497,7 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
             + "".join(f"; {head} {100 * row[k]:.2f}%" if pct else f"; {head} {row[k]:.4g}"
                       for k, head, pct in case.columns if k in row))
     order, converging, lines = case.finish(rows, series, levels, base)
-    front = pareto(rows, error=case.primary[0])
+    front = pareto(rows, cost=case.cost[0], error=case.primary[0])
     peers = case.peers(base, python, log)
     write(base, case, rows, front, order, converging, lines, peers)
     log(" ".join(lines) + f" Pareto front ({case.primary[1]}): {', '.join(rows[i]['run'] for i in front)}")
@@ -460,24 +544,26 @@ def _plot(base, case, rows, order, converging, peers=()):
     plt = _plt()
     panels = [case.primary] + ([case.secondary] if case.secondary else [])
     fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.5), squeeze=False)
-    wall = np.array([r["wall_s"] for r in rows])
+    wall = np.array([r[case.cost[0]] for r in rows])
     for ax, (key, title) in zip(axes[0], panels):
         err = np.array([r[key] for r in rows])
         levels = [i for i, r in enumerate(rows) if " " not in r["run"]]
         ax.loglog(wall, err, "o", mfc="none", color="0.4", label="runs")
         ax.loglog(wall[levels], err[levels], "ks-", label="resolution levels")
-        pf = pareto(rows, error=key)
+        pf = pareto(rows, cost=case.cost[0], error=key)
         ax.loglog(wall[pf], err[pf], "r-o", lw=2, ms=9, mfc="none", alpha=0.7, label="Pareto front")
+        at = {}                                   # runs at the same point get one label
         for i, r in enumerate(rows):
-            ax.annotate(r["run"].split(" ", 1)[-1], (wall[i], err[i]), fontsize=6, xytext=(3, 3),
-                        textcoords="offset points")
+            at.setdefault((float(wall[i]), float(err[i])), []).append(r["run"].split(" ", 1)[-1])
+        for (x, y), names in at.items():
+            ax.annotate(", ".join(names), (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
         if peers:
             pw, pe = np.array([r["wall_s"] for r in peers]), np.array([r[key] for r in peers])
             ax.loglog(pw, pe, "b^--", mfc="none", label=f"PySPH {peers[0]['pysph_version']} (WCSPH)")
             for r in peers:
                 ax.annotate(r["run"].split(" ", 1)[-1], (r["wall_s"], r[key]), fontsize=6, color="b",
                             xytext=(3, -8), textcoords="offset points")
-        ax.set_xlabel("wall time [s] (1 thread)")
+        ax.set_xlabel(case.cost[1])
         ax.set_ylabel(case.ylabel)
         ax.set_title(title, fontsize=9)
         ax.legend(fontsize=7)

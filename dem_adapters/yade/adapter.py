@@ -75,7 +75,7 @@ class YadeAdapter(DEMAdapter):
     # moment of inertia; the drag is held over a coupling step (no implicit drag); bonds through
     # YADE's cohesive contact (free particles and walls meet a structure through YADE's frictional
     # contact, model.structure_contact)
-    capabilities = Capabilities(supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
+    capabilities = Capabilities(clips_normal_force=True, supports_2d_discs=True, supports_3d_spheres=True, supports_moving_walls=True,
                                 supports_checkpoint=True, supports_bonds=True)
 
     def __init__(self):
