@@ -70,10 +70,11 @@ def test_normal_impact_restitution_and_duration(dim, beta, wall):
 
 
 def test_clipped_restitution_solves_the_clipped_oscillator():
-    """crossverify.clipped_restitution (Schwager & Pöschel's closed form) against the 1-DOF
+    """contact_law.clipped_restitution (Schwager & Pöschel's closed form) against the 1-DOF
     oscillator δ'' = -ω0² δ - 2βω0 δ' integrated here in small steps until its force ω0² δ +
-    2βω0 δ' reaches zero: e and ω0 t_c to 1e-4; and at β = 0 the undamped e = 1, ω0 t_c = π."""
-    from coupler.studies.crossverify import clipped_restitution
+    2βω0 δ' reaches zero: e and ω0 t_c to 1e-4, and the overlap's end after it (force-free);
+    at β = 0 the undamped e = 1, ω0 t_c = π."""
+    from coupler.reports.contact_law import clipped_overlap_time, clipped_restitution, linear_restitution
     assert clipped_restitution(0.0) == pytest.approx((1.0, math.pi), rel=1e-12)
     for beta in (0.1, 0.3, 0.5, 0.65):
         h, d, u, t = 2e-5, 0.0, 1.0, 0.0                   # ω0 = 1, v0 = 1
@@ -89,6 +90,10 @@ def test_clipped_restitution_solves_the_clipped_oscillator():
         assert e == pytest.approx(-u, rel=1e-4), beta
         assert tc == pytest.approx(t, rel=1e-4), beta
         assert e > math.exp(-math.pi * beta / math.sqrt(1 - beta * beta))   # the pull dropped: livelier
+        # force-free from here: the overlap closes at t + d / |u|, contact_law.clipped_overlap_time
+        assert clipped_overlap_time(beta) == pytest.approx(t + d / -u, rel=1e-4), beta
+    assert clipped_overlap_time(0.0) == pytest.approx(math.pi, rel=1e-12)
+    assert linear_restitution(0.3) == pytest.approx((math.exp(-0.3 * math.pi / math.sqrt(0.91)), math.pi / math.sqrt(0.91)))
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -98,7 +103,7 @@ def test_a_normal_force_clipped_at_zero_never_pulls_and_restitutes_as_schwager_p
     """dem.attractive_normal_force false: no step of the contact pulls the particles together
     (with the default law the dashpot does, at its end), and the restitution is the clipped
     oscillator's (Schwager & Pöschel 2007) to 1% (1000 steps per contact)."""
-    from coupler.studies.crossverify import clipped_restitution
+    from coupler.reports.contact_law import clipped_restitution
     pulls_linear, pulls_clipped = [], []
     head_on(dim, beta, wall, attractive=True, pulls=pulls_linear)
     e, _, _, _, _ = head_on(dim, beta, wall, attractive=False, pulls=pulls_clipped)

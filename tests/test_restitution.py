@@ -69,7 +69,7 @@ def test_the_clipped_law_restitutes_as_schwager_poeschel(tmp_path):
     """dem.attractive_normal_force false: e against Schwager & Pöschel's clipped oscillator and the
     overlap's duration (force-free after the force vanishes) against its closed form, each to 1% at
     160 steps per contact; livelier than the linear law's e."""
-    from coupler.studies.crossverify import clipped_restitution
+    from coupler.reports.contact_law import clipped_restitution
     rep = impact(tmp_path / "clip", 160, ["dem.attractive_normal_force=false"])
     assert rep["restitution_exact"] == pytest.approx(clipped_restitution(BETA)[0], rel=1e-12)
     assert rep["restitution_exact"] > math.exp(-math.pi * BETA / math.sqrt(1 - BETA**2))

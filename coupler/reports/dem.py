@@ -236,10 +236,10 @@ def restitution(scene, out_dir):
     Against the damped oscillator of the overlap (PAPER.md eqs. 9, 15; k = K^n_i K^n_j/(K^n_i + K^n_j),
     m = m_i m_j/(m_i + m_j), ω0 = √(k/m)): e = exp(−π β/√(1 − β²)), t_c = π/(ω0 √(1 − β²)); with
     dem.attractive_normal_force false, or on an engine whose law is always clipped (YADE), the clipped
-    law's (coupler.studies.crossverify.clipped_restitution)."""
+    law's (coupler/reports/contact_law.py)."""
     import glob
     from sph.output import read_frame
-    from coupler.studies.crossverify import clipped_restitution
+    from coupler.reports.contact_law import clipped_overlap_time, clipped_restitution, linear_restitution
     from coupler.scene.schema import SceneError
     frames = sorted(glob.glob(os.path.join(out_dir, "frames", "frame_*.h5")))
     first, last = read_frame(frames[0]), read_frame(frames[-1])
@@ -275,15 +275,12 @@ def restitution(scene, out_dir):
     # YADE's law is clipped whatever the scene says (docs/engines.md): compare with the law that ran
     attractive = scene["dem"]["attractive_normal_force"] and not ENGINES[scene["dem"]["engine"]].capabilities.clips_normal_force
     if attractive:
-        e_exact = math.exp(-math.pi * beta / math.sqrt(1.0 - beta * beta))
-        tc_exact = math.pi / (omega0 * math.sqrt(1.0 - beta * beta))
+        e_exact, w0_tc = linear_restitution(beta)
     else:
-        # the clipped force vanishes at t_f (Schwager & Pöschel's contact time) with the overlap still
-        # δ_f = v_in e^(−β ω0 t_f) sin(ω_d t_f)/ω_d > 0, which then opens force-free at e v_in: the
-        # overlap lasts t_f + δ_f / (e v_in), the time measured here
-        e_exact, w0_tf = clipped_restitution(beta)
-        wd = math.sqrt(1.0 - beta * beta)
-        tc_exact = (w0_tf + math.exp(-beta * w0_tf) * math.sin(wd * w0_tf) / (wd * e_exact)) / omega0
+        # the clipped force vanishes with the overlap still open, which then closes force-free:
+        # the overlap's duration is what the free flight measures (contact_law.clipped_overlap_time)
+        e_exact, w0_tc = clipped_restitution(beta)[0], clipped_overlap_time(beta)
+    tc_exact = w0_tc / omega0
     tc = t_end - t_start
     rep = {"type": "restitution", "restitution": e, "restitution_exact": e_exact, "ratio": e / e_exact,
            "contact_time_s": tc, "contact_time_exact_s": tc_exact, "contact_time_ratio": tc / tc_exact,

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coupler.reports.contact_law import clipped_restitution
+
 from coupler.reports.dem import read_series
 from dem_adapters import registry
 
@@ -169,19 +171,6 @@ def normal_impact_expected():
     w0, gamma = _impact_oscillator()
     w = math.sqrt(w0 * w0 - gamma * gamma)
     return {"restitution": math.exp(-math.pi * gamma / w), "duration_s": math.pi / w}
-
-
-def clipped_restitution(beta):
-    """(e, ω0 t_c) of a linear spring-dashpot contact whose force is clipped at zero, damping
-    ratio β < 1/√2 (Schwager & Pöschel 2007, "Coefficient of restitution and linear-dashpot model
-    revisited", Granular Matter 9).  With γ = β ω0, ω = ω0 √(1-β²): the overlap is
-    δ = (v0/ω) e^{-γt} sin ωt and the force ∝ ω0² δ + 2γ δ' = v0 e^{-γt} [((ω0² - 2γ²)/ω) sin ωt
-    + 2γ cos ωt], zero first at ω t_c = π - arctan(2γω / (ω0² - 2γ²)), before the overlap is;
-    then e = -δ'(t_c)/v0 = -e^{-γ t_c} (cos ω t_c - (γ/ω) sin ω t_c)."""
-    w = math.sqrt(1.0 - beta * beta)                 # ω / ω0
-    wt = math.pi - math.atan(2.0 * beta * w / (1.0 - 2.0 * beta * beta))
-    tc = wt / w                                       # ω0 t_c
-    return -math.exp(-beta * tc) * (math.cos(wt) - beta / w * math.sin(wt)), tc
 
 
 def clipped_impact_expected():
