@@ -200,3 +200,24 @@ def test_the_restitution_sweep_is_first_order_in_the_step(tmp_path, monkeypatch)
     for r, n in zip(rows, (20, 40, 80)):
         assert int(r["steps"]) == math.ceil(0.02 / (t_c / n) - 1e-9)
     assert [int(r["pareto"]) for r in rows] == [1, 1, 1]       # more steps, less error: all on the front
+
+
+def test_the_two_phase_sweep_has_the_case_as_its_middle_level_and_knob():
+    """TwoPhaseDamBreak: level a/Δx = 33 with its h_c knob (3 mm) is cases/two_phase_dam_break_2d.yaml
+    (Δx, h_c, domain); every level holds h_c = 3.9 mm >= its h, and wall layers of 4 Δx."""
+    from coupler.scene.load import load_scene
+    sweep = accuracy.TwoPhaseDamBreak()
+    case_scene = load_scene(sweep.scene)
+    knob = [(k, v) for k, vs in sweep.knobs for v in vs if k == "coupling.smoothing_length"]
+    assert knob == [("coupling.smoothing_length", 0.003)]
+    sc = load_scene(sweep.scene, sweep.resolution(33) + ["coupling.smoothing_length=0.003"])
+    for key in ("dx", "h_over_dx"):
+        assert sc["sph"][key] == pytest.approx(case_scene["sph"][key], rel=1e-12)
+    assert sc["coupling"]["smoothing_length"] == case_scene["coupling"]["smoothing_length"]
+    assert sc["domain"]["min"] == pytest.approx(case_scene["domain"]["min"], rel=1e-12)
+    assert sc["domain"]["max"] == pytest.approx(case_scene["domain"]["max"], rel=1e-12)
+    for n in sweep.levels:
+        lv = load_scene(sweep.scene, sweep.resolution(n))
+        assert lv["sph"]["dx"] * n == pytest.approx(sweep.width, rel=1e-12)
+        assert lv["coupling"]["smoothing_length"] >= lv["sph"]["dx"] * lv["sph"]["h_over_dx"] * (1 - 1e-12)
+    assert [label for label, _, _ in sweep.runs()][:3] == ["a/dx=16.5", "a/dx=33", "a/dx=66"]

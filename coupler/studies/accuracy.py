@@ -7,7 +7,8 @@ Cases wired so far: dam_break_2d (the surge front against Martin & Moyce 1952 n�
 poiseuille_2d (the exact profile), sedimentation_2d (the settling disc's slip against the drag
 law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli), packed_bed_2d (the
 bed's pressure gradient against the body-force balance and Ergun), restitution_2d (two discs
-head-on against the spring-dashpot's closed forms; its cost axis is the DEM steps); PySPH's own dam
+head-on against the spring-dashpot's closed forms; its cost axis is the DEM steps),
+two_phase_dam_break_2d (the coupled surge front against its converged front); PySPH's own dam
 break on the dam break's plot when its venv is here (coupler/studies/peer_pysph.py).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
@@ -60,11 +61,11 @@ class Sweep:
         """(label, --set overrides, level) of every run: the levels at the case's settings, then
         each knob value alone at the middle level."""
         levels = tuple(levels or self.levels)
-        out = [(f"{self.level_name}={n}", self.resolution(n), n) for n in levels]
+        out = [(f"{self.level_name}={n:g}", self.resolution(n), n) for n in levels]
         mid = levels[len(levels) // 2]
         for key, values in self.knobs:
             for v in values:
-                out.append((f"{self.level_name}={mid} {key}={v}", self.resolution(mid) + [f"{key}={v}"], mid))
+                out.append((f"{self.level_name}={mid:g} {key}={v}", self.resolution(mid) + [f"{key}={v}"], mid))
         return out
 
 
@@ -196,6 +197,65 @@ class DamBreak(Sweep):
         t = T_GRID[ok] / math.sqrt(2.0 * 9.81 / self.width)
         rows = front_errors(t, reference[ok] * self.width, self.width, 9.81, MM_N2_2)
         return max((abs(r["rel_error"]) for r in rows), default=math.nan)
+
+
+class TwoPhaseDamBreak(DamBreak):
+    """two_phase_dam_break_2d: the dam break with 200 g of beads (d = 2.4 mm) in the column
+    (a = 0.0495 m), levels a/Δx = 16.5, 33 (the case's Δx = 1.5 mm) and 66.  The coupling's h_c is
+    held at 3.9 mm, 1.3 times the coarsest Δx (h_c may not be below h), so the voidage and the drag
+    see the same beads at every level; the case's own h_c = 3 mm is a knob at a/Δx = 33.  The
+    error is the surge front against the converged front of the three levels (Richardson, as the
+    dam break), Martin & Moyce's fluid-only front beside it (their column had no beads and no
+    gate: a comparison, not the two-phase flow's reference)."""
+    name = "two_phase_dam_break_2d"
+    scene = os.path.join(ROOT, "cases", "two_phase_dam_break_2d.yaml")
+    width = 0.0495
+    end = 0.2                                     # T* = 3.98
+    levels = (16.5, 33, 66)
+    h_c = 0.0039
+    knobs = (("coupling.smoothing_length", (0.003,)), ("time.cfl", (0.4,)), ("dem.dt_factor", (0.25,)))
+    primary = ("err_converged", "against the converged coupled front (method error)")
+    secondary = ("err_martin_moyce", "against Martin & Moyce 1952 (fluid only)")
+    columns = (("err_converged", "vs converged", True), ("err_martin_moyce", "vs Martin & Moyce (fluid only)", True),
+               ("solids_shift", "solids' centre of mass moved [m]", False))
+    ylabel = "largest relative front error, 1 <= T* <= 3"
+
+    def runs(self, levels=None):
+        return Sweep.runs(self, levels)
+
+    def resolution(self, n):
+        """--set of level a/Δx = n: the spacing, the held h_c, and a domain that holds the tank's
+        wall layers (4 Δx, as the case) at any level."""
+        dx = self.width / n
+        margin = 4.0 * dx
+        return [f"sph.dx={dx!r}", f"coupling.smoothing_length={self.h_c!r}",
+                f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{0.25 + margin!r}, 0.16]"]
+
+    def front(self, run_dir):
+        data = np.genfromtxt(os.path.join(run_dir, "front_comparison.csv"), delimiter=",", skip_header=1, names=True)
+        T, Z = data["T_star"], data["Z_coupled"]
+        return np.where(T_GRID <= T.max(), np.interp(T_GRID, T, Z), np.nan)
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "two_phase_front.json")) as fh:
+            rep = json.load(fh)
+        return ({"err_martin_moyce": rep["mm_max_abs_rel_diff"],
+                 "solids_shift": rep["solid_com_x_end_m"] - rep["solid_com_x_start_m"]}, self.front(run_dir))
+
+    def finish(self, rows, fronts, levels, base):
+        """As the dam break's, with the Martin & Moyce line said for what it is here: an experiment
+        of a column without beads or gate, a comparison and not the case's reference."""
+        order, converging, lines = super().finish(rows, fronts, levels, base)
+        lines[1] = (f"The converged coupled front against Martin & Moyce's fluid-only front (n² = 2), 1 <= T* <= 3: largest "
+                    f"offset {100 * self.offset:.1f}% (their column had no beads and no gate: a comparison, not this "
+                    "case's reference).")
+        if converging and order < 1.0:
+            lines.append(f"With p = {order:.2f} < 1 the extrapolation is long (Z_∞ − Z_f = (Z_f − Z_m)/{2.0**order - 1.0:.2f}): "
+                         "the converged front is uncertain by about its distance from the finest level.")
+        return order, converging, lines
+
+    def peers(self, base, python=sys.executable, log=print):
+        return []
 
 
 class StaticTank(AnalyticSweep):
@@ -425,7 +485,7 @@ class Restitution(AnalyticSweep):
 
 CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
          "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever,
-         "packed_bed_2d": PackedBed, "restitution_2d": Restitution}
+         "packed_bed_2d": PackedBed, "restitution_2d": Restitution, "two_phase_dam_break_2d": TwoPhaseDamBreak}
 
 
 def richardson(coarse, medium, fine):
