@@ -221,3 +221,24 @@ def test_the_two_phase_sweep_has_the_case_as_its_middle_level_and_knob():
         assert lv["sph"]["dx"] * n == pytest.approx(sweep.width, rel=1e-12)
         assert lv["coupling"]["smoothing_length"] >= lv["sph"]["dx"] * lv["sph"]["h_over_dx"] * (1 - 1e-12)
     assert [label for label, _, _ in sweep.runs()][:3] == ["a/dx=16.5", "a/dx=33", "a/dx=66"]
+
+
+def test_the_elastic_gate_sweep_extrapolates_its_peak(tmp_path):
+    """ElasticGate: a/Δx = 100 is cases/elastic_gate_2d.yaml (Δx, domain); `finish` extrapolates
+    the peak and its time from three levels: synthetic peaks P(h) = P∞ + C h² (h halving) give
+    p = 2 and P∞ to round-off, and every row's error is against P∞."""
+    from coupler.scene.load import load_scene
+    sweep = accuracy.ElasticGate()
+    case_scene = load_scene(sweep.scene)
+    sc = load_scene(sweep.scene, sweep.resolution(100))
+    assert sc["sph"]["dx"] == pytest.approx(case_scene["sph"]["dx"], rel=1e-12)
+    assert sc["domain"]["min"] == pytest.approx(case_scene["domain"]["min"], rel=1e-12)
+    p_inf, t_inf = 0.0368, 0.118
+    rows = [{"run": f"a/dx={n}", "peak_dx_m": p_inf + 0.5 / n**2, "peak_time_s": t_inf - 0.2 / n**2}
+            for n in (50, 100, 200)]
+    order, converging, lines = sweep.finish(rows, [None] * 3, (50, 100, 200), str(tmp_path))
+    assert converging and order == pytest.approx(2.0, abs=1e-9)
+    for r, n in zip(rows, (50, 100, 200)):
+        assert r["err_converged"] == pytest.approx(0.5 / n**2 / p_inf, rel=1e-6)
+        assert r["err_peak_time"] == pytest.approx(0.2 / n**2 / t_inf, rel=1e-6)
+    assert f"{1e3 * p_inf:.2f} mm" in lines[0]

@@ -11,6 +11,7 @@ contact's time is second order."""
 import json
 import math
 import os
+import re
 
 import pytest
 
@@ -75,3 +76,17 @@ def test_the_clipped_law_restitutes_as_schwager_poeschel(tmp_path):
     assert rep["restitution_exact"] > math.exp(-math.pi * BETA / math.sqrt(1 - BETA**2))
     assert rep["ratio"] == pytest.approx(1.0, abs=0.01)
     assert rep["contact_time_ratio"] == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("sets, key", [
+    (["dem_particles[1].positions=[[0.015, 0.0], [0.04, 0.0]]"], "dem_particles"),
+    (["dem_particles[1].damping_normal=0.1"], "dem_particles[1].damping_normal"),
+    (["gravity=[0.0, -9.81]"], "report.type"),
+])
+def test_a_scene_the_report_cannot_read_is_refused_at_load(sets, key):
+    """report.type restitution needs two single free particles with one damping ratio and no
+    gravity; anything else is refused when the scene loads (not after the run), naming the key."""
+    from coupler.scene.load import load_scene
+    from coupler.scene.schema import SceneError
+    with pytest.raises(SceneError, match=re.escape(f"scene key '{key}'")):
+        load_scene(case("restitution_2d.yaml"), sets)

@@ -238,18 +238,17 @@ def restitution(scene, out_dir):
     dem.attractive_normal_force false, or on an engine whose law is always clipped (YADE), the clipped
     law's (coupler/reports/contact_law.py)."""
     import glob
-    from sph.output import read_frame
+
     from coupler.reports.contact_law import clipped_overlap_time, clipped_restitution, linear_restitution
-    from coupler.scene.schema import SceneError
+    from dem_adapters.registry import ENGINES
+    from sph.output import read_frame
     frames = sorted(glob.glob(os.path.join(out_dir, "frames", "frame_*.h5")))
     first, last = read_frame(frames[0]), read_frame(frames[-1])
     dim = scene["dim"]
-    blocks = [b for b in scene["dem_particles"]]
-    if first["dem"]["x"].shape[0] != 2 or len(blocks) != 2:
-        raise SceneError("scene key 'report.type': restitution needs exactly two DEM particles (two dem_particles "
-                         f"blocks of one particle each); the run has {first['dem']['x'].shape[0]}.")
+    blocks = scene["dem_particles"]              # two single particles (checked at load: scene/load.py)
 
     def line(fr):
+        """(surface gap, relative normal velocity, masses) of the two particles, ordered by id."""
         order = np.argsort(fr["dem"]["id"])
         x, v = fr["dem"]["x"][order, :dim], fr["dem"]["velocity"][order, :dim]
         r = fr["dem"]["radius"][order]
@@ -267,11 +266,7 @@ def restitution(scene, out_dir):
     k = a["kn"] * b["kn"] / (a["kn"] + b["kn"])
     m = float(mass[0] * mass[1] / (mass[0] + mass[1]))
     beta = a["damping_normal"]
-    if b["damping_normal"] != beta:
-        raise SceneError(f"scene key 'dem_particles[1].damping_normal': got {b['damping_normal']!r}; the restitution "
-                         f"report compares with one damping ratio: give both blocks {beta!r}.")
     omega0 = math.sqrt(k / m)
-    from dem_adapters.registry import ENGINES
     # YADE's law is clipped whatever the scene says (docs/engines.md): compare with the law that ran
     attractive = scene["dem"]["attractive_normal_force"] and not ENGINES[scene["dem"]["engine"]].capabilities.clips_normal_force
     if attractive:

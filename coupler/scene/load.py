@@ -193,11 +193,30 @@ def _check_report(scene):
             not os.path.isdir(rep["reference_run"]):
         raise SceneError(f"scene key 'report.reference_run': got {rep['reference_run']!r}; it must be the output "
                          "folder of a finished fluid-only dam break (run it first), or left out.")
+    if rep["type"] == "restitution":
+        _check_restitution(scene)
     for key, where in REPORT_INDICES.get(rep["type"], ()):
         n = len(scene[where])
         if not 0 <= rep[key] < n:
             raise SceneError(f"scene key 'report.{key}': got {rep[key]}; report.type {rep['type']} needs an index "
                              f"into {where}, which has {n} entr{'y' if n == 1 else 'ies'} (allowed 0..{n - 1}).")
+
+
+def _check_restitution(scene):
+    """report.type restitution reads e and the contact time from two particles' free flight: two
+    dem_particles blocks of one listed particle each, one damping ratio, nothing else to touch
+    and no gravity (coupler/reports/dem.py, restitution)."""
+    blocks = scene["dem_particles"]
+    single = [b.get("arrangement") == "list" and len(b.get("positions") or []) == 1 for b in blocks]
+    if len(blocks) != 2 or not all(single):
+        raise SceneError(f"scene key 'dem_particles': got {len(blocks)} block(s); report.type restitution needs exactly "
+                         "two, each `arrangement: list` with one position (the two particles that meet).")
+    if blocks[0]["damping_normal"] != blocks[1]["damping_normal"]:
+        raise SceneError(f"scene key 'dem_particles[1].damping_normal': got {blocks[1]['damping_normal']!r}; report.type "
+                         f"restitution compares with one damping ratio: give both blocks {blocks[0]['damping_normal']!r}.")
+    if any(float(g) != 0.0 for g in scene["gravity"]) or scene["dem_structures"] or scene["dem_walls"]:
+        raise SceneError("scene key 'report.type': restitution reads the contact from the particles' free flight "
+                         "before and after it, so the scene needs gravity [0, 0] and no dem_structures or dem_walls.")
 
 
 MAX_FRAMES = 100000

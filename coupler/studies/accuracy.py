@@ -258,6 +258,58 @@ class TwoPhaseDamBreak(DamBreak):
         return []
 
 
+class ElasticGate(Sweep):
+    """elastic_gate_2d: the rubber gate (Antoci et al. 2007, calibrate: bending) under the 0.1 m
+    wide water column, levels a/Δx = 50, 100 (the case's Δx = 1 mm) and 200 of the fluid, the
+    gate's lattice (R = 0.5 mm) held; each run to 0.15 s, past the free end's first peak (0.118 s in
+    the case; a run whose peak is its last row says so in the table).  The error is the peak horizontal displacement of the free end against its
+    converged value (Richardson of the three levels, as the dam break's front); the time of the
+    peak beside it.  No experimental curve is in shared/reference-data, so none is compared."""
+    name = "elastic_gate_2d"
+    scene = os.path.join(ROOT, "cases", "elastic_gate_2d.yaml")
+    width = 0.1
+    end = 0.15
+    levels = (50, 100, 200)
+    level_name = "a/dx"
+    knobs = (("time.cfl", (0.4,)),)
+    primary = ("err_converged", "the peak displacement against its converged value (method error)")
+    secondary = ("err_peak_time", "the peak's time against its converged value")
+    columns = (("err_converged", "peak vs converged", True), ("err_peak_time", "peak time vs converged", True),
+               ("peak_dx_m", "peak |dx| m", False), ("peak_time_s", "peak time s", False))
+    ylabel = "relative error against the converged value"
+
+    def resolution(self, n):
+        dx = self.width / n
+        margin = 6.0 * dx
+        return [f"sph.dx={dx!r}", f"domain.min=[{-margin!r}, {-margin!r}]"]
+
+    def measure(self, run_dir):
+        with open(os.path.join(run_dir, "gate_displacement.json")) as fh:
+            rep = json.load(fh)
+        return {"peak_dx_m": rep["peak_dx_m"], "peak_time_s": rep["peak_time_s"]}, None
+
+    def finish(self, rows, series, levels, base):
+        """The converged peak and its time by Richardson from the three levels (the scalar form of
+        `richardson`), every run's error against them."""
+        out = {}
+        for key in ("peak_dx_m", "peak_time_s"):
+            vals = [np.array([r[key]]) for r in rows[:len(levels)][-3:]]
+            out[key] = richardson(*vals)
+        order, ref, converging = out["peak_dx_m"]
+        t_order, t_ref, t_conv = out["peak_time_s"]
+        for r in rows:
+            r["err_converged"] = abs(r["peak_dx_m"] - float(ref[0])) / float(ref[0])
+            r["err_peak_time"] = abs(r["peak_time_s"] - float(t_ref[0])) / float(t_ref[0])
+        lines = [f"Observed order of the peak displacement over a/dx = {', '.join(f'{n:g}' for n in levels[-3:])}: "
+                 + (f"p = {order:.2f}; converged peak {1e3 * float(ref[0]):.2f} mm (Richardson)." if converging else
+                    f"p = {order:.2f} (not converging at these levels: the finest run's {1e3 * float(ref[0]):.2f} mm is "
+                    "the reference)."),
+                 f"The peak's time: p = {t_order:.2f}, converged {float(t_ref[0]):.4f} s"
+                 + ("." if t_conv else " (not converging: the finest run's)."),
+                 "No experiment is compared: Antoci et al.'s curve is not in shared/reference-data."]
+        return order, converging, lines
+
+
 class StaticTank(AnalyticSweep):
     """static_tank_2d: water H = 0.2 m deep at rest, levels H/Δx; its probes (the case's, on the
     left wall at depths d = 0.05, 0.1, 0.15 m, the level gauge and the right wall's force) time-
@@ -485,7 +537,8 @@ class Restitution(AnalyticSweep):
 
 CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
          "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever,
-         "packed_bed_2d": PackedBed, "restitution_2d": Restitution, "two_phase_dam_break_2d": TwoPhaseDamBreak}
+         "packed_bed_2d": PackedBed, "restitution_2d": Restitution, "two_phase_dam_break_2d": TwoPhaseDamBreak,
+         "elastic_gate_2d": ElasticGate}
 
 
 def richardson(coarse, medium, fine):
