@@ -373,8 +373,8 @@ def parser():
     ba = bsub.add_parser("accuracy", help="run time against error of the cases with a reference")
     ba.add_argument("cases", nargs="*", metavar="CASE", help="cases to sweep (default: every case with a sweep)")
     ba.add_argument("--out", help="output folder (default out/bench_accuracy)")
-    ba.add_argument("--levels", type=int, nargs="+", metavar="N", help="resolution levels (dam break: a/dx, each "
-                    "twice the one before; default 20 40 80)")
+    ba.add_argument("--levels", type=int, nargs="+", metavar="N", help="resolution levels, each twice the one before "
+                    "(dam break: a/dx, default 20 40 80; restitution: steps per contact; every case's own by default)")
     ba.set_defaults(fn=cmd_bench_accuracy)
     bc = bsub.add_parser("costs", help="measure this machine's stage costs (the run-time estimate of `sphdem check`)")
     bc.add_argument("--out", help="output folder (default out/bench_costs)")
