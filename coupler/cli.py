@@ -1,5 +1,6 @@
 """Command line: `sphdem run | check | resume | schema`."""
 import argparse
+import math
 import os
 import sys
 
@@ -178,8 +179,10 @@ def cmd_bench_accuracy(args):
     cases = args.cases or list(accuracy.CASES)
     out = args.out or os.path.join("out", "bench_accuracy")
     check_writable(out)
-    if args.levels and min(args.levels) <= 0:
-        raise SceneError(f"--levels: got {args.levels}; resolution levels are whole numbers > 0 (a/dx).")
+    if args.levels:                              # whole numbers stay whole (cantilever rows; labels)
+        args.levels = [int(v) if float(v).is_integer() else v for v in args.levels]
+    if args.levels and not all(math.isfinite(v) and v > 0 for v in args.levels):
+        raise SceneError(f"--levels: got {args.levels}; resolution levels are numbers > 0 (a/dx, rows, steps per contact).")
     if args.levels and any(b != 2 * a for a, b in zip(args.levels, args.levels[1:])):
         raise SceneError(f"--levels: got {args.levels}; each level must be twice the one before (the spacing halves).")
     for name in cases:
@@ -373,7 +376,7 @@ def parser():
     ba = bsub.add_parser("accuracy", help="run time against error of the cases with a reference")
     ba.add_argument("cases", nargs="*", metavar="CASE", help="cases to sweep (default: every case with a sweep)")
     ba.add_argument("--out", help="output folder (default out/bench_accuracy)")
-    ba.add_argument("--levels", type=int, nargs="+", metavar="N", help="resolution levels, each twice the one before "
+    ba.add_argument("--levels", type=float, nargs="+", metavar="N", help="resolution levels, each twice the one before "
                     "(dam break: a/dx, default 20 40 80; restitution: steps per contact; every case's own by default)")
     ba.set_defaults(fn=cmd_bench_accuracy)
     bc = bsub.add_parser("costs", help="measure this machine's stage costs (the run-time estimate of `sphdem check`)")

@@ -38,6 +38,26 @@ def test_richardson_on_converged_and_on_empty_series():
     assert not converging and math.isnan(order)
 
 
+def test_richardson_does_not_extrapolate_where_the_levels_oscillate():
+    """A power law (p = 2) except at three points where the medium level overshoots (the two-phase
+    front's early T* did): the reference there is the fine value, elsewhere the limit; three
+    levels that oscillate everywhere do not converge."""
+    T = np.linspace(1.0, 3.0, 41)
+    limit = 1.0 + T
+    levels = [limit + 0.2 * h**2 for h in (1.0, 0.5, 0.25)]
+    levels[1] = levels[1].copy()
+    levels[1][:3] = limit[:3] - 0.01                         # below the fine level: oscillating
+    assert accuracy.oscillating(*levels).sum() == 3
+    order, ref, converging = accuracy.richardson(*levels)
+    assert converging
+    np.testing.assert_array_equal(ref[:3], levels[2][:3])
+    assert np.all(np.abs(ref[3:] - limit[3:]) < np.abs(levels[2][3:] - limit[3:]))
+    osc = [T + 0.1, T - 0.05, T + 0.02]
+    order, ref, converging = accuracy.richardson(*osc)
+    assert order > 0.5 and not converging
+    np.testing.assert_array_equal(ref, osc[-1])
+
+
 def test_richardson_says_when_the_levels_do_not_converge():
     """Differences that do not shrink by more than √2 per halving: no extrapolation, the finest
     series is the reference and the order says why."""
@@ -196,10 +216,14 @@ def test_the_restitution_sweep_is_first_order_in_the_step(tmp_path, monkeypatch)
     assert err[0] > err[1] > err[2]
     order = float((base / "restitution_2d.md").read_text().split("p = ")[1].split(" ")[0])
     assert 0.8 < order < 1.2 and order == pytest.approx(math.log2(err[1] / err[2]), abs=0.01)
-    t_c = accuracy.Restitution.t_contact
+    t_c = accuracy.Restitution().t_contact
     for r, n in zip(rows, (20, 40, 80)):
         assert int(r["steps"]) == math.ceil(0.02 / (t_c / n) - 1e-9)
     assert [int(r["pareto"]) for r in rows] == [1, 1, 1]       # more steps, less error: all on the front
+    # the front is ranked by the steps, the case's cost axis (its wall times are start-up noise)
+    assert accuracy.Restitution.cost[0] == "steps"
+    as_read = [{"steps": int(r["steps"]), "err": float(r["err_restitution"])} for r in rows]
+    assert accuracy.pareto(as_read, cost="steps", error="err") == [i for i, r in enumerate(rows) if r["pareto"] == "1"]
 
 
 def test_the_two_phase_sweep_has_the_case_as_its_middle_level_and_knob():
@@ -242,3 +266,10 @@ def test_the_elastic_gate_sweep_extrapolates_its_peak(tmp_path):
         assert r["err_converged"] == pytest.approx(0.5 / n**2 / p_inf, rel=1e-6)
         assert r["err_peak_time"] == pytest.approx(0.2 / n**2 / t_inf, rel=1e-6)
     assert f"{1e3 * p_inf:.2f} mm" in lines[0]
+    # a peak that oscillates between the levels is not extrapolated: the finest level's is the reference
+    rows = [{"run": f"a/dx={n}", "peak_dx_m": v, "peak_time_s": 0.118} for n, v in ((50, 0.039), (100, 0.0365), (200, 0.0370))]
+    order, converging, lines = sweep.finish(rows, [None] * 3, (50, 100, 200), str(tmp_path))
+    assert not converging and rows[2]["err_converged"] == 0.0 and "not converging" in lines[0]
+    # a run whose largest displacement is at its end is named
+    rows[0]["peak_time_s"] = sweep.end
+    assert "a/dx=50" in sweep.finish(rows, [None] * 3, (50, 100, 200), str(tmp_path))[2][-1]

@@ -259,9 +259,12 @@ def restitution(scene, out_dir):
     g1, w1_rel, _ = line(last)
     t0, t1 = float(first["time"]), float(last["time"])
     v_in, v_out = -w0_rel, w1_rel
-    e = v_out / v_in if v_in > 0 else math.nan
-    t_start = t0 + g0 / v_in if v_in > 0 else math.nan
-    t_end = t1 - g1 / v_out if v_out > 0 else math.nan
+    # free flight before and after: apart and closing at the first frame, apart and opening at the
+    # last; otherwise the run did not see a whole contact and e and t_c are NaN
+    whole = g0 > 0.0 and v_in > 0.0 and g1 > 0.0 and v_out > 0.0
+    e = v_out / v_in if whole else math.nan
+    t_start = t0 + g0 / v_in if whole else math.nan
+    t_end = t1 - g1 / v_out if whole else math.nan
     a, b = blocks
     k = a["kn"] * b["kn"] / (a["kn"] + b["kn"])
     m = float(mass[0] * mass[1] / (mass[0] + mass[1]))
@@ -281,7 +284,7 @@ def restitution(scene, out_dir):
            "contact_time_s": tc, "contact_time_exact_s": tc_exact, "contact_time_ratio": tc / tc_exact,
            "closing_speed_m_s": v_in, "opening_speed_m_s": v_out, "contact_start_s": t_start,
            "contact_end_s": t_end, "beta_n": beta, "omega0_rad_s": omega0, "attractive_normal_force": attractive,
-           "after_contact": bool(g1 > 0.0 and v_out > 0.0 and t_end < t1)}
+           "after_contact": bool(whole and t_end < t1)}
     with open(os.path.join(out_dir, "restitution.json"), "w") as fh:
         json.dump(rep, fh, indent=2)
     return rep

@@ -155,9 +155,13 @@ class DamBreak(Sweep):
             w.writerow(["T_star", "Z_star_converged"] + [f"Z_star_a_over_dx_{n}" for n in levels[-3:]])
             for k, t in enumerate(T_GRID):
                 w.writerow([f"{t:.3f}", f"{reference[k]:.6g}"] + [f"{z[k]:.6g}" for z in level_fronts])
-        lines = [f"Observed order of the front over a/dx = {', '.join(str(n) for n in levels[-3:])}: "
-                 + (f"p = {order:.2f}; converged reference = Richardson extrapolation." if converging else
-                    f"p = {order:.2f} (not converging at these levels: the finest run is the reference)."),
+        n_osc = int(oscillating(*level_fronts).sum())
+        lines = [f"Observed order of the front over a/dx = {', '.join(f'{n:g}' for n in levels[-3:])}: "
+                 + (f"p = {order:.2f}; converged reference = Richardson extrapolation" if converging else
+                    f"p = {order:.2f} (not converging at these levels: the finest run is the reference)")
+                 + (f"; at {n_osc} of {T_GRID.size} points (T* = {T_GRID[oscillating(*level_fronts)].min():.2f}.."
+                    f"{T_GRID[oscillating(*level_fronts)].max():.2f}) the levels oscillate and the finest run is the "
+                    "reference there." if n_osc else "."),
                  f"The converged front against Martin & Moyce (n² = 2), 1 <= T* <= 3: largest offset {100 * offset:.1f}% "
                  "(the part of the experiment error no resolution removes)."]
         self.offset = offset
@@ -262,7 +266,7 @@ class ElasticGate(Sweep):
     """elastic_gate_2d: the rubber gate (Antoci et al. 2007, calibrate: bending) under the 0.1 m
     wide water column, levels a/Δx = 50, 100 (the case's Δx = 1 mm) and 200 of the fluid, the
     gate's lattice (R = 0.5 mm) held; each run to 0.15 s, past the free end's first peak (0.118 s in
-    the case; a run whose peak is its last row says so in the table).  The error is the peak horizontal displacement of the free end against its
+    the case; the summary names a run whose largest displacement is at its end).  The error is the peak horizontal displacement of the free end against its
     converged value (Richardson of the three levels, as the dam break's front); the time of the
     peak beside it.  No experimental curve is in shared/reference-data, so none is compared."""
     name = "elastic_gate_2d"
@@ -307,6 +311,10 @@ class ElasticGate(Sweep):
                  f"The peak's time: p = {t_order:.2f}, converged {float(t_ref[0]):.4f} s"
                  + ("." if t_conv else " (not converging: the finest run's)."),
                  "No experiment is compared: Antoci et al.'s curve is not in shared/reference-data."]
+        at_end = [r["run"] for r in rows if r["peak_time_s"] >= 0.98 * self.end]
+        if at_end:
+            lines.append(f"In {', '.join(at_end)} the largest displacement is at the run's end: not a peak, so "
+                         "those rows do not measure it.")
         return order, converging, lines
 
 
@@ -516,7 +524,17 @@ class Restitution(AnalyticSweep):
     ylabel = "relative error"
     reference_text = ("e = exp(−πβ/√(1 − β²)), t_c = π/(ω0 √(1 − β²)) of the damped overlap (or the clipped law's, "
                       "Schwager & Pöschel 2007)")
-    t_contact = math.pi / (math.sqrt(5.0e5 / (2500.0 * math.pi * 1.0e-4 / 2.0)) * math.sqrt(1.0 - 0.3**2))
+
+    @property
+    def t_contact(self):
+        """t_c = π/(ω0 √(1 − β²)) [s] of the case's pair (its two blocks' stiffness, mass and β)."""
+        from coupler.reports.contact_law import linear_restitution
+        from coupler.scene.load import load_scene
+        a, b = load_scene(self.scene)["dem_particles"]
+        mass = [blk["density"] * math.pi * blk["radius"]**2 for blk in (a, b)]      # 2D discs, per m
+        k = a["kn"] * b["kn"] / (a["kn"] + b["kn"])
+        omega0 = math.sqrt(k * (mass[0] + mass[1]) / (mass[0] * mass[1]))
+        return linear_restitution(a["damping_normal"])[1] / omega0
 
     @property
     def knobs(self):
@@ -529,8 +547,11 @@ class Restitution(AnalyticSweep):
         return [f"dem.dt={self.t_contact / n!r}"]
 
     def measure(self, run_dir):
+        """The errors of a run that saw the whole contact (NaN otherwise: off the front and the fit)."""
         with open(os.path.join(run_dir, "restitution.json")) as fh:
             rep = json.load(fh)
+        if not rep["after_contact"]:
+            return {"err_restitution": math.nan, "err_contact_time": math.nan, "restitution": math.nan}, None
         return ({"err_restitution": abs(rep["ratio"] - 1.0), "err_contact_time": abs(rep["contact_time_ratio"] - 1.0),
                  "restitution": rep["restitution"]}, None)
 
@@ -546,7 +567,10 @@ def richardson(coarse, medium, fine):
     h/4 (module docstring).  p = log2(e1/e2); when it is <= 0.5 (the differences do not shrink
     by more than √2 per halving) the levels are not converging, and the fine series is returned
     as the reference.  Identical medium and fine series are converged: p = inf, the fine series.
-    Series with no common finite point give p = NaN, the fine series, not converging."""
+    Series with no common finite point give p = NaN, the fine series, not converging.  Where the
+    three levels oscillate (coarse − medium and medium − fine of opposite signs: `oscillating`)
+    nothing is extrapolated and the fine value is the reference; when they oscillate everywhere
+    the levels are not converging."""
     d1, d2 = np.abs(coarse - medium), np.abs(medium - fine)
     if not (np.isfinite(d1).any() and np.isfinite(d2).any()):
         return math.nan, fine.copy(), False
@@ -554,9 +578,16 @@ def richardson(coarse, medium, fine):
     if e2 == 0.0:
         return math.inf, fine.copy(), True
     p = math.log2(e1 / e2) if e1 > 0.0 else -math.inf
-    if p <= 0.5:                                     # not converging at these levels
+    osc = oscillating(coarse, medium, fine)
+    if p <= 0.5 or osc[np.isfinite(d1 + d2)].all():      # not converging at these levels
         return p, fine.copy(), False
-    return p, fine + (fine - medium) / (2.0**p - 1.0), True
+    return p, np.where(osc, fine, fine + (fine - medium) / (2.0**p - 1.0)), True
+
+
+def oscillating(coarse, medium, fine):
+    """Points where the three levels do not approach a limit from one side: (c − m)(m − f) < 0."""
+    with np.errstate(invalid="ignore"):
+        return (coarse - medium) * (medium - fine) < 0.0
 
 
 def pareto(rows, cost="wall_s", error="err_converged"):
