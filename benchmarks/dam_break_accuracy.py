@@ -1,9 +1,11 @@
 """Run time against error (`make bench`): `sphdem bench accuracy dam_break_2d static_tank_2d
-poiseuille_2d sedimentation_2d cantilever_2d packed_bed_2d restitution_2d two_phase_dam_break_2d`
+poiseuille_2d sedimentation_2d cantilever_2d packed_bed_2d restitution_2d two_phase_dam_break_2d
+elastic_gate_2d`
 with its outputs in benchmarks/results/accuracy/<case>/ (CSV, PNG
 with the Pareto front, markdown; coupler/studies/accuracy.py says what is swept and which norms).  The dam
-break's plot has PySPH's runs on it when its venv is here (run_all.py installs it first).  About 55 min on
-one thread (the packed bed's sweep ~12 min of it, the two-phase dam break's ~5 min).
+break's plot has PySPH's runs on it when its venv is here (run_all.py installs it first).  About 1 h 30 min
+on one thread (the elastic gate's sweep ~30 min of it, the packed bed's ~12 min, the two-phase
+dam break's ~5 min).
 
     python benchmarks/dam_break_accuracy.py [--levels 20 40 80]   (--levels: the dam break only)
 """
@@ -27,7 +29,7 @@ def main():
     if code == 0:
         code = subprocess.run([sys.executable, "-m", "coupler.cli", "bench", "accuracy", "static_tank_2d",
                                "poiseuille_2d", "sedimentation_2d", "cantilever_2d", "packed_bed_2d",
-                               "restitution_2d", "two_phase_dam_break_2d", "--out", out], cwd=ROOT).returncode
+                               "restitution_2d", "two_phase_dam_break_2d", "elastic_gate_2d", "--out", out], cwd=ROOT).returncode
     sys.exit(code)
 
 

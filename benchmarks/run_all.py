@@ -8,7 +8,7 @@
    break at a/dx = 20, 40, 80 and the cost knobs, the front against Martin & Moyce (n² = 2),
    Koshizuka & Oka and the Richardson-converged front; the static tank's probes against
    hydrostatics, Poiseuille flow against its exact profile, the settling disc, the cantilever,
-   the packed bed, the restitution of two discs and the two-phase dam break; the Pareto fronts;
+   the packed bed, the restitution of two discs, the two-phase dam break and the elastic gate; the Pareto fronts;
    benchmarks/results/accuracy/.
 3b. The run-time estimate (benchmarks/run_time_estimate.py): `sphdem bench costs` (this
    machine's stage costs, benchmarks/results/stage_costs/), the cases run whole against

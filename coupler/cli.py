@@ -187,7 +187,7 @@ def cmd_bench_accuracy(args):
         raise SceneError(f"--levels: got {args.levels}; each level must be twice the one before (the spacing halves).")
     for name in cases:
         try:
-            accuracy.sweep(name, out, levels=args.levels, log=lambda line: print(line, flush=True))
+            accuracy.sweep(name, out, levels=args.levels, log=lambda line: print(line, flush=True), reuse=args.reuse)
         except RuntimeError as exc:              # a run of the sweep failed: its own message and log
             print(f"sphdem: bench accuracy {name}: {exc}", file=sys.stderr)
             return 3
@@ -378,6 +378,8 @@ def parser():
     ba.add_argument("--out", help="output folder (default out/bench_accuracy)")
     ba.add_argument("--levels", type=float, nargs="+", metavar="N", help="resolution levels, each twice the one before "
                     "(dam break: a/dx, default 20 40 80; restitution: steps per contact; every case's own by default)")
+    ba.add_argument("--reuse", action="store_true", help="read a run again whose folder already holds it (completed "
+                    "to the case's end) instead of rerunning it: to redo the analysis after a change of the norms")
     ba.set_defaults(fn=cmd_bench_accuracy)
     bc = bsub.add_parser("costs", help="measure this machine's stage costs (the run-time estimate of `sphdem check`)")
     bc.add_argument("--out", help="output folder (default out/bench_costs)")

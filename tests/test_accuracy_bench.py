@@ -273,3 +273,24 @@ def test_the_elastic_gate_sweep_extrapolates_its_peak(tmp_path):
     # a run whose largest displacement is at its end is named
     rows[0]["peak_time_s"] = sweep.end
     assert "a/dx=50" in sweep.finish(rows, [None] * 3, (50, 100, 200), str(tmp_path))[2][-1]
+
+
+def test_reuse_reads_the_runs_again_without_running_them(tmp_path, monkeypatch):
+    """`bench accuracy --reuse` takes every run folder that holds a completed run to the case's end:
+    nothing is run again (no summary.json rewritten) and the CSV is the same; a folder whose run
+    ended elsewhere (a warm-up, another time.end) is not reused."""
+    monkeypatch.setattr(accuracy.Restitution, "knobs", ())
+    monkeypatch.setattr(accuracy, "WARM_UP_END", None)
+    args = ["bench", "accuracy", "restitution_2d", "--levels", "20", "40", "80", "--out", str(tmp_path)]
+    assert main(args) == 0
+    base = tmp_path / "restitution_2d"
+    csv_before = (base / "restitution_2d.csv").read_text()
+    summaries = sorted(base.glob("runs/*/summary.json"))
+    stamps = [p.stat().st_mtime_ns for p in summaries]
+    assert main(args + ["--reuse"]) == 0
+    assert [p.stat().st_mtime_ns for p in summaries] == stamps
+    assert (base / "restitution_2d.csv").read_text() == csv_before
+    sm = json.loads(summaries[0].read_text())
+    sm["time"] = 0.5 * sm["time"]
+    summaries[0].write_text(json.dumps(sm))
+    assert accuracy.reusable(str(summaries[0].parent), accuracy.Restitution()) is None

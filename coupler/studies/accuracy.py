@@ -8,7 +8,8 @@ poiseuille_2d (the exact profile), sedimentation_2d (the settling disc's slip ag
 law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli), packed_bed_2d (the
 bed's pressure gradient against the body-force balance and Ergun), restitution_2d (two discs
 head-on against the spring-dashpot's closed forms; its cost axis is the DEM steps),
-two_phase_dam_break_2d (the coupled surge front against its converged front); PySPH's own dam
+two_phase_dam_break_2d (the coupled surge front against its converged front), elastic_gate_2d
+(the gate's peak displacement against its converged value; ~30 min); PySPH's own dam
 break on the dam break's plot when its venv is here (coupler/studies/peer_pysph.py).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
@@ -304,10 +305,13 @@ class ElasticGate(Sweep):
         for r in rows:
             r["err_converged"] = abs(r["peak_dx_m"] - float(ref[0])) / float(ref[0])
             r["err_peak_time"] = abs(r["peak_time_s"] - float(t_ref[0])) / float(t_ref[0])
+        peaks = [r["peak_dx_m"] for r in rows[:len(levels)][-3:]]
+        swing = bool(oscillating(*(np.array([v]) for v in peaks))[0])
         lines = [f"Observed order of the peak displacement over a/dx = {', '.join(f'{n:g}' for n in levels[-3:])}: "
                  + (f"p = {order:.2f}; converged peak {1e3 * float(ref[0]):.2f} mm (Richardson)." if converging else
-                    f"p = {order:.2f} (not converging at these levels: the finest run's {1e3 * float(ref[0]):.2f} mm is "
-                    "the reference)."),
+                    ("the peak oscillates over the levels (" + " -> ".join(f"{1e3 * v:.2f}" for v in peaks) + " mm)"
+                     if swing else f"p = {order:.2f}")
+                    + f": not converging at these levels; the finest run's {1e3 * float(ref[0]):.2f} mm is the reference."),
                  f"The peak's time: p = {t_order:.2f}, converged {float(t_ref[0]):.4f} s"
                  + ("." if t_conv else " (not converging: the finest run's)."),
                  "No experiment is compared: Antoci et al.'s curve is not in shared/reference-data."]
@@ -609,9 +613,25 @@ def run_one(case, label, sets, out_dir, python=sys.executable):
     return sphdem_run(case.scene, out_dir, [f"time.end={case.end}"] + list(sets), 1, label, python)
 
 
-def sweep(name, out, levels=None, python=sys.executable, log=print):
+def reusable(run_dir, case):
+    """The summary.json of a run folder that holds a completed run of the case to its end (what
+    `--reuse` takes instead of running again), else None."""
+    path = os.path.join(run_dir, "summary.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as fh:
+        sm = json.load(fh)
+    ok = sm.get("status") == "completed" and sm.get("scene") == os.path.splitext(os.path.basename(case.scene))[0] \
+        and abs(sm.get("time", -1.0) - case.end) <= 1e-9 * case.end
+    return sm if ok else None
+
+
+def sweep(name, out, levels=None, python=sys.executable, log=print, reuse=False):
     """Run the case's sweep into out/<name>/ and write <name>.csv, <name>.png and <name>.md there.
-    Returns (rows, the Pareto front's indices, the observed order, converging)."""
+    Returns (rows, the Pareto front's indices, the observed order, converging).  reuse: a run whose
+    folder (named by its level and knob) already holds a completed run to the case's end is read
+    again, not rerun (to redo the analysis after a change of the norms; the folder's run must come
+    from the same code and settings, which the folder name alone does not check)."""
     if name not in CASES:
         raise SceneError(f"bench accuracy: no sweep for case {name!r}; cases with one: {', '.join(CASES)} (the "
                          "others report their error at one resolution: docs/validation.md).")
@@ -625,11 +645,14 @@ def sweep(name, out, levels=None, python=sys.executable, log=print):
     rows, series = [], []
     # warm-up: a few steps of every run first, so that no timed run compiles (numba compiles
     # some drivers at their first call inside the loop, which would count as stepping)
+    def folder(label):
+        return os.path.join(base, "runs", label.replace("/", "").replace(" ", "_").replace("=", "-"))
     for label, sets, n in case.runs(levels) if WARM_UP_END else ():
-        run_one(case, label, sets + [f"time.end={WARM_UP_END!r}"], os.path.join(base, "warm_up"), python)
+        if not (reuse and reusable(folder(label), case)):
+            run_one(case, label, sets + [f"time.end={WARM_UP_END!r}"], os.path.join(base, "warm_up"), python)
     for label, sets, n in case.runs(levels):
-        run_dir = os.path.join(base, "runs", label.replace("/", "").replace(" ", "_").replace("=", "-"))
-        sm = run_one(case, label, sets, run_dir, python)
+        run_dir = folder(label)
+        sm = (reuse and reusable(run_dir, case)) or run_one(case, label, sets, run_dir, python)
         row = {"run": label, "level": n, "particles": sum(sm["particles"].values()),
                "steps": sm["steps"], "wall_s": sm["wall_seconds"], "ns_per_particle_step": sm["ns_per_particle_step"]}
         errors, s = case.measure(run_dir)
