@@ -82,6 +82,7 @@ def test_the_clipped_law_restitutes_as_schwager_poeschel(tmp_path):
     (["dem_particles[1].positions=[[0.015, 0.0], [0.04, 0.0]]"], "dem_particles"),
     (["dem_particles[1].damping_normal=0.1"], "dem_particles[1].damping_normal"),
     (["gravity=[0.0, -9.81]"], "report.type"),
+    (["gravity="], "report.type"),                 # unset: the default (0, -9.81); the fuzzer found it
 ])
 def test_a_scene_the_report_cannot_read_is_refused_at_load(sets, key):
     """report.type restitution needs two single free particles with one damping ratio and no

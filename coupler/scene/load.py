@@ -214,7 +214,7 @@ def _check_restitution(scene):
     if blocks[0]["damping_normal"] != blocks[1]["damping_normal"]:
         raise SceneError(f"scene key 'dem_particles[1].damping_normal': got {blocks[1]['damping_normal']!r}; report.type "
                          f"restitution compares with one damping ratio: give both blocks {blocks[0]['damping_normal']!r}.")
-    if any(float(g) != 0.0 for g in scene["gravity"]) or scene["dem_structures"] or scene["dem_walls"]:
+    if np.any(gravity(scene) != 0.0) or scene["dem_structures"] or scene["dem_walls"]:
         raise SceneError("scene key 'report.type': restitution reads the contact from the particles' free flight "
                          "before and after it, so the scene needs gravity [0, 0] and no dem_structures or dem_walls.")
 
