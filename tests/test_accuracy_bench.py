@@ -294,3 +294,76 @@ def test_reuse_reads_the_runs_again_without_running_them(tmp_path, monkeypatch):
     sm["time"] = 0.5 * sm["time"]
     summaries[0].write_text(json.dumps(sm))
     assert accuracy.reusable(str(summaries[0].parent), accuracy.Restitution()) is None
+
+
+def _member(d, status="completed", first_break=None, height=0.03, end=0.035):
+    """A member folder as `sphdem run` leaves it: summary.json with the report's figures."""
+    os.makedirs(d, exist_ok=True)
+    report = {"type": "structure_failure", "breaks": 0 if first_break is None else 3,
+              "first_break_s": first_break, "first_breaks_height_fraction_mean": height}
+    with open(os.path.join(d, "summary.json"), "w") as fh:
+        json.dump({"status": status, "scene": "fpsi_failure_2d", "time": end, "report": report,
+                   "fluid_extremes": {"rho_min": 0.99, "rho_max": 1.01}}, fh)
+
+
+def test_an_ensemble_sweep_takes_the_median_over_the_members_that_broke(tmp_path):
+    """EnsembleSweep (FPSI, gate failure): a row is the median of the first break over its members
+    that completed and broke, its spread (max − min)/median; members without a break are counted,
+    not averaged in; the converged value is Richardson of the levels' medians (t(h) = t∞ − C h:
+    p = 1 and t∞ to round-off), every row's error against it; `done` holds only when every member
+    completed to the sweep's end (what --reuse takes)."""
+    sweep = accuracy.FpsiFailureWeak()
+    sweep.members = 4
+    t_inf = 0.025
+    rows = []
+    for n in sweep.levels:
+        run_dir = tmp_path / f"a{n}"
+        base = t_inf - 0.2 / n
+        for k, f in enumerate((1.0, 1.001, 0.999, 1.002)):
+            _member(str(run_dir / f"member_{k}"), first_break=base * f, end=sweep.end)
+        assert sweep.done(str(run_dir))
+        row, _ = sweep.measure(str(run_dir))
+        assert row["reached"] == 4 and row["median"] == pytest.approx(base * 1.0005, rel=1e-12)
+        assert row["spread"] == pytest.approx(0.003 / 1.0005, rel=1e-9)
+        row["run"] = f"a/dx={n:g}"
+        rows.append(row)
+    order, converging, lines = sweep.finish(rows, [None] * 3, sweep.levels, str(tmp_path))
+    assert converging and order == pytest.approx(1.0, abs=1e-9)
+    for r, n in zip(rows, sweep.levels):
+        assert r["err_converged"] == pytest.approx(0.2 / n * 1.0005 / (t_inf * 1.0005), rel=1e-6)
+    assert "larger than the spread" in lines[1] and "Every member" in lines[2]
+    # a member that did not break is left out of the median and named; one that stopped early
+    # makes the folder not reusable
+    d = tmp_path / "a66"
+    _member(str(d / "member_3"), first_break=None, end=sweep.end)
+    row, _ = sweep.measure(str(d))
+    assert row["reached"] == 3 and row["median"] == pytest.approx((t_inf - 0.2 / 66) * 1.0)
+    rows[2].update(row, run="a/dx=66")
+    assert "a/dx=66 (4 of 4 completed, 3 broke)" in sweep.finish(rows, [None] * 3, sweep.levels, str(tmp_path))[2][2]
+    _member(str(d / "member_3"), status="stopped", first_break=0.02, end=sweep.end)
+    assert not sweep.done(str(d))
+    assert sweep.measure(str(d))[0]["completed"] == 3
+
+
+def test_the_fpsi_and_gate_failure_sweeps_have_their_cases_as_the_middle_level():
+    """FpsiFailure(Weak) at a/Δx = 33 with the h_c knob is cases/fpsi_failure_2d.yaml (the weak one
+    with the demo's strengths); GateFailure at 33 is cases/gate_failure_2d.yaml; every level holds
+    h_c >= h and the runs end past the case's first break."""
+    from coupler.scene.load import load_scene
+    for cls, first in ((accuracy.FpsiFailure, 0.041), (accuracy.FpsiFailureWeak, 0.0178), (accuracy.GateFailure, 0.1416)):
+        sweep = cls()
+        case_scene = load_scene(sweep.scene)
+        hc = ["coupling.smoothing_length=0.003"] if cls is not accuracy.GateFailure else []
+        sc = load_scene(sweep.scene, list(sweep.overrides) + sweep.resolution(33) + hc)
+        assert sc["sph"]["dx"] == pytest.approx(case_scene["sph"]["dx"], rel=1e-12)
+        assert sc["coupling"]["smoothing_length"] == case_scene["coupling"]["smoothing_length"]
+        assert sc["domain"]["min"] == pytest.approx(case_scene["domain"]["min"], rel=1e-12)
+        assert sc["domain"]["max"] == pytest.approx(case_scene["domain"]["max"], rel=1e-12)
+        assert sweep.end > 1.5 * first
+        for n in sweep.levels:
+            lv = load_scene(sweep.scene, list(sweep.overrides) + sweep.resolution(n))
+            assert lv["sph"]["dx"] * n == pytest.approx(sweep.width, rel=1e-12)
+            if lv["coupling"]["smoothing_length"] != "auto":
+                assert lv["coupling"]["smoothing_length"] >= lv["sph"]["dx"] * lv["sph"]["h_over_dx"] * (1 - 1e-12)
+    weak = load_scene(accuracy.FpsiFailureWeak.scene, list(accuracy.FpsiFailureWeak.overrides))
+    assert weak["dem_structures"][0]["tensile_strength"] == 2.0e4 and weak["dem_structures"][0]["shear_strength"] == 4.0e4

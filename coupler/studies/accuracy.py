@@ -9,7 +9,9 @@ law), cantilever_2d (the bonded beam's tip deflection against Euler-Bernoulli), 
 bed's pressure gradient against the body-force balance and Ergun), restitution_2d (two discs
 head-on against the spring-dashpot's closed forms; its cost axis is the DEM steps),
 two_phase_dam_break_2d (the coupled surge front against its converged front), elastic_gate_2d
-(the gate's peak displacement against its converged value; ~30 min); PySPH's own dam
+(the gate's peak displacement against its converged value; ~30 min), fpsi_failure_2d (both
+strengths) and gate_failure_2d (chaotic: every row an 8-member ensemble, the first break's median
+time against its converged value); PySPH's own dam
 break on the dam break's plot when its venv is here (coupler/studies/peer_pysph.py).  Each run is a `sphdem run` subprocess on one thread, one
 at a time, so that wall times compare; the wall time is summary.json's `wall_seconds` (the
 stepping; compiling and setup are apart, in `setup_seconds`).
@@ -57,6 +59,15 @@ class Sweep:
     def peers(self, base, python=sys.executable, log=print):
         """Rows of other codes' runs of the case for the same plot (none but for the dam break)."""
         return []
+
+    def done(self, run_dir):
+        """Whether run_dir holds this row's completed run (what --reuse takes instead of running)."""
+        return reusable(run_dir, self) is not None
+
+    def execute(self, label, sets, run_dir, python=sys.executable, reuse=False):
+        """Run one row of the sweep into run_dir (or, with reuse, read a completed run there again);
+        returns the summary.json whose wall time and particles the row reports."""
+        return (reuse and reusable(run_dir, self)) or run_one(self, label, sets, run_dir, python)
 
     def runs(self, levels=None):
         """(label, --set overrides, level) of every run: the levels at the case's settings, then
@@ -560,10 +571,158 @@ class Restitution(AnalyticSweep):
                  "restitution": rep["restitution"]}, None)
 
 
+class EnsembleSweep(Sweep):
+    """A chaotic case (a structure that cracks under a free-surface flow): every row of the sweep is
+    an ensemble of `members` perturbed runs (coupler/studies/ensemble.py: lattice jitter 1e-6 Δx,
+    1 and 2 threads, time.cfl and dem.dt_factor within 2%), since one trajectory is not a result.
+    Member 0 (the scene as it is, one thread) runs alone and its wall time is the row's cost; the
+    others run two at a time.  The outcome is the report's `outcome` figure; the row's value is its
+    median over the members that reached it, its spread (max − min)/median beside it.  The converged
+    value is the scalar Richardson extrapolation of the three levels' medians (as the elastic
+    gate's peak), or the finest level's median where they do not converge; `finish` also says
+    whether the change between the two finest levels is larger than the members' spread (a change
+    within the spread is not resolved by the ensemble)."""
+    members = 8
+    outcome = "first_break_s"
+    outcome_text = "the first bond break's time"
+    overrides = ()               # --set of the case variant (a second strength), before the level's
+    columns = (("err_converged", "median vs converged", True), ("spread", "members' spread", True),
+               ("median", "median first break s", False), ("height", "first breaks' height fraction", False),
+               ("reached", "members that broke", False))
+    primary = ("err_converged", "the median first break against its converged value (method error)")
+    secondary = ("spread", "the members' spread (max − min) / median")
+    ylabel = "relative"
+
+    def member_dirs(self, run_dir):
+        return [os.path.join(run_dir, f"member_{k}") for k in range(self.members)]
+
+    def done(self, run_dir):
+        return all(reusable(d, self) is not None for d in self.member_dirs(run_dir))
+
+    def execute(self, label, sets, run_dir, python=sys.executable, reuse=False):
+        """Member 0 alone on one thread (its summary is the row's), then members 1.. two at a time
+        (`sphdem run` processes, ensemble.run_members); with reuse, completed members are read again."""
+        from coupler.scene.load import load_scene
+        from coupler.studies import ensemble
+        dirs = self.member_dirs(run_dir)
+        sets = list(self.overrides) + list(sets)
+        sm = (reuse and reusable(dirs[0], self)) or run_one(self, f"{label} member 0", sets, dirs[0], python)
+        todo = [k for k in range(1, self.members) if not (reuse and reusable(dirs[k], self))]
+        if todo:
+            over = [f"time.end={self.end!r}", "output.snapshots=[]", "output.progress=false"] + sets
+            scene = load_scene(self.scene, over)
+            # members todo[0] .. members - 1 (a reused member in between is run again: cheap next to
+            # a sweep, and it keeps run_members' one contiguous block)
+            ensemble.run_members(self.scene, scene, over, self.members - todo[0], run_dir, jobs=2, python=python,
+                                 quiet=True, first=todo[0])
+        return sm
+
+    def measure(self, run_dir):
+        from coupler.studies import ensemble
+        rows = [ensemble.read_member(d) for d in self.member_dirs(run_dir)]
+        done = [r for r in rows if r["status"] == "completed"]
+        vals = sorted(r["outcome"][self.outcome] for r in done if self.outcome in r["outcome"])
+        heights = sorted(r["outcome"]["first_breaks_height_fraction_mean"] for r in done
+                         if "first_breaks_height_fraction_mean" in r["outcome"])
+        out = {"reached": float(len(vals)), "completed": float(len(done)), "median": _median(vals),
+               "height": _median(heights)}
+        out["spread"] = (vals[-1] - vals[0]) / out["median"] if vals and out["median"] else math.nan
+        return out, None
+
+    def finish(self, rows, series, levels, base):
+        meds = [r["median"] for r in rows[:len(levels)][-3:]]
+        order, ref, converging = richardson(*(np.array([v]) for v in meds))
+        ref = float(ref[0])
+        for r in rows:
+            r["err_converged"] = abs(r["median"] - ref) / ref if math.isfinite(r["median"]) else math.nan
+        tail = rows[:len(levels)][-2:]
+        change = abs(tail[1]["median"] - tail[0]["median"]) / tail[1]["median"]
+        spread = max(tail[0]["spread"], tail[1]["spread"])
+        n = self.members
+        incomplete = [f"{r['run']} ({r['completed']:.0f} of {n} completed, {r['reached']:.0f} broke)" for r in rows
+                      if r["completed"] < n or r["reached"] < n]
+        swing = bool(oscillating(*(np.array([v]) for v in meds))[0])
+        lines = [f"Observed order of the median {self.outcome_text} over {self.level_name} = "
+                 f"{', '.join(f'{m:g}' for m in levels[-3:])} ({' -> '.join(f'{v:.5g}' for v in meds)} s, {n}-member "
+                 "ensembles): "
+                 + (f"p = {order:.2f}; converged {ref:.5g} s (Richardson)." if converging else
+                    ("the medians oscillate over the levels" if swing else f"p = {order:.2f}")
+                    + f": not converging at these levels; the finest level's {ref:.5g} s is the reference."),
+                 f"From {tail[0]['run']} to {tail[1]['run']} the median moves {100 * change:.2f}%, the members spread "
+                 f"{100 * spread:.2f}%: " + ("the change is larger than the spread (resolved by the ensemble)." if change > spread
+                                             else "the change is within the spread (the ensemble does not resolve it)."),
+                 "Every member of every run completed and broke." if not incomplete else
+                 "Not every member completed and broke: " + "; ".join(incomplete) + " (the median is over those that broke)."]
+        return order, converging, lines
+
+
+def _median(vals):
+    vals = sorted(vals)
+    n = len(vals)
+    if not n:
+        return math.nan
+    return vals[n // 2] if n % 2 else 0.5 * (vals[n // 2 - 1] + vals[n // 2])
+
+
+class FpsiFailure(EnsembleSweep):
+    """fpsi_failure_2d (the 4.0e4 Pa wall): water a = 0.0495 m wide with beads against a bonded wall,
+    levels a/Δx = 16.5, 33 (the case's Δx = 1.5 mm) and 66 of the fluid; the wall's and the beads'
+    lattices held, and the coupling's h_c held at 3.9 mm (1.3 times the coarsest Δx, as the two-phase
+    dam break; the case's own 3 mm is a knob at a/Δx = 33).  Each run ends at 0.09 s, past the
+    first break (0.041 s in the case's 8-member ensemble; it comes later at finer levels).  The outcome is the first break's time;
+    the crack's height (the first breaks' mean height fraction) beside it."""
+    name = "fpsi_failure_2d"
+    scene = os.path.join(ROOT, "cases", "fpsi_failure_2d.yaml")
+    width = 0.0495
+    end = 0.09
+    levels = (16.5, 33, 66)
+    level_name = "a/dx"
+    h_c = 0.0039
+    knobs = (("coupling.smoothing_length", (0.003,)), ("dem.dt_factor", (0.25,)), ("sph.artificial_viscosity", (0.05,)))
+
+    def resolution(self, n):
+        """--set of level a/Δx = n: the spacing, the held h_c, and a domain that holds the tank's
+        wall layers at any level (the case's 4 Δx)."""
+        dx = self.width / n
+        margin = 4.0 * dx
+        return [f"sph.dx={dx!r}", f"coupling.smoothing_length={self.h_c!r}",
+                f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{0.25 + margin!r}, 0.16]"]
+
+
+class FpsiFailureWeak(FpsiFailure):
+    """fpsi_failure_2d with the 2.0e4 Pa wall (the demo's weak run: tensile 2.0e4, shear 4.0e4 Pa),
+    as FpsiFailure; each run ends at 0.035 s (first break 0.0178 s in the case's ensemble)."""
+    name = "fpsi_failure_2d_weak"
+    end = 0.035
+    overrides = ("dem_structures[0].tensile_strength=2.0e4", "dem_structures[0].shear_strength=4.0e4")
+
+
+class GateFailure(EnsembleSweep):
+    """gate_failure_2d: the surge of a 0.0495 m wide column against the bonded gate (R = 0.5 mm,
+    tensile strength 50 kPa), levels a/Δx = 16.5, 33 (the case's Δx = 1.5 mm) and 66 of the fluid,
+    the gate's lattice held; each run ends at 0.22 s, past the first break (0.1416 s in the case).
+    The first breaks' stresses are within 7% of the strength (50.05-53.5 kPa in the case): the
+    first break's time is the time the surge's load first reaches it, which a small change of the
+    load moves far.  The outcome is that time; the crack's height beside it."""
+    name = "gate_failure_2d"
+    scene = os.path.join(ROOT, "cases", "gate_failure_2d.yaml")
+    width = 0.0495
+    end = 0.22
+    levels = (16.5, 33, 66)
+    level_name = "a/dx"
+    knobs = (("time.cfl", (0.4,)), ("dem.dt_factor", (0.25,)))
+
+    def resolution(self, n):
+        dx = self.width / n
+        margin = 4.0 * dx
+        return [f"sph.dx={dx!r}", f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{0.3 + margin!r}, 0.6]"]
+
+
 CASES = {"dam_break_2d": DamBreak, "static_tank_2d": StaticTank, "poiseuille_2d": Poiseuille,
          "sedimentation_2d": Sedimentation, "cantilever_2d": Cantilever,
          "packed_bed_2d": PackedBed, "restitution_2d": Restitution, "two_phase_dam_break_2d": TwoPhaseDamBreak,
-         "elastic_gate_2d": ElasticGate}
+         "elastic_gate_2d": ElasticGate, "fpsi_failure_2d": FpsiFailure, "fpsi_failure_2d_weak": FpsiFailureWeak,
+         "gate_failure_2d": GateFailure}
 
 
 def richardson(coarse, medium, fine):
@@ -648,11 +807,11 @@ def sweep(name, out, levels=None, python=sys.executable, log=print, reuse=False)
     def folder(label):
         return os.path.join(base, "runs", label.replace("/", "").replace(" ", "_").replace("=", "-"))
     for label, sets, n in case.runs(levels) if WARM_UP_END else ():
-        if not (reuse and reusable(folder(label), case)):
+        if not (reuse and case.done(folder(label))):
             run_one(case, label, sets + [f"time.end={WARM_UP_END!r}"], os.path.join(base, "warm_up"), python)
     for label, sets, n in case.runs(levels):
         run_dir = folder(label)
-        sm = (reuse and reusable(run_dir, case)) or run_one(case, label, sets, run_dir, python)
+        sm = case.execute(label, sets, run_dir, python, reuse)
         row = {"run": label, "level": n, "particles": sum(sm["particles"].values()),
                "steps": sm["steps"], "wall_s": sm["wall_seconds"], "ns_per_particle_step": sm["ns_per_particle_step"]}
         errors, s = case.measure(run_dir)
