@@ -37,8 +37,11 @@ ensembles: setup
 stress: setup
 	$(PY) -m coupler.cli stress --full
 
+# the scene reference from the schema, and the sweeps' tables in docs/validation.md from
+# benchmarks/results/accuracy/ (coupler/studies/sweep_tables.py)
 docs: setup
 	$(PY) -m coupler.cli schema --write docs/scene_reference.md
+	$(PY) -m coupler.studies.sweep_tables docs/validation.md
 
 clean:
 	rm -rf out .pytest_cache

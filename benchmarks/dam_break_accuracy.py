@@ -30,6 +30,9 @@ def main():
         code = subprocess.run([sys.executable, "-m", "coupler.cli", "bench", "accuracy", "static_tank_2d",
                                "poiseuille_2d", "sedimentation_2d", "cantilever_2d", "packed_bed_2d",
                                "restitution_2d", "two_phase_dam_break_2d", "elastic_gate_2d", "--out", out], cwd=ROOT).returncode
+    if code == 0:                 # the sweeps' tables in docs/validation.md from these results
+        code = subprocess.run([sys.executable, "-m", "coupler.studies.sweep_tables",
+                               os.path.join(ROOT, "docs", "validation.md")], cwd=ROOT).returncode
     sys.exit(code)
 
 

@@ -845,7 +845,7 @@ def write(base, case, rows, front, order, converging, lines, peers=()):
                         f"{r['ns_per_particle_step']:.4g}"] + [f"{r[k]:.5g}" for k in errs] + [int(i in front)])
     _plot(base, case, rows, order, converging, peers)
     md = [f"# {name}: run time against error", ""] + lines + ["",
-          "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " | Pareto |",
+          "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h.replace("|", "\\|") for _, h, _ in case.columns) + " | Pareto |",
           "|---|---|---|---|---|" + "---|" * len(case.columns) + "---|"]
     for i, r in enumerate(rows):
         md.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | {r['ns_per_particle_step']:.0f} | "
@@ -855,7 +855,7 @@ def write(base, case, rows, front, order, converging, lines, peers=()):
         md += ["", f"Other codes on the same case (PySPH {peers[0]['pysph_version']}'s own dam break, WCSPH, one "
                f"thread; its column is 1 m + dx wide, its runs end at T* = {min(r['T_end'] for r in peers):.2f}; "
                "coupler/studies/peer_pysph.py):", "",
-               "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h for _, h, _ in case.columns) + " |",
+               "| run | particles | steps | wall s | ns/p-step | " + " | ".join(h.replace("|", "\\|") for _, h, _ in case.columns) + " |",
                "|---|---|---|---|---|" + "---|" * len(case.columns)]
         for r in peers:
             md.append(f"| {r['run']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | "

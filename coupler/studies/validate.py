@@ -7,7 +7,8 @@ run's own report plot, copied to docs/validation/<case>.png; the static tank's p
 impact's momentum are plotted here), the figures of its report (the error against the
 reference), the run time, the commit, and what the paper compared with.  The section lies
 between the markers BEGIN and END in docs/validation.md; the rest of that file (how each
-figure was investigated, the sweeps, the ensembles) is written by hand and left as it is.
+figure was investigated, the ensembles) is written by hand and left as it is, but for the sweeps'
+tables, which `make docs` writes from benchmarks/results/accuracy/ (coupler/studies/sweep_tables.py).
 Nothing of the section is typed in by hand: rerun `make validate` and it changes with the code.
 """
 import datetime
