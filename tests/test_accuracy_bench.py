@@ -343,6 +343,18 @@ def test_an_ensemble_sweep_takes_the_median_over_the_members_that_broke(tmp_path
     _member(str(d / "member_3"), status="stopped", first_break=0.02, end=sweep.end)
     assert not sweep.done(str(d))
     assert sweep.measure(str(d))[0]["completed"] == 3
+    # a member the stability policy stopped: no report, its break log and failure.json; it ended
+    # (reusable), is not completed, and its first break counts
+    _member(str(d / "member_3"), status="unstable", end=0.6 * sweep.end)
+    os.remove(d / "member_3" / "summary.json")
+    with open(d / "member_3" / "summary.json", "w") as fh:
+        json.dump({"status": "unstable", "scene": "fpsi_failure_2d", "time": 0.6 * sweep.end, "report": None}, fh)
+    (d / "member_3" / "failure.json").write_text("{}")
+    (d / "member_3" / "breaks.csv").write_text("# broken bonds\ntime_s,id_a,id_b,mode,sigma_Pa,tau_Pa\n"
+                                               "0.0123,1,2,tension,2e4,0\n0.0125,3,4,tension,2e4,0\n")
+    assert sweep.done(str(d))
+    row, _ = sweep.measure(str(d))
+    assert row["completed"] == 3 and row["reached"] == 4 and row["spread"] > 0.4
 
 
 def test_the_fpsi_and_gate_failure_sweeps_have_their_cases_as_the_middle_level():

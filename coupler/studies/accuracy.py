@@ -577,7 +577,9 @@ class EnsembleSweep(Sweep):
     1 and 2 threads, time.cfl and dem.dt_factor within 2%), since one trajectory is not a result.
     Member 0 (the scene as it is, one thread) runs alone and its wall time is the row's cost; the
     others run two at a time.  The outcome is the report's `outcome` figure; the row's value is its
-    median over the members that reached it, its spread (max − min)/median beside it.  The converged
+    median over the members that reached it, its spread (max − min)/median beside it.  A member the
+    stability policy stopped is a row of the table, not a failure of the sweep: it counts as not
+    completed, and its first break (logged before the stop) counts.  The converged
     value is the scalar Richardson extrapolation of the three levels' medians (as the elastic
     gate's peak), or the finest level's median where they do not converge; `finish` also says
     whether the change between the two finest levels is larger than the members' spread (a change
@@ -596,8 +598,29 @@ class EnsembleSweep(Sweep):
     def member_dirs(self, run_dir):
         return [os.path.join(run_dir, f"member_{k}") for k in range(self.members)]
 
+    def finished(self, member_dir):
+        """The member's summary.json if its run ended: completed to the sweep's end, or stopped by the
+        stability policy (failure.json beside it: a rerun stops the same way); else None."""
+        sm = reusable(member_dir, self)
+        if sm is None and os.path.exists(os.path.join(member_dir, "failure.json")):
+            with open(os.path.join(member_dir, "summary.json")) as fh:
+                sm = json.load(fh)
+        return sm
+
     def done(self, run_dir):
-        return all(reusable(d, self) is not None for d in self.member_dirs(run_dir))
+        return all(self.finished(d) is not None for d in self.member_dirs(run_dir))
+
+    def first_break(self, member_dir, row):
+        """The member's outcome: the report's figure, or (a run the stability policy stopped, which
+        has no report) the first line of its break log, written as the bonds broke."""
+        if self.outcome in row["outcome"]:
+            return row["outcome"][self.outcome]
+        path = os.path.join(member_dir, "breaks.csv")
+        if self.outcome != "first_break_s" or not os.path.exists(path):
+            return None
+        with open(path) as fh:
+            lines = [ln for ln in fh if not ln.startswith("#")]
+        return float(lines[1].split(",")[0]) if len(lines) > 1 else None
 
     def execute(self, label, sets, run_dir, python=sys.executable, reuse=False):
         """Member 0 alone on one thread (its summary is the row's), then members 1.. two at a time
@@ -606,8 +629,17 @@ class EnsembleSweep(Sweep):
         from coupler.studies import ensemble
         dirs = self.member_dirs(run_dir)
         sets = list(self.overrides) + list(sets)
-        sm = (reuse and reusable(dirs[0], self)) or run_one(self, f"{label} member 0", sets, dirs[0], python)
-        todo = [k for k in range(1, self.members) if not (reuse and reusable(dirs[k], self))]
+        sm = reuse and self.finished(dirs[0])
+        if not sm:
+            try:
+                sm = run_one(self, f"{label} member 0", sets, dirs[0], python)
+            except RuntimeError:
+                # stopped by the stability policy (a row of the table, counted as not completed);
+                # anything else (no summary written) is the sweep's failure
+                sm = self.finished(dirs[0])
+                if sm is None:
+                    raise
+        todo = [k for k in range(1, self.members) if not (reuse and self.finished(dirs[k]))]
         if todo:
             over = [f"time.end={self.end!r}", "output.snapshots=[]", "output.progress=false"] + sets
             scene = load_scene(self.scene, over)
@@ -619,9 +651,12 @@ class EnsembleSweep(Sweep):
 
     def measure(self, run_dir):
         from coupler.studies import ensemble
-        rows = [ensemble.read_member(d) for d in self.member_dirs(run_dir)]
+        dirs = self.member_dirs(run_dir)
+        rows = [ensemble.read_member(d) for d in dirs]
         done = [r for r in rows if r["status"] == "completed"]
-        vals = sorted(r["outcome"][self.outcome] for r in done if self.outcome in r["outcome"])
+        # the first break of every member that reached it, also of one stopped later (the break
+        # came before the failure: the policy stops a run at its first violation)
+        vals = sorted(v for v in (self.first_break(d, r) for d, r in zip(dirs, rows)) if v is not None)
         heights = sorted(r["outcome"]["first_breaks_height_fraction_mean"] for r in done
                          if "first_breaks_height_fraction_mean" in r["outcome"])
         out = {"reached": float(len(vals)), "completed": float(len(done)), "median": _median(vals),
@@ -652,7 +687,7 @@ class EnsembleSweep(Sweep):
                  f"{100 * spread:.2f}%: " + ("the change is larger than the spread (resolved by the ensemble)." if change > spread
                                              else "the change is within the spread (the ensemble does not resolve it)."),
                  "Every member of every run completed and broke." if not incomplete else
-                 "Not every member completed and broke: " + "; ".join(incomplete) + " (the median is over those that broke)."]
+                 "Not every member completed and broke: " + "; ".join(incomplete) + " (the median is over the members that broke, also those the stability policy stopped after their first break)."]
         return order, converging, lines
 
 
