@@ -900,7 +900,17 @@ def write(base, case, rows, front, order, converging, lines, peers=()):
         fh.write("\n".join(md) + "\n")
 
 
+def _two_and_five(value, _pos):
+    """A log axis' minor tick label: the value at 2 and 5 times a power of ten, else none."""
+    if not value > 0:
+        return ""
+    lead = value / 10.0 ** math.floor(math.log10(value) + 1e-9)
+    return f"{value:g}" if min(abs(lead - 2.0), abs(lead - 5.0)) < 1e-6 else ""
+
+
 def _plot(base, case, rows, order, converging, peers=()):
+    from matplotlib.ticker import FuncFormatter
+
     from coupler.reports.dem import _plt
     plt = _plt()
     panels = [case.primary] + ([case.secondary] if case.secondary else [])
@@ -924,6 +934,8 @@ def _plot(base, case, rows, order, converging, peers=()):
             for r in peers:
                 ax.annotate(r["run"].split(" ", 1)[-1], (r["wall_s"], r[key]), fontsize=6, color="b",
                             xytext=(3, -8), textcoords="offset points")
+        for axis in (ax.xaxis, ax.yaxis):        # minor labels at 2 and 5 only (all of them overlap)
+            axis.set_minor_formatter(FuncFormatter(_two_and_five))
         ax.set_xlabel(case.cost[1])
         ax.set_ylabel(case.ylabel)
         ax.set_title(title, fontsize=9)
