@@ -602,7 +602,8 @@ class EnsembleSweep(Sweep):
         """The member's summary.json if its run ended: completed to the sweep's end, or stopped by the
         stability policy (failure.json beside it: a rerun stops the same way); else None."""
         sm = reusable(member_dir, self)
-        if sm is None and os.path.exists(os.path.join(member_dir, "failure.json")):
+        if sm is None and os.path.exists(os.path.join(member_dir, "failure.json")) \
+                and os.path.exists(os.path.join(member_dir, "summary.json")):
             with open(os.path.join(member_dir, "summary.json")) as fh:
                 sm = json.load(fh)
         return sm
@@ -677,7 +678,7 @@ class EnsembleSweep(Sweep):
         incomplete = [f"{r['run']} ({r['completed']:.0f} of {n} completed, {r['reached']:.0f} broke)" for r in rows
                       if r["completed"] < n or r["reached"] < n]
         swing = bool(oscillating(*(np.array([v]) for v in meds))[0])
-        lines = [f"Observed order of the median {self.outcome_text} over {self.level_name} = "
+        lines = [f"Observed order of the median of {self.outcome_text} over {self.level_name} = "
                  f"{', '.join(f'{m:g}' for m in levels[-3:])} ({' -> '.join(f'{v:.5g}' for v in meds)} s, {n}-member "
                  "ensembles): "
                  + (f"p = {order:.2f}; converged {ref:.5g} s (Richardson)." if converging else
