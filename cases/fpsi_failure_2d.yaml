@@ -13,7 +13,8 @@
 # few steps; at 0.1 both strengths run to 0.2 s, also with dem.dt_factor 0.45.  Measured at 0.2 s with the tension
 # floor (sph.tension clip, docs/validation.md "Robustness"), 8-member ensembles: 2.0e4 Pa first break 0.0178 s,
 # 149-367 breaks; 4.0e4 Pa first break 0.0410 s, 11-24 breaks (8 of 8 completed each); first breaks in the
-# bottom rows.
+# bottom rows.  These first-break times belong to this dx: refining it moves them later, because the fluid meets
+# the wall where its kernel support reaches the discs' centres (docs/validation.md, the FPSI sweeps).
 # Sound speed from the measured flow, not from the column: fluid.max_velocity 3 m/s (c_s = 30 m/s) instead of
 # the default 2 sqrt(g H) = 2.0 m/s.  When the weak wall's pieces land (after 0.16 s) they squeeze the water
 # under them out at up to 7 m/s; at c_s = 19.9 m/s that jet was 0.36 c_s and one member's particle reached

@@ -355,6 +355,16 @@ def test_an_ensemble_sweep_takes_the_median_over_the_members_that_broke(tmp_path
     assert sweep.done(str(d))
     row, _ = sweep.measure(str(d))
     assert row["completed"] == 3 and row["reached"] == 4 and row["spread"] > 0.4
+    # a finest level where no member broke by the end: no order, no converged value, and said so
+    for k in range(4):
+        _member(str(d / f"member_{k}"), first_break=None, end=sweep.end)
+    row, _ = sweep.measure(str(d))
+    assert row["reached"] == 0 and math.isnan(row["median"])
+    rows[2].update(row, run="a/dx=66")
+    order, converging, lines = sweep.finish(rows, [None] * 3, sweep.levels, str(tmp_path))
+    assert math.isnan(order) and not converging
+    assert "At a/dx=66 no member broke by the runs' end" in lines[0] and "0 broke" in lines[2]
+    assert all(math.isnan(r["err_converged"]) for r in rows)
 
 
 def test_the_fpsi_and_gate_failure_sweeps_have_their_cases_as_the_middle_level():

@@ -614,8 +614,8 @@ class EnsembleSweep(Sweep):
     def first_break(self, member_dir, row):
         """The member's outcome: the report's figure, or (a run the stability policy stopped, which
         has no report) the first line of its break log, written as the bonds broke."""
-        if self.outcome in row["outcome"]:
-            return row["outcome"][self.outcome]
+        if self.outcome in row["outcome"] or row["status"] == "completed":    # a report says it
+            return row["outcome"].get(self.outcome)
         path = os.path.join(member_dir, "breaks.csv")
         if self.outcome != "first_break_s" or not os.path.exists(path):
             return None
@@ -678,6 +678,17 @@ class EnsembleSweep(Sweep):
         incomplete = [f"{r['run']} ({r['completed']:.0f} of {n} completed, {r['reached']:.0f} broke)" for r in rows
                       if r["completed"] < n or r["reached"] < n]
         swing = bool(oscillating(*(np.array([v]) for v in meds))[0])
+        unbroken = [r["run"] for r in rows[:len(levels)] if not math.isfinite(r["median"])]
+        if unbroken:
+            lines = [f"The median of {self.outcome_text} over {self.level_name} = "
+                     f"{', '.join(f'{m:g}' for m in levels[-3:])}: {' -> '.join(f'{v:.5g}' for v in meds)} s "
+                     f"({n}-member ensembles). At {', '.join(unbroken)} no member broke by the runs' end "
+                     f"({self.end:g} s): the first break there comes later than that, so there is no order and no "
+                     "converged value.",
+                     f"The members' spread at the other levels: " + ", ".join(
+                         f"{r['run']} {100 * r['spread']:.2f}%" for r in rows[:len(levels)] if math.isfinite(r["median"])) + ".",
+                     "Not every member completed and broke: " + "; ".join(incomplete) + "."]
+            return math.nan, False, lines
         lines = [f"Observed order of the median of {self.outcome_text} over {self.level_name} = "
                  f"{', '.join(f'{m:g}' for m in levels[-3:])} ({' -> '.join(f'{v:.5g}' for v in meds)} s, {n}-member "
                  "ensembles): "
