@@ -726,14 +726,7 @@ class FpsiFailure(EnsembleSweep):
     level_name = "a/dx"
     h_c = 0.0039
     knobs = (("coupling.smoothing_length", (0.003,)), ("dem.dt_factor", (0.25,)), ("sph.artificial_viscosity", (0.05,)))
-
-    def resolution(self, n):
-        """--set of level a/Δx = n: the spacing, the held h_c, and a domain that holds the tank's
-        wall layers at any level (the case's 4 Δx)."""
-        dx = self.width / n
-        margin = 4.0 * dx
-        return [f"sph.dx={dx!r}", f"coupling.smoothing_length={self.h_c!r}",
-                f"domain.min=[{-margin!r}, {-margin!r}]", f"domain.max=[{0.25 + margin!r}, 0.16]"]
+    resolution = TwoPhaseDamBreak.resolution      # the same tank, column and held h_c
 
 
 class FpsiFailureWeak(FpsiFailure):
