@@ -28,6 +28,7 @@ import csv
 import json
 import math
 import os
+import statistics
 import sys
 
 import numpy as np
@@ -704,11 +705,7 @@ class EnsembleSweep(Sweep):
 
 
 def _median(vals):
-    vals = sorted(vals)
-    n = len(vals)
-    if not n:
-        return math.nan
-    return vals[n // 2] if n % 2 else 0.5 * (vals[n // 2 - 1] + vals[n // 2])
+    return statistics.median(vals) if vals else math.nan
 
 
 class FpsiFailure(EnsembleSweep):
