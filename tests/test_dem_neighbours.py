@@ -290,7 +290,7 @@ def test_substeps_records_match_its_parameters():
               *loops.BondArrays._fields]
     assert len(params) == len(fields)
     renamed = {"wall_length": "wall_len", "wall_near": "near_wall", "near": "near_wall"}
-    bond = {"partner", "fn", "fs", "m", "kn", "ks", "area", "inertia", "polar", "radius", "sigma", "tau"}
+    bond = {"partner", "fn", "fs", "m", "kn", "ks", "area", "inertia", "polar", "radius", "sigma", "tau", "pair"}
     for k, (p, f) in enumerate(zip(params, fields)):
         if k >= len(params) - len(loops.BondArrays._fields) and f in bond:
             f = "bond_" + f

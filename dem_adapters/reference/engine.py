@@ -333,6 +333,7 @@ class ReferenceDEM:
         self._full = np.zeros(p.n, dtype=np.int8)
         self._near_wall = np.ones(p.n, dtype=np.int8)   # may touch a wall before the next build
         self._broken = np.zeros(p.b_partner.shape, dtype=np.int8)
+        self._bond_pair = np.empty(p.b_partner.shape + (9,))     # scratch of loops.bond_forces
         self._bonded = bool((p.b_partner >= 0).any())
         self._g = np.zeros(3)
         self._g[:self.dim] = self.gravity
@@ -390,7 +391,8 @@ class ReferenceDEM:
             n_broken = loops.bond_forces(p.x, p.v, p.w, p.radius, p.id, self.index_of, p.b_partner, p.b_fn,
                                          p.b_fs, p.b_m, p.bond_kn, p.bond_ks, p.bond_area, p.bond_inertia,
                                          p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, self.moment_factor,
-                                         dt, p.force, p.torque, p.b_sigma, p.b_tau, self._broken)
+                                         dt, p.force, p.torque, p.b_sigma, p.b_tau, self._broken,
+                                         self._bond_pair)
             if n_broken:
                 self._log_breaks()
 
@@ -475,7 +477,7 @@ class ReferenceDEM:
                                      p.c_wall_shear, self._near_wall, lin, u, start, stop)
             bonds = loops.BondArrays(self.index_of, p.b_partner, p.b_fn, p.b_fs, p.b_m, p.bond_kn, p.bond_ks,
                                      p.bond_area, p.bond_inertia, p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c,
-                                     p.b_sigma, p.b_tau, self._broken)
+                                     p.b_sigma, p.b_tau, self._broken, self._bond_pair)
             k, status, moved = loops.substeps(n - done, dt, clock, counter, self.resort_every, self.dim == 2,
                                               self.local_damping, nl.half_skin(), self._bonded, self.moment_factor,
                                               self.no_pull, self._gd, *particles, *contacts, *walls, *bonds)

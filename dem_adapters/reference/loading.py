@@ -102,8 +102,7 @@ def relax_static(dem, dt, omega, probe, damping="mass", ratio=1.0, tol=1e-4, min
     change = resid = math.inf
     try:
         while True:
-            for _ in range(chunk):
-                dem.step(dt)
+            dem.advance(dt, chunk)          # chunk steps of dt in the compiled loop (= step(dt) x chunk)
             value = probe(dem)
             history.append(value)
             done = (dem.step_count - steps0) * dt / period

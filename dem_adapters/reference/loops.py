@@ -4,7 +4,8 @@ Contacts scatter: each pair of the neighbour list (neighbours.py) is evaluated o
 owner, and the force goes to both particles with opposite signs, so action equals reaction
 exactly.  The scatter is race-free and its sums are taken in one fixed order for any number of
 threads: owners are visited slab by slab in two colours (neighbours.py, "Scatter order"), as in
-the SPH pair loops (sph/pair_loops.py).  Walls and bonds gather into the particle they act on.
+the SPH pair loops (sph/pair_loops.py).  Walls gather into the particle they act on; each bond
+is evaluated once, by its lower-id side, and its partner gathers the exact negatives (bond_forces).
 
 Histories live in per-particle slots: the shear spring of each listed pair in its owner's slot
 (updated in place, zeroed while the pair is apart, so a contact that opens forgets it), the
@@ -330,29 +331,49 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
 @cached_driver
 def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m,
                 bond_kn, bond_ks, bond_area, bond_inertia, bond_polar, bond_radius,
-                sigma_c, tau_c, moment_factor, dt, force, torque, bond_sigma, bond_tau, broken):
+                sigma_c, tau_c, moment_factor, dt, force, torque, bond_sigma, bond_tau, broken, pair):
     """Linear parallel bonds (eqs. 35–38) of every particle; adds their force and moment.  A bond
     whose tensile stress exceeds sigma_c breaks in tension, else one whose shear stress exceeds
     tau_c breaks in shear (PAPER.md §4); both sides see the same stresses and drop the bond in
     the same step.  broken[i, b] = mode of a bond that broke now (0 otherwise; its force is no
     longer applied and the caller clears bond_partner); returns the number of slots that broke
-    (each bond counts twice, once per side)."""
+    (each bond counts twice, once per side).  pair: scratch of shape bond_partner.shape + (9,).
+
+    Each bond is evaluated once, by its lower-id side (bond_sides), with that side's section
+    and stiffness (every structure sphdem builds gives both sides the same); the other side
+    takes the exact negatives (-F, -M, its own arm's couple) and keeps the same history with
+    the opposite sign, as it would have computed itself: the terms are odd in the pair's
+    direction to the last bit.  Each particle then adds its bonds in slot order (bond_gather),
+    so the sums, the forces and the stored histories are those of evaluating every bond from
+    both sides, bit for bit, at half the bond evaluations (tests/test_dem_bond_sides.py;
+    measured, one thread, interleaved medians: 90 -> 56 us per call on the FPSI wall's 904
+    bonds, 39 -> 26 us on the gate's 385)."""
+    count = bond_sides(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks,
+                       bond_area, bond_inertia, bond_polar, bond_radius, sigma_c, tau_c, moment_factor, dt,
+                       bond_sigma, bond_tau, broken, pair)
+    count += bond_gather(x, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_sigma, bond_tau, broken,
+                         pair, force, torque)
+    return count
+
+
+@cached_driver
+def bond_sides(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area,
+               bond_inertia, bond_polar, bond_radius, sigma_c, tau_c, moment_factor, dt, bond_sigma, bond_tau,
+               broken, pair):
+    """The computing slots of bond_forces: each bond from its lower-id side i, updating that
+    slot's history and stresses and writing to pair[i, b] the force F on i [N] (0:3), the couple
+    a_i x F + M on i (3:6) and a_j x (-F) - M on j (6:9) [N m] (zero for a bond that broke now).
+    Returns the number of bonds that broke."""
     n, nb = bond_partner.shape
     count = 0
     for i in numba.prange(n):
         xi0, xi1, xi2 = position(x, i)
         vi0, vi1, vi2 = position(v, i)
         ri = radius[i]
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        t0 = 0.0
-        t1 = 0.0
-        t2 = 0.0
         for b in range(nb):
-            broken[i, b] = 0
-            if bond_partner[i, b] < 0:
+            if bond_partner[i, b] < pid[i]:         # empty (-1) or evaluated by the partner
                 continue
+            broken[i, b] = 0
             j = index_of[bond_partner[i, b]]
             xj0, xj1, xj2 = position(x, j)
             d0 = xj0 - xi0
@@ -391,12 +412,8 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             if mode > 0:
                 # the caller logs the break and clears bond_partner (both sides break now)
                 broken[i, b] = mode
-                bond_fn[i, b] = 0.0
-                for d in range(3):
-                    bond_fs[i, b, d] = 0.0
-                    bond_m[i, b, d] = 0.0
+                fnb = fs0 = fs1 = fs2 = m0 = m1 = m2 = 0.0
                 count += 1
-                continue
             bond_fn[i, b] = fnb
             bond_fs[i, b, 0] = fs0
             bond_fs[i, b, 1] = fs1
@@ -407,13 +424,76 @@ def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, 
             F0 = fnb * n0 + fs0
             F1 = fnb * n1 + fs1
             F2 = fnb * n2 + fs2
-            f0 += F0
-            f1 += F1
-            f2 += F2
             c0, c1, c2 = cross(ai0, ai1, ai2, F0, F1, F2)
-            t0 += c0 + m0
-            t1 += c1 + m1
-            t2 += c2 + m2
+            e0, e1, e2 = cross(aj0, aj1, aj2, -F0, -F1, -F2)
+            pair[i, b, 0] = F0
+            pair[i, b, 1] = F1
+            pair[i, b, 2] = F2
+            pair[i, b, 3] = c0 + m0
+            pair[i, b, 4] = c1 + m1
+            pair[i, b, 5] = c2 + m2
+            pair[i, b, 6] = e0 - m0
+            pair[i, b, 7] = e1 - m1
+            pair[i, b, 8] = e2 - m2
+    return count
+
+
+@cached_driver
+def bond_gather(x, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_sigma, bond_tau, broken, pair, force,
+                torque):
+    """The other slots of bond_forces: each particle's bonds evaluated by the partner (mirror
+    slots) take its stresses, break mode and negated history; then every particle adds its
+    bonds' forces and couples (pair, bond_sides) in slot order, as a two-sided evaluation sums
+    them.  Returns the number of mirror slots that broke."""
+    n, nb = bond_partner.shape
+    count = 0
+    for i in numba.prange(n):
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        me = pid[i]
+        for b in range(nb):
+            partner = bond_partner[i, b]
+            if partner < 0:
+                broken[i, b] = 0
+                continue
+            if partner > me:                                # computed here (bond_sides)
+                if broken[i, b] > 0:
+                    continue
+                f0 += pair[i, b, 0]
+                f1 += pair[i, b, 1]
+                f2 += pair[i, b, 2]
+                t0 += pair[i, b, 3]
+                t1 += pair[i, b, 4]
+                t2 += pair[i, b, 5]
+                continue
+            j = index_of[partner]
+            c = 0
+            while c < nb - 1 and bond_partner[j, c] != me:     # the partner's slot of this bond
+                c += 1
+            bond_sigma[i, b] = bond_sigma[j, c]
+            bond_tau[i, b] = bond_tau[j, c]
+            bond_fn[i, b] = bond_fn[j, c]
+            for d in range(3):
+                bond_fs[i, b, d] = -bond_fs[j, c, d]
+                bond_m[i, b, d] = -bond_m[j, c, d]
+            mode = broken[j, c]
+            broken[i, b] = mode
+            if mode > 0:
+                for d in range(3):
+                    bond_fs[i, b, d] = 0.0
+                    bond_m[i, b, d] = 0.0
+                count += 1
+                continue
+            f0 -= pair[j, c, 0]
+            f1 -= pair[j, c, 1]
+            f2 -= pair[j, c, 2]
+            t0 += pair[j, c, 6]
+            t1 += pair[j, c, 7]
+            t2 += pair[j, c, 8]
         force[i, 0] += f0
         force[i, 1] += f1
         if x.shape[1] == 3:
@@ -615,7 +695,7 @@ ParticleArrays = namedtuple("ParticleArrays", "x v w force torque mass inertia f
 ContactList = namedtuple("ContactList", "order start slabs bounds rows params slots shear n_contacts full")
 WallArrays = namedtuple("WallArrays", "o0 o n e1 e2 length v mu slot shear near lin lin_u lin_start lin_stop")
 BondArrays = namedtuple("BondArrays", "index_of partner fn fs m kn ks area inertia polar radius sigma_c tau_c "
-                        "sigma tau broken")
+                        "sigma tau broken pair")
 
 
 @numba.njit(cache=True, nogil=True)
@@ -626,7 +706,7 @@ def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonde
              wall_o0, wall_o, wall_n, wall_e1, wall_e2, wall_len, wall_v, wall_mu, wall_slot, wall_shear,
              near_wall, lin, lin_u, lin_start, lin_stop,                                 # WallArrays
              index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn, bond_ks, bond_area, bond_inertia,
-             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken):      # BondArrays
+             bond_polar, bond_radius, sigma_c, tau_c, bond_sigma, bond_tau, broken, bond_pair):   # BondArrays
     """Up to n leapfrog sub-steps of h [s] in one compiled loop: the same calls, in the same order,
     as ReferenceDEM.step (kick_drift, the walls' linear motion, contact_forces, bond_forces, kick),
     for the sub-steps where no Python event intervenes.  clock[0] = t [s] and counter[0] = the
@@ -654,7 +734,7 @@ def substeps(n, h, clock, counter, resort_every, planar, alpha, half_skin, bonde
         if bonded:
             n_broken = bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m, bond_kn,
                                    bond_ks, bond_area, bond_inertia, bond_polar, bond_radius, sigma_c, tau_c,
-                                   moment_factor, h, force, torque, bond_sigma, bond_tau, broken)
+                                   moment_factor, h, force, torque, bond_sigma, bond_tau, broken, bond_pair)
         if n_full > 0 or n_broken > 0:
             return k, SUBSTEPS_AFTER_BONDS, 0
         kick(v, w, force, torque, mass, inertia, fixed, gravity, f_fluid, f_applied, beta, u_fluid, 0.5 * h, impulse,
