@@ -14,12 +14,21 @@ def pairs(x, y, radius, period):
     return d, r, (r < radius)
 
 
+def on_support(fn, r, support, at_zero=True):
+    """fn (a scalar Python function of r) at each r inside the kernel support (r < support; r = 0
+    too unless at_zero is False), 0 elsewhere, where every kernel here is 0: evaluating only
+    there keeps the brute force's N x M Python calls to the pairs that count."""
+    out = np.zeros_like(r)
+    inside = (r < support) & ((r > 0) | at_zero)
+    if inside.any():
+        out[inside] = np.vectorize(fn)(r[inside])
+    return out
+
+
 def grad_factor(kern, r):
     """F(r) = (dW/dr)/r, 0 at r = 0."""
-    out = np.zeros_like(r)
-    nz = r > 0
-    out[nz] = np.vectorize(kern.dwdr)(r[nz]) / r[nz]
-    return out
+    safe = np.where(r > 0, r, 1.0)
+    return on_support(kern.dwdr, r, kern.support, at_zero=False) / safe
 
 
 def continuity(s):
@@ -50,7 +59,7 @@ def continuity(s):
 def wall_pressure(s):
     cfg, f, w, k = s.cfg, s.fluid, s.walls, s.kernel
     d, r, m = pairs(w.x, f.x, 2 * cfg.h, s.grid.period)
-    W = np.vectorize(k.w)(r) * m
+    W = on_support(k.w, r, k.support) * m
     g = s.g3[:cfg.dim]
     rho_f = f.rhat / f.eps
     ws = W.sum(1)
@@ -81,7 +90,7 @@ def momentum(s):
         if y is f.x:
             np.fill_diagonal(m, False)
         F = grad_factor(k, r) * m
-        fq = np.vectorize(lambda rr: k.f.py_func(rr / cfg.h))(r)
+        fq = on_support(lambda rr: k.f.py_func(rr / cfg.h), r, k.support)
         Rij = (R(p_f, f.rhat)[:, None] + R(py, rhat_y)[None, :]) * (fq / f_dp) ** cfg.clump_n
         if cfg.clump == "none":
             Rij[:] = 0

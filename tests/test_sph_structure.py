@@ -67,7 +67,7 @@ def brute_force_reaction(s, k):
     def R(pr):
         return cfg.clump_eps_neg * np.maximum(-pr, 0) + cfg.clump_eps_pos * np.maximum(pr, 0)
 
-    fq = np.vectorize(lambda rr: kern.f.py_func(rr / cfg.h))(r)
+    fq = plain_sph.on_support(lambda rr: kern.f.py_func(rr / cfg.h), r, kern.support)
     f_dp = kern.f.py_func(cfg.dx / cfg.h)
     Rij = (R(f.pr)[:, None] + R(pr_w)[None, :]) * (fq / f_dp) ** cfg.clump_n if cfg.clump == "monaghan" else 0.0
     coef = -m_w[None, :] * (f.pr[:, None] + pr_w[None, :] + Rij)
