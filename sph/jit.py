@@ -4,10 +4,11 @@ Every compiled function in sphdem is decorated here:
 
 - `kernel`: a small pure function on one pair or one particle (physics terms, kernels);
   inlined (numba IR) into the drivers that call it.
-- `driver`: a loop over particles (the only place `prange` appears).  Drivers take the physics
-  terms as function arguments; `specialise` fixes them for a scene in a generated module file
-  so the composition compiles once per machine and is cached (numba cannot cache a function
-  specialised on another function object).
+- `driver`: a loop over particles (the only place `prange` appears).  Drivers take the kernel
+  shape (and the coupling laws) as function arguments; `specialise` fixes them in a generated
+  module file so the composition compiles once per machine and is cached (numba cannot cache a
+  function specialised on another function object).  The other SPH terms are run-time choices
+  (sph/terms.py, `*_choice`), so one build per kernel shape serves every scene.
 - `serial`: a compiled helper without threading (counting sort, small reductions); cached.
 
 The on-disk cache lives in $XDG_CACHE_HOME/sphdem/numba/<key> (~/.cache/...), where <key> hashes
@@ -24,9 +25,9 @@ Environment switches:
 - ``SPHDEM_SERIAL=1``    compile drivers without ``parallel=True`` (debugging, profiling).
 - ``SPHDEM_NUMBA_PATCH=0`` leave numba's copy propagation as it is (sph/compile_speed.py).
 
-`serial_builds()` does the same for the drivers `specialise` makes inside a `with` block (the
-test suite checks every term combination against plain Python in serial builds, which compile
-~2.3x faster, and the parallel build of the combinations the cases run; tests/test_equivalence.py).
+`serial_builds()` does the same for the drivers `specialise` makes inside a `with` block (they
+compile ~2.3x faster; tests/test_equivalence.py checks that the parallel build equals the
+serial one to the bit).
 """
 import contextlib
 import os

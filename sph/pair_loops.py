@@ -1,7 +1,9 @@
 """Pair-loop drivers: the only `prange` loops of the SPH solver.  They hold no physics: each
 visits the neighbours of every particle through the cell lists and sums the pair terms it was
-given (sph/terms.py, sph/kernels.py) as function arguments (sph.jit.specialise fixes them per
-scene so the compiled driver is cached).
+given (sph/terms.py, sph/kernels.py): the kernel shape as function arguments (sph.jit.specialise
+fixes them so the compiled driver is cached, one per kernel shape), the other terms as their
+index in terms.VISCOSITY_TERMS, CLUMP_TERMS, PRESSURE_TERMS, DIFFUSION_TERMS (a branch per pair,
+the same for all, so one compiled driver serves every choice).
 
 Continuity and momentum visit each fluid–fluid pair once (the half stencil of
 cell_list.half_segment) and add the term to both particles.  The scatter to the partner is
@@ -24,8 +26,8 @@ import numba
 
 from sph.cell_list import cell_coords, half_segment, neighbour_row, slab_groups
 from sph.jit import cached_driver, driver, kernel
-from sph.terms import (adami_pair, adami_wall_pressure, anticlump_coefficient, continuity_pair, momentum_pair,
-                        no_slip_velocity, pressure_over_rho2, tait_density, tait_pressure)
+from sph.terms import (adami_pair, adami_wall_pressure, anticlump_coefficient, continuity_pair, diffusion_choice,
+                        momentum_pair, no_slip_velocity, pressure_over_rho2, tait_density, tait_pressure)
 
 
 @kernel
@@ -118,10 +120,10 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
                             gx = g0 * d0 + g1 * d1 + g2 * d2
                             fr2 = fij * r2
                             rho_j = rho_f[j]
-                            acc += continuity_pair(m_f[j], div) + eps_i * diffusion(
-                                rho_i, rho_j, vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
-                            drho[j] += continuity_pair(m_i, div) + eps_f[j] * diffusion(
-                                rho_j, rho_i, vol_i, fr2, r2, -gx, diff_coef, rho0, b, inv_gamma, eta2)
+                            acc += continuity_pair(m_f[j], div) + eps_i * diffusion_choice(
+                                diffusion, rho_i, rho_j, vol_f[j], fr2, r2, gx, diff_coef, rho0, b, inv_gamma, eta2)
+                            drho[j] += continuity_pair(m_i, div) + eps_f[j] * diffusion_choice(
+                                diffusion, rho_j, rho_i, vol_i, fr2, r2, -gx, diff_coef, rho0, b, inv_gamma, eta2)
                     for s in range(row_offsets.shape[0] * parts):
                         c, c1 = neighbour_row(q0, q1, ql, s, ncell, periodic, split, row_offsets, parts)
                         if c < 0:
@@ -211,7 +213,7 @@ def momentum_rate(xf, vf, rho_f, m_f, pr_f, mu, cell_f, start_f, order_f,
     no-slip velocity vslip_w = 2 v_wall - vfluid_w (Adami et al. 2012).  n_pairs[i] counts the
     neighbours inside the support (for interactions-per-second figures).
     Per-particle inputs precomputed once per step: rho = ρ̂/ε, pr = p/ρ̂² (pair_loops.particle_state);
-    rhat_f = ρ̂ and the pressure form `pressure` (terms.pressure_density | pressure_volume; walls
+    rhat_f = ρ̂ and the pressure form `pressure` (terms.PRESSURE_TERMS: density | volume; walls
     enter with ρ̂_w = ρ_w).
     Fluid pairs are visited once: the terms are evaluated per unit neighbour mass (C_ij) and
     a_i += m_j C_ij, a_j -= m_i C_ij, so fluid-fluid momentum is conserved to round-off."""

@@ -114,19 +114,18 @@ class FluidSolver:
         self._build_walls(walls)
         self.cell_f = CellList(self.grid, self.fluid.n)
         self.cell_w = CellList(self.grid, self.walls.n)
-        self.diffusion = DIFFUSION[cfg.diffusion]
-        self.viscosity = VISCOSITY[(cfg.viscosity, cfg.artificial_alpha > 0.0)]
-        self.clump = CLUMP[cfg.clump]
-        self.pressure = PRESSURE[cfg.pressure_form]
-        # the pair drivers with these terms fixed, compiled once per combination and cached
+        # the terms as the drivers take them: their index in the terms' tuples (sph/terms.py)
+        self.diffusion = terms.choice(terms.DIFFUSION_TERMS, DIFFUSION[cfg.diffusion])
+        self.viscosity = terms.choice(terms.VISCOSITY_TERMS, VISCOSITY[(cfg.viscosity, cfg.artificial_alpha > 0.0)])
+        self.clump = terms.choice(terms.CLUMP_TERMS, CLUMP[cfg.clump])
+        self.pressure = terms.choice(terms.PRESSURE_TERMS, PRESSURE[cfg.pressure_form])
+        # the pair drivers with the kernel shape fixed, compiled once per shape and cached
         k = self.kernel
-        self._continuity_rate = specialise(pair_loops.continuity_rate, kdfq=k.dfq, diffusion=self.diffusion)
-        self._momentum_rate = specialise(pair_loops.momentum_rate, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
-                                         clump=self.clump, pressure=self.pressure)
+        self._continuity_rate = specialise(pair_loops.continuity_rate, kdfq=k.dfq)
+        self._momentum_rate = specialise(pair_loops.momentum_rate, kf=k.f, kdfq=k.dfq)
         self._wall_extrapolation = specialise(pair_loops.wall_extrapolation, kf=k.f)
         # compiled only for scenes with structure particles (a fluid-only scene never loads it)
-        self._wall_reaction = (specialise(pair_loops.wall_reaction, kf=k.f, kdfq=k.dfq, viscosity=self.viscosity,
-                                          clump=self.clump, pressure=self.pressure) if self.external else None)
+        self._wall_reaction = specialise(pair_loops.wall_reaction, kf=k.f, kdfq=k.dfq) if self.external else None
         self.inv_f_dp = 1.0 / self.kernel.f.py_func(cfg.dx / cfg.h)
         self.eta2 = 0.01 * cfg.h**2
         self.alpha_c_h = cfg.artificial_alpha * cfg.sound_speed * cfg.h

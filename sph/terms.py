@@ -4,8 +4,14 @@ Notation (PAPER.md §2): i is the particle being updated, j a neighbour; x_ij = 
 v_ij = v_i - v_j [m/s], r² = |x_ij|² [m²]; ∇_i W_ij = F_ij x_ij with F_ij = (dW/dr)/r [1/m^(d+2)],
 so x_ij·∇_i W_ij = F_ij r².  ρ̂ = ε ρ is the SPH (averaged) density [kg/m^d], ε the fluid voidage.
 
-Terms with the same role share one signature, so the solver picks one by name at setup and the
-pair loops call it without branches on options ("null" models return zeros).
+Terms with the same role share one signature ("null" models return zeros).  The solver picks
+one by name at setup; the pair drivers get the kernel shape as a compiled-in function and the
+other terms as a small integer, their index in the tuples at the end of this file, which the
+`*_choice` kernels branch on (one branch per pair, the same for every pair) before calling the
+chosen term itself, so the arithmetic is that term's to the bit.  One compiled driver per kernel
+shape therefore serves every choice of viscosity, anti-clump, pressure form and density
+diffusion: compiling one per combination made 12 momentum drivers in the test suite, ~69 s of
+its 208 s of cold compile (measured with a numba compile-event probe).
 """
 import math
 
@@ -103,18 +109,20 @@ def momentum_pair(q, r2, u_dot_x, m_j, pr_i, pr_j, rhat_i, rhat_j, rho_i, rho_j,
         a_i += c_x x_ij + c_v v_ij   [m/s²]
 
     c_x = [-m_j (P_ij + R_ij) + viscous x-part] F_ij and c_v the viscous v-part, where
-    F_ij = f_scale kdfq(q) is ∇W_ij / x_ij (q = r/h), P_ij the chosen pressure form (`pressure`),
-    R_ij = rc (W_ij/W(Δp))^n the anti-clump term (eq. 45; rc = R_i + R_j, none when rc <= 0) and
-    the chosen viscosity (eq. 44 or an option, `viscosity`) of the pair with x_ij·v_ij = u_dot_x.
+    F_ij = f_scale kdfq(q) is ∇W_ij / x_ij (q = r/h), P_ij the chosen pressure form (`pressure`,
+    an index into PRESSURE_TERMS), R_ij = rc (W_ij/W(Δp))^n the anti-clump term (eq. 45; `clump`
+    into CLUMP_TERMS; rc = R_i + R_j, none when rc <= 0) and the chosen viscosity (eq. 44 or an
+    option, `viscosity` into VISCOSITY_TERMS) of the pair with x_ij·v_ij = u_dot_x; kf, kdfq
+    are the kernel shape's functions.
     m_j = 1 gives the term per unit neighbour mass (fluid pairs, added to both particles);
     a wall enters with its mass m_w, its extrapolated pressure (pr_j = p_w/ρ_w²), ρ̂_j = ρ_j = ρ_w
     and its no-slip velocity in v_ij."""
     fij = f_scale * kdfq(q)
     rij = 0.0
     if rc > 0.0:
-        rij = rc * clump(kf(q), inv_f_dp, clump_n)
-    cw = pressure_pair(m_j, pressure(pr_i, pr_j, rhat_i, rhat_j), rij)
-    cv, cw2 = viscosity(m_j, mu, mu, rho_i, rho_j, fij * r2, r2, u_dot_x, eta2, alpha_c_h)
+        rij = rc * clump_choice(clump, kf(q), inv_f_dp, clump_n)
+    cw = pressure_pair(m_j, pressure_choice(pressure, pr_i, pr_j, rhat_i, rhat_j), rij)
+    cv, cw2 = viscosity_choice(viscosity, m_j, mu, mu, rho_i, rho_j, fij * r2, r2, u_dot_x, eta2, alpha_c_h)
     return (cw + cw2) * fij, cv
 
 
@@ -217,6 +225,58 @@ def viscosity_morris_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, v
     if vij_dot_xij >= 0.0:
         return cv, 0.0
     return cv, 2.0 * m_inv * alpha_c_h * vij_dot_xij / (rho_i + rho_j)
+
+
+# ---------------------------------------------------------------- the terms chosen at run time
+# The drivers' `viscosity`, `clump`, `pressure` and `diffusion` arguments are indices into these.
+VISCOSITY_TERMS = (viscosity_none, viscosity_morris, viscosity_artificial, viscosity_morris_artificial)
+CLUMP_TERMS = (clump_none, clump_monaghan)
+PRESSURE_TERMS = (pressure_density, pressure_volume)
+DIFFUSION_TERMS = (diffusion_none, diffusion_molteni, diffusion_fourtakas)
+
+
+def choice(terms, term):
+    """The index of `term` in one of the tuples above (what a driver is given for it)."""
+    return terms.index(term)
+
+
+@kernel
+def viscosity_choice(kind, m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h):
+    """VISCOSITY_TERMS[kind] (a viscosity term's signature after `kind`)."""
+    if kind == 3:
+        return viscosity_morris_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2,
+                                           alpha_c_h)
+    if kind == 1:
+        return viscosity_morris(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h)
+    if kind == 2:
+        return viscosity_artificial(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h)
+    return viscosity_none(m_j, mu_i, mu_j, rho_i, rho_j, xij_dot_dw, r2, vij_dot_xij, eta2, alpha_c_h)
+
+
+@kernel
+def clump_choice(kind, f_q, inv_f_dp, n):
+    """CLUMP_TERMS[kind]."""
+    if kind == 1:
+        return clump_monaghan(f_q, inv_f_dp, n)
+    return clump_none(f_q, inv_f_dp, n)
+
+
+@kernel
+def pressure_choice(kind, pr_i, pr_j, rhat_i, rhat_j):
+    """PRESSURE_TERMS[kind]."""
+    if kind == 1:
+        return pressure_volume(pr_i, pr_j, rhat_i, rhat_j)
+    return pressure_density(pr_i, pr_j, rhat_i, rhat_j)
+
+
+@kernel
+def diffusion_choice(kind, rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2):
+    """DIFFUSION_TERMS[kind]."""
+    if kind == 1:
+        return diffusion_molteni(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2)
+    if kind == 2:
+        return diffusion_fourtakas(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2)
+    return diffusion_none(rho_i, rho_j, vol_j, xij_dot_dw, r2, g_dot_xij, coef, rho0, b, inv_gamma, eta2)
 
 
 # ---------------------------------------------------------------- time-step limits

@@ -2,11 +2,11 @@
 implementation of the same equations, on disordered particles, with walls, in 2D and 3D, with and
 without periodic axes.
 
-Every term combination is checked against plain Python.  The combinations the cases run are
-checked in the parallel build users get; the others in the serial build of the same source and
-terms (sph.jit.serial_builds: `prange` as `range`), which compiles ~2.3x faster (measured: the
-dam break's three pair drivers 12 s against 28 s).  The parallel build itself equals the serial
-one to the bit (test_parallel_build_equals_the_serial_build_to_the_bit)."""
+Every term combination is checked against plain Python, in the parallel build users get: one
+compiled driver per kernel shape serves every combination of the other terms (sph/terms.py, the
+run-time choices), so the models of one kernel share a pytest-xdist worker and compile once.
+The parallel build equals the serial one (sph.jit.serial_builds: `prange` as `range`) to the bit
+(test_parallel_build_equals_the_serial_build_to_the_bit)."""
 import contextlib
 
 import numpy as np
@@ -33,19 +33,9 @@ MODELS = [
     dict(kernel="wendland_c2", viscosity="morris", artificial_alpha=0.05, clump="monaghan", diffusion="molteni",
          pressure_form="volume"),
 ]
-# the models whose pair drivers the cases compile (cases/*.yaml): checked in the parallel build;
-# 0 the still-water scenes' (static tank, sedimentation, packed bed), 8 the coupled cases'
-PARALLEL_MODELS = (0, 8)
-
-
-def build(k):
-    """The build model k is checked in: parallel for the cases' combinations, else serial."""
-    return contextlib.nullcontext() if k in PARALLEL_MODELS else jit.serial_builds()
-
-
-# both dimensions of a model on one pytest-xdist worker: it compiles the model once
-MODEL_PARAMS = [pytest.param(k, id=f"models{k}", marks=pytest.mark.xdist_group(f"equivalence_model{k}"))
-                for k in range(len(MODELS))]
+# the models of one kernel shape on one pytest-xdist worker: they share its compiled drivers
+MODEL_PARAMS = [pytest.param(k, id=f"models{k}", marks=pytest.mark.xdist_group(f"equivalence_{m['kernel']}"))
+                for k, m in enumerate(MODELS)]
 
 
 def make_solver(rng, dim, periodic, models, split=2):
@@ -83,8 +73,7 @@ def test_cell_list_equals_brute_force(rng, dim, periodic, split):
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("k", MODEL_PARAMS)
 def test_drivers_equal_plain_python(rng, dim, k):
-    with build(k):
-        s = make_solver(rng, dim, [True] * (dim - 1) + [False], MODELS[k])
+    s = make_solver(rng, dim, [True] * (dim - 1) + [False], MODELS[k])
     s.evaluate()
     s._continuity()
     np.testing.assert_allclose(s.fluid.drho, plain_sph.continuity(s), rtol=1e-9, atol=1e-9 * np.abs(s.fluid.drho).max())
@@ -99,8 +88,7 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
     hydrostatic density Molteni's form diffuses (mostly where the kernel is truncated, at the
     surface and the bottom), Fourtakas' does not to first order; what remains (measured 7%) is the
     second-order error of its ρ_j^H - ρ_i^H = ρ0[(1 + Δp/B)^(1/γ) - 1] against the exact
-    difference of the Tait densities.  The sign error this guards against doubled the term.
-    Serial builds (drivers the serially checked models above compile too)."""
+    difference of the Tait densities.  The sign error this guards against doubled the term."""
     from sph.geometry import hydrostatic_density
     rates = {}
     for model in ("molteni", "fourtakas"):
@@ -109,8 +97,7 @@ def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column():
         cfg = SPHConfig(dim=2, dx=dx, h=1.3 * dx, domain_lo=np.array([0.0, -0.05]), domain_hi=np.array([0.1, 0.4]),
                         periodic=(True, False), sound_speed=15.0, gravity=np.array([0.0, -9.81]), diffusion=model)
         rho = hydrostatic_density(0.3, x[:, 1], 1000.0, cfg.b, cfg.gamma, 9.81)
-        with jit.serial_builds():
-            s = FluidSolver(cfg, x, rho, np.zeros_like(x), [])
+        s = FluidSolver(cfg, x, rho, np.zeros_like(x), [])
         s._continuity()
         rates[model] = np.abs(s.fluid.drho).max()
     assert rates["fourtakas"] < 0.1 * rates["molteni"]
@@ -162,8 +149,7 @@ def test_fluid_pair_forces_conserve_momentum(rng, dim):
                     periodic=(False,) * dim, sound_speed=15.0, gravity=np.zeros(dim), viscosity="morris",
                     artificial_alpha=0.1, clump="monaghan")
     rho = 1000.0 * (1 + rng.uniform(-0.02, 0.01, x.shape[0]))    # some negative pressures: anti-clump on
-    with jit.serial_builds():
-        s = FluidSolver(cfg, x, rho, rng.normal(0, 0.3, x.shape), [])
+    s = FluidSolver(cfg, x, rho, rng.normal(0, 0.3, x.shape), [])
     force = s.fluid.m[:, None] * s.fluid.acc
     scale = np.abs(force).sum(axis=0)
     np.testing.assert_array_less(np.abs(force.sum(axis=0)), 1e-13 * scale)
@@ -194,3 +180,18 @@ def test_parallel_loops_run_on_openmp():
         pytest.skip("threading layer chosen by the environment (NUMBA_THREADING_LAYER)")
     integrator.max_norm(np.ones((4, 2)))
     assert numba.threading_layer() in ("omp", "workqueue")
+
+
+def test_every_registered_term_is_a_run_time_choice():
+    """The solver's registries and the drivers' run-time choices (sph/terms.py, `*_TERMS` and the
+    `*_choice` kernels) list the same terms, so a term added to a registry cannot be silently run
+    as another (the plain-Python checks above cover each choice's dispatch)."""
+    from sph import solver, terms
+    for registry, choices in ((solver.VISCOSITY, terms.VISCOSITY_TERMS), (solver.CLUMP, terms.CLUMP_TERMS),
+                              (solver.PRESSURE, terms.PRESSURE_TERMS), (solver.DIFFUSION, terms.DIFFUSION_TERMS)):
+        assert set(registry.values()) == set(choices)
+    used = {(m["viscosity"], m["artificial_alpha"] > 0) for m in MODELS}
+    assert used == set(solver.VISCOSITY)
+    assert {m["clump"] for m in MODELS} == set(solver.CLUMP)
+    assert {m["diffusion"] for m in MODELS} == set(solver.DIFFUSION)
+    assert {m.get("pressure_form", "density") for m in MODELS} == set(solver.PRESSURE)

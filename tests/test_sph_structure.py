@@ -1,13 +1,11 @@
 """Structure particles in the SPH sums (PAPER.md §4, structure–fluid): the particles of an external
 wall block are placed from outside (the DEM) and take back the force of the fluid, Newton's third
 law of the fluid–wall pair terms of the momentum equation (eq. 43 with eqs. 44–45)."""
-import contextlib
 
 import numpy as np
 import pytest
 
 import plain_sph
-from sph import jit
 from sph.geometry import hydrostatic_density, lattice_points, slab
 from sph.solver import FluidSolver, SPHConfig, WallBlock
 
@@ -89,15 +87,13 @@ def brute_force_reaction(s, k):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("k", [pytest.param(k, id=f"models{k}", marks=pytest.mark.xdist_group(f"structure_model{k}"))
-                               for k in range(len(MODELS))])
+@pytest.mark.parametrize("k", [pytest.param(k, id=f"models{k}", marks=pytest.mark.xdist_group(f"structure_{m['kernel']}"))
+                               for k, m in enumerate(MODELS)])
 def test_force_on_structure_is_the_reaction_of_the_fluid_wall_terms(rng, dim, k):
     """F_w per structure particle equals the brute-force -Σ_i m_i a_(i<-w), and Σ_w F_w equals
-    -Σ_i m_i Σ_w a_(i<-w), both to 1e-12 relative.  The inviscid cubic-spline model, which no case
-    runs, in the serial build of the same drivers (sph.jit.serial_builds, as tests/test_equivalence.py);
-    each model's 2D and 3D on one pytest-xdist worker, so it compiles once."""
-    with contextlib.nullcontext() if k == 0 else jit.serial_builds():
-        s = structure_scene(rng, dim, MODELS[k])
+    -Σ_i m_i Σ_w a_(i<-w), both to 1e-12 relative, in the parallel build (one per kernel shape
+    serves every model of it: the models of one shape share a pytest-xdist worker)."""
+    s = structure_scene(rng, dim, MODELS[k])
     force, total = brute_force_reaction(s, 1)
     got = s.external_force(1)
     assert np.abs(got).max() > 0 and s.structure.force.shape == (s.block_slices[1].stop - s.block_slices[1].start, dim)
