@@ -11,7 +11,7 @@ other terms as a small integer, their index in the tuples at the end of this fil
 chosen term itself, so the arithmetic is that term's to the bit.  One compiled driver per kernel
 shape therefore serves every choice of viscosity, anti-clump, pressure form and density
 diffusion: compiling one per combination made 12 momentum drivers in the test suite, ~69 s of
-its 208 s of cold compile (measured with a numba compile-event probe).
+its 208 s of cold compile (numba's compile events, benchmarks/compile_events/).
 """
 import math
 

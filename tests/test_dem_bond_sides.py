@@ -36,8 +36,8 @@ def two_sided(p, index_of, moment_factor, dt, hist):
             dist = math.sqrt(float(d @ d))
             nrm = d * (1.0 / dist)
             ov = p.radius[i] + p.radius[j] - dist
-            ai, aj = loops.pair_arms(p.radius[i], p.radius[j], ov, *nrm)[:3], loops.pair_arms(
-                p.radius[i], p.radius[j], ov, *nrm)[3:]
+            arms = loops.pair_arms(p.radius[i], p.radius[j], ov, *nrm)
+            ai, aj = arms[:3], arms[3:]
             ci = np.array(loops.contact_velocity(*v3[i], p.w, i, *ai))
             cj = np.array(loops.contact_velocity(*v3[j], p.w, j, *aj))
             r = ci - cj

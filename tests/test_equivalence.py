@@ -195,3 +195,14 @@ def test_every_registered_term_is_a_run_time_choice():
     assert {m["clump"] for m in MODELS} == set(solver.CLUMP)
     assert {m["diffusion"] for m in MODELS} == set(solver.DIFFUSION)
     assert {m.get("pressure_form", "density") for m in MODELS} == set(solver.PRESSURE)
+    # each index runs its own term (the *_choice kernels, called here from Python)
+    rng = np.random.default_rng(5)
+    for chooser, choices, n_args in ((terms.viscosity_choice, terms.VISCOSITY_TERMS, 10),
+                                     (terms.clump_choice, terms.CLUMP_TERMS, 3),
+                                     (terms.pressure_choice, terms.PRESSURE_TERMS, 4),
+                                     (terms.diffusion_choice, terms.DIFFUSION_TERMS, 11)):
+        args = tuple(rng.uniform(0.5, 2.0, n_args))
+        if chooser is terms.viscosity_choice:
+            args = args[:7] + (-1.0,) + args[8:]           # an approaching pair: the artificial term acts
+        for k, term in enumerate(choices):
+            assert chooser(k, *args) == term(*args), (chooser, k)
