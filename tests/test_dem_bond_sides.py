@@ -2,7 +2,8 @@
 partner takes the exact negatives) equal a plain-Python evaluation of every bond from both sides
 (PAPER.md §4, eqs. 35-38): forces, moments, the stored histories of both sides, the stresses and
 the break modes, over successive calls on a disordered, spinning 2D and 3D lattice in which some
-bonds break.  Also Newton's third law: the bond forces on all particles sum to zero."""
+bonds break.  Also Newton's third law (the bond forces on all particles sum to zero) and the same
+result on 1 and 2 threads."""
 import math
 
 import numpy as np
@@ -121,3 +122,35 @@ def test_one_sided_bonds_equal_the_two_sided_evaluation(dim, moment_factor):
         p.b_partner[rows, slots] = -1
         p.x += dt * p.v
     assert seen[1] > 0 and seen[2] > 0, seen           # tension and shear breaks were both checked
+
+
+def test_bonds_do_not_depend_on_the_thread_count():
+    """1 and 2 threads give the same forces, moments, histories and breaks to the bit (each slot
+    is written by its own particle, each sum taken in slot order)."""
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads (NUMBA_NUM_THREADS < 2 here)")
+    dem = lattice(3, np.random.default_rng(11))
+    p = dem.p
+    dt = 0.3 * dem.critical_dt()
+    names = ("force", "torque", "b_fn", "b_fs", "b_m", "b_sigma", "b_tau")
+    out = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            arrays = {k: getattr(p, k).copy() for k in names}
+            broken = dem._broken.copy()
+            arrays["force"][:] = 0.0
+            arrays["torque"][:] = 0.0
+            loops.bond_forces(p.x, p.v, p.w, p.radius, p.id, dem.index_of, p.b_partner, arrays["b_fn"],
+                              arrays["b_fs"], arrays["b_m"], p.bond_kn, p.bond_ks, p.bond_area, p.bond_inertia,
+                              p.bond_polar, p.bond_radius, p.sigma_c, p.tau_c, 1.0, dt, arrays["force"],
+                              arrays["torque"], arrays["b_sigma"], arrays["b_tau"], broken, dem._bond_pair.copy())
+            arrays["broken"] = broken
+            out.append(arrays)
+    finally:
+        numba.set_num_threads(before)
+    assert out[0]["broken"].any()
+    for k in out[0]:
+        np.testing.assert_array_equal(out[0][k], out[1][k], err_msg=k)

@@ -328,7 +328,7 @@ def contact_forces(x, v, w, radius, mass, kn, ks, beta_n, beta_s, mu,
     return n_full
 
 
-@cached_driver
+@serial
 def bond_forces(x, v, w, radius, pid, index_of, bond_partner, bond_fn, bond_fs, bond_m,
                 bond_kn, bond_ks, bond_area, bond_inertia, bond_polar, bond_radius,
                 sigma_c, tau_c, moment_factor, dt, force, torque, bond_sigma, bond_tau, broken, pair):
