@@ -8,6 +8,14 @@ from coupler.scene.schema import SceneError
 
 
 def _threads(n):
+    """numba threads of this process: --threads, or all cores (under mpiexec: the cores of the
+    machine shared among the ranks mpiexec started on it)."""
+    from sph.decomposition import launched_ranks, ranks_on_this_machine
+    if not n and launched_ranks()[0] > 1:
+        import numba
+
+        import sph.jit  # noqa: F401
+        numba.set_num_threads(max(1, numba.config.NUMBA_NUM_THREADS // ranks_on_this_machine()))
     if n:
         import numba
 
@@ -397,6 +405,33 @@ def parser():
 
 
 def main(argv=None):
+    """The command; under mpiexec rank 0 runs it and the other ranks serve its distributed fluid
+    (coupler/run/distributed.py), all exiting with rank 0's code."""
+    from sph.decomposition import world
+    comm = world()
+    if comm is not None and comm.rank != 0:
+        import contextlib
+
+        from coupler.run.distributed import serve_rank
+        try:
+            with open(os.devnull, "w") as quiet, contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
+                _threads(parser().parse_args(argv).threads)
+        except (SystemExit, SceneError):
+            pass                          # rank 0 reports it, and stops this rank
+        return serve_rank(comm)
+    code = 1
+    try:
+        code = _main(argv)
+        return code
+    except SystemExit as exc:             # argparse: --help, a usage error
+        code = exc.code if isinstance(exc.code, int) else 2
+        raise
+    finally:
+        from coupler.run.distributed import stop_ranks
+        stop_ranks(code)
+
+
+def _main(argv):
     from coupler.run import interrupt
     args = parser().parse_args(argv)
     from dem_adapters.base import EngineError

@@ -164,13 +164,14 @@ class FluidSolver:
         f.rhat = np.ascontiguousarray(rho, dtype=np.float64).reshape(n)
         np.multiply(f.rhat, self.vol0, out=f.m)    # consistent volume Δx^d per particle
         self.fluid = f
+        self.n_fluid_ids = n       # fluid ids are 0 .. n_fluid_ids - 1; the walls' follow
 
     def _build_walls(self, blocks):
         cfg = self.cfg
         pts = [b.points for b in blocks]
         n = sum(p.shape[0] for p in pts)
         w = boundary_set(cfg.dim, n)
-        w.id[:] = self.fluid.n + np.arange(n)
+        w.id[:] = self.n_fluid_ids + np.arange(n)
         if n:
             w.x[:] = np.concatenate(pts)
             w.block[:] = np.concatenate([np.full(p.shape[0], k) for k, p in enumerate(pts)])
@@ -296,11 +297,18 @@ class FluidSolver:
 
     def _pressure_and_walls(self, dt=0.0):
         """ρ̂ += dt dρ̂/dt (dt = 0 at evaluate), EOS, then the wall boundary state."""
-        cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
+        self._particle_state(dt)
+        self._walls_state()
+
+    def _particle_state(self, dt):
+        cfg, f = self.cfg, self.fluid
         tic = time.perf_counter()
         pair_loops.particle_state(f.rhat, f.drho, dt, f.eps, f.m, cfg.rho0, cfg.b, cfg.gamma, f.p, f.rho, f.pr,
                                   f.vol, cfg.background_pressure, self.rho_floor)
         self.timers.add("eos", time.perf_counter() - tic)
+
+    def _walls_state(self):
+        cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel
         tic = time.perf_counter()
         if w.n:
             g = self.grid
@@ -386,36 +394,61 @@ class FluidSolver:
         moved = self.move_walls(self.t)
         self.timers.add("integrate", time.perf_counter() - tic)
         tic = time.perf_counter()
-        self.cell_f.update(f.x)
-        if self.step_count % cfg.resort_every == 0:
-            f.permute(self.cell_f.order)
-            self.cell_f.sorted()
-        if moved or self.external:
-            self.cell_w.update(w.x)
+        self._neighbours(moved)
         self.timers.add("neighbours", time.perf_counter() - tic)
         self._continuity()
         self._pressure_and_walls(dt)
         self._momentum()
         if self.external:
             self._structure_forces()
-        self.pair_count += int(f.n_pairs.sum())
+        self.pair_count += int(f.n_pairs[:self.n_owned].sum())
         tic = time.perf_counter()
         self._kick_and_check(0.5 * dt)         # the last kick, and the stability check of its state
         self._checked_step = self.step_count
         self.timers.add("integrate", time.perf_counter() - tic)
+
+    def _neighbours(self, moved):
+        """The cell lists at the new positions; every resort_every steps the fluid arrays are
+        re-sorted by cell (memory locality)."""
+        f, w = self.fluid, self.walls
+        self.cell_f.update(f.x)
+        if self.step_count % self.cfg.resort_every == 0:
+            f.permute(self.cell_f.order)
+            self.cell_f.sorted()
+        if moved or self.external:
+            self.cell_w.update(w.x)
+
+    @property
+    def n_owned(self):
+        """Rows of the fluid set this solver integrates (all of them; a rank of a distributed run
+        also holds halo rows after these, sph/distributed.py)."""
+        return self.fluid.n
+
+    @property
+    def n_fluid(self):
+        """Fluid particles of the whole run."""
+        return self.fluid.n
+
+    def pair_total(self):
+        """Pair interactions summed over all steps (throughput figures)."""
+        return self.pair_count
+
+    def frame_sets(self):
+        """The particle sets a frame or a checkpoint writes: {'fluid': ..., 'boundary': ...}."""
+        return {"fluid": self.fluid, "boundary": self.walls}
 
     # ------------------------------------------------------------------ checks
     def _kick_and_check(self, half_dt):
         """v += half_dt · a (half_dt = 0: none) and the per-particle checks of the resulting state,
         then its extremes (stability.kick_check_and_extremes); keeps the number of flagged particles
         and the extremes (self._ext, self._ext_at) for check()."""
-        cfg, f = self.cfg, self.fluid
-        if self._flags.size != f.n:
-            self._flags = np.zeros(f.n, dtype=np.int8)
+        cfg, f, n = self.cfg, self.fluid, self.n_owned
+        if self._flags.size != n:
+            self._flags = np.zeros(n, dtype=np.int8)
         self._n_bad = stability.kick_check_and_extremes(
-            f.v, f.acc, half_dt, f.x, f.rhat, f.eps, cfg.rho0, cfg.density_band[0], cfg.density_band[1],
-            self.grid.lo, self.grid.hi, self.grid.period, self.box_lo, self.box_hi, self._flags, f.rho,
-            self._ext, self._ext_at)
+            f.v[:n], f.acc[:n], half_dt, f.x[:n], f.rhat[:n], f.eps[:n], cfg.rho0, cfg.density_band[0],
+            cfg.density_band[1], self.grid.lo, self.grid.hi, self.grid.period, self.box_lo, self.box_hi, self._flags,
+            f.rho[:n], self._ext, self._ext_at)
 
     def check(self, after_step=False):
         """Raise InstabilityError naming the particles and the limit if the state is bad.
@@ -423,7 +456,6 @@ class FluidSolver:
         after_step=True: the state is the one the last step() left, so the check step() made with
         its last kick applies (the run loop calls it so, straight after the step); otherwise, or if
         no step ran since the last check, the state is checked now (it may have been edited)."""
-        f = self.fluid
         if not (after_step and self._checked_step == self.step_count):
             self._kick_and_check(0.0)
         self._checked_step = -1                # one check per step's flags
@@ -437,7 +469,18 @@ class FluidSolver:
             return
         code = int(self._flags[bad[0]])
         sel = bad[self._flags[bad] == code][:10]
-        rho = f.rhat[sel] / f.eps[sel]
+        self._raise_unstable(code, int((self._flags == code).sum()), [self._flagged(i) for i in sel])
+
+    def _flagged(self, i):
+        """What a diagnosis says of the flagged fluid particle in row i."""
+        f = self.fluid
+        return {"id": int(f.id[i]), "x": f.x[i].tolist(), "v": f.v[i].tolist(),
+                "rho_over_rho0": float(f.rhat[i] / f.eps[i] / self.cfg.rho0)}
+
+    def _raise_unstable(self, code, n_particles, particles):
+        """InstabilityError for `n_particles` fluid particles that failed check `code`; `particles`:
+        the first ten of them (_flagged), in row order."""
+        cfg = self.cfg
         limit = {stability.NONFINITE: "finite values",
                  stability.DENSITY: f"{cfg.density_band[0]} <= rho/rho0 <= {cfg.density_band[1]} "
                                     "(scene key stability.density_band)",
@@ -445,9 +488,7 @@ class FluidSolver:
                                     "(scene key domain)",
                  stability.CROSSED: "outside the wall material of every boundary block"}[code]
         diag = {"reason": stability.REASONS[code], "limit": limit, "time": self.t, "step": self.step_count,
-                "dt": self.dt, "n_particles": int((self._flags == code).sum()),
-                "particles": [{"id": int(f.id[i]), "x": f.x[i].tolist(), "v": f.v[i].tolist(),
-                               "rho_over_rho0": float(r / cfg.rho0)} for i, r in zip(sel, rho)]}
+                "dt": self.dt, "n_particles": n_particles, "particles": particles}
         first = diag["particles"][0]
         msg = (f"run unstable at t = {self.t:.6g} s (step {self.step_count}, dt = {self.dt:.3g} s): "
                f"{diag['reason']} for {diag['n_particles']} fluid particle(s); allowed: {limit}. "
@@ -459,21 +500,37 @@ class FluidSolver:
         """Take the fluid particles `bad` (rows) out of the fluid (DualSPHysics' excluded particles):
         log each (id, time, position, ρ/ρ0, momentum, the violated check); stop the run once the
         excluded mass passes cfg.exclude_cap of the fluid mass at the first check."""
-        cfg, f, ex = self.cfg, self.fluid, self.excluded
-        if ex["mass_start"] == 0.0:
-            ex["mass_start"] = float(f.m.sum()) + ex["mass"]
-        for i in bad:
-            self._exclusions.append({"time": self.t, "step": self.step_count, "id": int(f.id[i]),
-                                     "reason": stability.REASONS[int(self._flags[i])], "x": f.x[i].tolist(),
-                                     "rho_over_rho0": float(f.rhat[i] / f.eps[i] / cfg.rho0), "mass": float(f.m[i]),
-                                     "momentum": (f.m[i] * f.v[i]).tolist()})
-        ex["particles"] += int(bad.size)
-        ex["mass"] += float(f.m[bad].sum())
+        f = self.fluid
+        fluid_mass = float(f.m.sum()) if self.excluded["mass_start"] == 0.0 else 0.0
+        records = [self._exclusion_record(i) for i in bad]
+        removed = float(f.m[bad].sum())
+        self._remove_rows(bad)
+        self._count_exclusions(records, removed, fluid_mass)
+
+    def _exclusion_record(self, i):
+        f = self.fluid
+        return {"time": self.t, "step": self.step_count, "id": int(f.id[i]),
+                "reason": stability.REASONS[int(self._flags[i])], "x": f.x[i].tolist(),
+                "rho_over_rho0": float(f.rhat[i] / f.eps[i] / self.cfg.rho0), "mass": float(f.m[i]),
+                "momentum": (f.m[i] * f.v[i]).tolist()}
+
+    def _remove_rows(self, bad):
+        f = self.fluid
         keep = np.ones(f.n, dtype=np.bool_)
         keep[bad] = False
         f.take(keep)
-        self._flags = np.zeros(f.n, dtype=np.int8)
+        self._flags = np.zeros(self.n_owned, dtype=np.int8)
         self.cell_f.update(f.x)
+
+    def _count_exclusions(self, records, removed_mass, fluid_mass):
+        """Add the exclusion `records` (row order) of mass `removed_mass` [kg] to the totals; the
+        fluid held `fluid_mass` before (used at the first exclusion); stop above the cap."""
+        cfg, ex = self.cfg, self.excluded
+        if ex["mass_start"] == 0.0:
+            ex["mass_start"] = fluid_mass + ex["mass"]
+        self._exclusions.extend(records)
+        ex["particles"] += len(records)
+        ex["mass"] += removed_mass
         share = ex["mass"] / ex["mass_start"]
         if share > cfg.exclude_cap:
             last = self._exclusions[-1]
@@ -494,19 +551,22 @@ class FluidSolver:
     def _track_extremes(self, ext, at):
         """Fold this step's smallest and largest ρ/ρ0 (ρ = ρ̂/ε) and largest |v|/c_s (ext, from
         stability.extremes) into extremes, with where and when each was reached (rows `at`)."""
-        f, ex = self.fluid, self.extremes
-        if not f.n:
-            return
+        if self.n_owned:
+            self._fold_extremes(ext, lambda k: self._where(int(at[k])))
+
+    def _fold_extremes(self, ext, where):
+        """extremes <- this step's (min ρ, max ρ, max |v|²) = ext; where(k): the place of ext[k]."""
+        ex = self.extremes
         rho0 = self.cfg.rho0
         lo, hi = float(ext[0]) / rho0, float(ext[1]) / rho0
         speed = math.sqrt(ext[2]) / self.cfg.sound_speed
         if lo < ex["rho_min"]:
-            ex["rho_min"], ex["rho_min_at"] = lo, self._where(int(at[0]))
+            ex["rho_min"], ex["rho_min_at"] = lo, where(0)
         if hi > ex["rho_max"]:
-            ex["rho_max"], ex["rho_max_at"] = hi, self._where(int(at[1]))
+            ex["rho_max"], ex["rho_max_at"] = hi, where(1)
         if speed > ex["speed_over_c_max"]:
             ex["speed_over_c_max"] = speed
-            ex["speed_max_at"] = self._where(int(at[2]))
+            ex["speed_max_at"] = where(2)
 
     def _where(self, i):
         """{time, id, x} of fluid particle row i now (for the extremes)."""

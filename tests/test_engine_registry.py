@@ -56,21 +56,26 @@ def test_check_lists_the_engines(capsys):
     assert "not: mpi" in ref                  # what an engine lacks is listed too (supports_mpi)
 
 
-@pytest.mark.parametrize("scene_file, says", [("dam_break_2d.yaml", "the SPH solver has no domain decomposition"),
+@pytest.mark.parametrize("scene_file, says", [("dam_break_2d.yaml", None),
                                               ("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
-                                              ("sedimentation_2d.yaml", "engines with it: none yet")])
-def test_a_run_started_on_several_mpi_ranks_stops_before_building_anything(scene_file, says, tmp_path, monkeypatch,
-                                                                           capsys):
-    """mpiexec -n 2 sphdem run would run the whole scene twice into one folder: it is refused,
-    naming the ranks, what cannot decompose and the engine's supports_mpi; one rank runs."""
-    from coupler.run import launched_ranks
+                                              ("sedimentation_2d.yaml", "engines with it: none yet"),
+                                              ("static_tank_2d.yaml", "fluid probes")])
+def test_what_several_mpi_ranks_cannot_run_yet_is_refused_naming_why(scene_file, says):
+    """Under mpiexec a fluid-only scene is decomposed (tests/test_mpi.py); a DEM-only or coupled
+    scene, or one with fluid probes, is refused before anything is built, naming the ranks, what
+    cannot be distributed and the engine's supports_mpi (read from the registry)."""
+    from coupler.run import launched_ranks, refuse_distributed
+    from coupler.scene.schema import SceneError
     assert launched_ranks({"OMPI_COMM_WORLD_SIZE": "1"}) == (1, None)
     assert launched_ranks({"PMI_SIZE": "4"}) == (4, "PMI_SIZE")
-    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "2")
-    assert main(["run", case(scene_file), "--out", str(tmp_path / "out"), "--set", "output.progress=false"]) == 2
-    err = capsys.readouterr().err
-    assert "started on 2 MPI ranks (OMPI_COMM_WORLD_SIZE=2)" in err and says in err
-    assert not (tmp_path / "out" / "frames").exists()         # nothing was built or written
+    scene = load_scene(case(scene_file), [])
+    assert refuse_distributed(scene, {"OMPI_COMM_WORLD_SIZE": "1"}) is None
+    if says is None:
+        assert refuse_distributed(scene, {"OMPI_COMM_WORLD_SIZE": "2"}) is None
+        return
+    with pytest.raises(SceneError) as err:
+        refuse_distributed(scene, {"OMPI_COMM_WORLD_SIZE": "2"})
+    assert "started on 2 MPI ranks (OMPI_COMM_WORLD_SIZE=2)" in str(err.value) and says in str(err.value)
 
 
 def _settling_speed(engine, tmp_path):

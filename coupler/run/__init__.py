@@ -7,52 +7,42 @@ with FluidPart + DEMPart + CouplingPart; a scene with fluid probes adds a Probes
 outputs, checks and timers; the stepper (steppers.py) says how the clock advances.
 """
 import copy
-import os
 import time
 
 import numpy as np
 
-DEM_CHECK_EVERY = 20        # SPH steps between DEM stability checks (overlaps) in a coupled run
-# what mpiexec sets on every rank it starts: OpenMPI, then MPICH/Hydra and Intel MPI, MVAPICH
-MPI_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MV2_COMM_WORLD_SIZE")
+from sph.decomposition import launched_ranks  # noqa: F401  (the launcher's rank count, no MPI import)
 
-
-def launched_ranks(environ=None):
-    """(ranks, variable) this process was started on by mpiexec, read from the launcher's
-    environment (no MPI import); (1, None) outside mpiexec."""
-    environ = os.environ if environ is None else environ
-    for var in MPI_SIZE_VARIABLES:
-        try:
-            n = int(environ.get(var, "1"))
-        except ValueError:
-            continue
-        if n > 1:
-            return n, var
-    return 1, None
+DEM_CHECK_EVERY = 20        # SPH steps between DEM stability checks in a coupled run
 
 
 def refuse_distributed(scene, environ=None):
-    """A run started on several MPI ranks stops before anything is built: each rank would run the
-    whole scene into the same folder.  Nothing here decomposes yet: the SPH solver has no domain
-    decomposition, and the message names the DEM engine's `supports_mpi` capability (read from
-    the engine registry) and the engines that have it."""
+    """A run started on several MPI ranks decomposes the fluid of a fluid-only scene
+    (sph/distributed.py); any other scene stops before anything is built, naming what cannot be
+    distributed yet: the coupling and the DEM engines (their `supports_mpi` capability, read from
+    the engine registry), and fluid probes."""
     from coupler.scene.load import scene_kind
     from coupler.scene.schema import SceneError
     from dem_adapters import registry
     ranks, var = launched_ranks(environ)
     if ranks == 1:
         return
+    kind = scene_kind(scene)
     parts = []
-    if scene_kind(scene) != "dem":
-        parts.append("the SPH solver has no domain decomposition")
-    if scene_kind(scene) != "fluid":
+    if kind != "fluid":
         engine = scene["dem"]["engine"]
         can = sorted(n for n, caps in registry.capabilities().items() if caps.supports_mpi)
-        parts.append(f"dem.engine '{engine}' has supports_mpi: {str(registry.get(engine).capabilities.supports_mpi).lower()}"
+        parts.append(("the fluid-DEM coupling runs in one process" if kind == "coupled" else
+                      "a DEM-only scene runs in one process")
+                     + f"; dem.engine '{engine}' has supports_mpi: "
+                     f"{str(registry.get(engine).capabilities.supports_mpi).lower()}"
                      f" (engines with it: {', '.join(can) or 'none yet'})")
-    raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}), but sphdem runs a scene in one "
-                     f"process: {'; '.join(parts)}. Run it without mpiexec (use --threads for the cores of one "
-                     "machine); distributed runs are planned (docs/architecture.md, 'MPI').")
+    elif scene["probes"]:
+        parts.append("fluid probes (scene key 'probes') are not yet sampled across ranks")
+    if parts:
+        raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}); sphdem distributes fluid-only "
+                         f"scenes across ranks, but here {'; '.join(parts)}. Run it without mpiexec (use --threads "
+                         "for the cores of one machine); docs/architecture.md, 'MPI'.")
 
 
 def with_dem_walls(scene):
@@ -97,7 +87,8 @@ def make_run(scene, out_dir, quiet=False):
     tic = time.perf_counter()
     if kind == "fluid":
         from coupler.run.fluid_part import FluidPart
-        fluid = FluidPart(scene, build_fluid_problem(scene))
+        from sph.decomposition import world
+        fluid = FluidPart(scene, build_fluid_problem(scene), comm=world())
         parts, stepper = [fluid], SPHStepper(fluid)
     elif kind == "dem":
         from coupler.run.dem_part import DEMPart

@@ -18,6 +18,23 @@ from coupler.scene.schema import SceneError
 from sph.solver import FluidSolver
 
 
+def make_solver(scene, problem, extra_walls=(), comm=None):
+    """The scene's SPH solver: serial, or this rank's part of a distributed run (comm: the MPI
+    world, sph.decomposition.Comm; every rank calls this at once, rank 0 first tells the others
+    to, coupler/run/distributed.py)."""
+    cfg, x, rho, v, walls = problem
+    walls = list(walls) + list(extra_walls)
+    if comm is None:
+        return FluidSolver(cfg, x, rho, v, walls)
+    from sph.distributed import DistributedSolver
+    if comm.rank == 0:
+        comm.bcast(("build", scene))
+    try:
+        return DistributedSolver(cfg, x, rho, v, walls, comm)
+    except ValueError as exc:           # every rank alike: too many ranks for the scene
+        raise SceneError(f"mpiexec -n {comm.size}: {exc}.") from None
+
+
 def check_fixed_dt(cfg, v_expected=0.0):
     """A fixed time.dt above the SPH limits at the expected speed is a scene error naming the limit."""
     if cfg.fixed_dt <= 0.0:
@@ -44,7 +61,7 @@ def describe_fluid(scene, solver):
     binding = min(lim, key=lim.get)
     dt = expected_dt(scene, cfg)
     steps = scene["time"]["end"] / dt
-    return [f"scene '{scene['name']}': {scene['dim']}D, {solver.fluid.n} fluid + {solver.walls.n} boundary particles",
+    return [f"scene '{scene['name']}': {scene['dim']}D, {solver.n_fluid} fluid + {solver.walls.n} boundary particles",
             f"  dx = {cfg.dx:.4g} m, h = {cfg.h:.4g} m (h/dx = {cfg.h / cfg.dx:.3g}), kernel {cfg.kernel}, "
             f"support {2 * cfg.h:.4g} m",
             f"  c_s = {cfg.sound_speed:.4g} m/s" + (f" (= {scene['fluid']['sound_speed_factor']:g} x expected "
@@ -62,11 +79,11 @@ class FluidPart(Part):
 
     name = "fluid"
 
-    def __init__(self, scene, problem, extra_walls=(), front_series=True):
-        cfg, x, rho, v, walls = problem
-        check_fixed_dt(cfg, expected_velocity(scene))
+    def __init__(self, scene, problem, extra_walls=(), front_series=True, comm=None):
+        check_fixed_dt(problem[0], expected_velocity(scene))
         self.scene = scene
-        self.solver = FluidSolver(cfg, x, rho, v, list(walls) + list(extra_walls))
+        self.solver = make_solver(scene, problem, extra_walls, comm)
+        self.distributed = comm is not None
         self.front_series = front_series
         out = scene["output"]
         self.front_every, self.front_axis = out["front_every"], out["front_axis"]
@@ -110,10 +127,10 @@ class FluidPart(Part):
 
     # ------------------------------------------------------------------ output
     def frame_sets(self):
-        return {"fluid": self.solver.fluid, "boundary": self.solver.walls}, None
+        return self.solver.frame_sets(), None
 
     def frame_written(self, sets, lines):
-        self.fluid_counts.append(self.solver.fluid.n)
+        self.fluid_counts.append(self.solver.n_fluid)
         return {"fluid": list(self.fluid_counts), "boundary": self.solver.walls.n}, {}
 
     def checkpoint(self):
@@ -132,19 +149,25 @@ class FluidPart(Part):
 
     # ------------------------------------------------------------------ printing and summary
     def describe(self):
-        return describe_fluid(self.scene, self.solver)
+        lines = describe_fluid(self.scene, self.solver)
+        return lines + (self.solver.describe_decomposition() if self.distributed else [])
+
+    def close(self):
+        if self.distributed:
+            self.solver.release()
 
     def progress(self):
         st = self.loop.stepper
         return f"  dt = {st.last_dt:.3g} s ({st.last_binding})"
 
     def particle_counts(self):
-        return {"fluid": self.solver.fluid.n, "boundary": self.solver.walls.n}
+        return {"fluid": self.solver.n_fluid, "boundary": self.solver.walls.n}
 
     def cost_units(self):
         s = self.solver
         cfg = s.cfg
-        pairs = initial_neighbours(s.fluid.x, s.walls.x, 2.0 * cfg.h, s.grid.period)
+        sets = s.frame_sets()
+        pairs = initial_neighbours(sets["fluid"].x, s.walls.x, 2.0 * cfg.h, s.grid.period)
         return {f"sph_fluid_neighbour_{cfg.dim}d": pairs, f"sph_boundary_{cfg.dim}d": s.walls.n, "sph_step": 1}
 
     def expected_steps(self):
@@ -152,7 +175,7 @@ class FluidPart(Part):
 
     def summary(self):
         return {"fluid_extremes": self.solver.extremes, "excluded": self.solver.excluded,
-                "fluid_pairs": self.solver.pair_count}
+                "fluid_pairs": self.solver.pair_total()}
 
     def summary_lines(self, sm):
         lines = [excluded_line(sm["excluded"]), mach_line(sm["fluid_extremes"], self.solver.cfg.sound_speed)]

@@ -36,7 +36,7 @@ class SPHStepper:
             self.coupling.advance(dt)
         s.step(dt)
         loop.t, loop.step = s.t, s.step_count
-        return s.fluid.n + s.walls.n + (self.dem.n if self.dem is not None else 0)
+        return s.n_fluid + s.walls.n + (self.dem.n if self.dem is not None else 0)
 
     def progress_ready(self, steps):
         return steps >= 10
@@ -52,7 +52,8 @@ class SPHStepper:
         """Seconds per stage: the solver's, and in a coupled run the coupling's and its share."""
         s = self.fluid.solver
         if self.coupling is None:
-            return {"pair_interactions_per_second": s.pair_count / loop.wall_seconds if loop.wall_seconds > 0 else None,
+            pairs = s.pair_total()
+            return {"pair_interactions_per_second": pairs / loop.wall_seconds if loop.wall_seconds > 0 else None,
                     "stage_seconds": dict(sorted(s.timers.total.items(), key=lambda kv: -kv[1]))}
         sph, cpl = dict(s.timers.total), dict(self.coupling.step_.timers.total)
         total = sum(sph.values()) + sum(cpl.values())

@@ -1,0 +1,212 @@
+"""`mpiexec -n N sphdem run`: the fluid decomposed into slabs across ranks (sph/distributed.py)
+gives the serial run's numbers to the bit — frames, surge front, summary, exclusions and the
+diagnosis of a failed run — on 2, 3 and 4 ranks (oversubscribed beyond the 2 cores), with a
+periodic axis cut across ranks, and from a checkpoint written on 2 ranks resumed on 1 and 4.
+The slab cuts are unit-tested apart.  Every mpiexec run here has a time-out: a hang fails."""
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from sph.decomposition import Slabs
+from conftest import ROOT, case
+
+MPIEXEC = shutil.which("mpiexec")
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_WAIT_POLICY="PASSIVE")
+needs_mpi = pytest.mark.skipif(MPIEXEC is None, reason="mpiexec not installed (make setup installs openmpi-bin)")
+
+# the dam break at a/dx = 20 to 0.012 s: 800 fluid particles, about 270 steps, 5 re-sorts and
+# rebalances; a checkpoint at 0.006 s
+DAM = ["sph.dx=0.0028575", "time.end=0.012", "output.every=0.004", "output.checkpoint_every=0.006",
+       "output.progress=false"]
+
+
+def sphdem(args, ranks=1, timeout=240):
+    """`sphdem --threads 1 ARGS` in a process of its own, or on `ranks` MPI ranks."""
+    cmd = [sys.executable, "-m", "coupler.cli", "--threads", "1"] + list(args)
+    if ranks > 1:
+        cmd = [MPIEXEC, "-n", str(ranks), "--oversubscribe"] + cmd
+    return subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=timeout)
+
+
+def run_case(out, scene="dam_break_2d.yaml", sets=DAM, ranks=1):
+    args = ["run", case(scene), "--out", str(out)] + [a for s in sets for a in ("--set", s)]
+    return sphdem(args, ranks)
+
+
+def frames(out):
+    return sorted(glob.glob(os.path.join(out, "frames", "*.h5")))
+
+
+def assert_same_frames(a, b):
+    fa, fb = frames(a), frames(b)
+    assert [os.path.basename(p) for p in fa] == [os.path.basename(p) for p in fb]
+    assert fa
+    for pa, pb in zip(fa, fb):
+        with h5py.File(pa) as x, h5py.File(pb) as y:
+            assert (x.attrs["time"], x.attrs["step"]) == (y.attrs["time"], y.attrs["step"])
+            for group in ("fluid", "boundary"):
+                assert sorted(x[group]) == sorted(y[group])
+                for name in x[group]:
+                    u, v = x[group][name][()], y[group][name][()]
+                    assert u.shape == v.shape and np.array_equal(u, v), (os.path.basename(pa), group, name)
+
+
+def summary(out):
+    with open(os.path.join(out, "summary.json")) as fh:
+        return json.load(fh)
+
+
+SAME = ("status", "time", "steps", "particles", "fluid_pairs", "fluid_extremes", "excluded", "frames")
+
+
+def test_slabs_balance_by_particle_count_and_keep_a_layer_per_rank():
+    s = Slabs(100, 4, 4, periodic=False)
+    counts = np.zeros(100)
+    counts[10:30] = 50.0                   # 1000 particles in 20 layers, the rest empty
+    s.balance(counts)
+    per_rank = [counts[a:b].sum() for a, b in zip(s.cuts[:-1], s.cuts[1:])]
+    assert per_rank == [250.0] * 4
+    assert np.all(np.diff(s.cuts) >= 1) and s.cuts[0] == 0 and s.cuts[-1] == 100
+    few = np.zeros(100)
+    few[0] = 1000.0                        # all in one layer: every rank still holds a layer
+    s.balance(few)
+    assert np.all(np.diff(s.cuts) >= 1)
+    with pytest.raises(ValueError, match="only 3 cell layers"):
+        Slabs(3, 4, 4, periodic=False)
+
+
+def test_halo_reaches_its_width_on_each_side_and_wraps_on_a_periodic_axis():
+    s = Slabs(20, 2, 3, periodic=True)
+    s.set_cuts([0, 10, 20])
+    assert np.flatnonzero(s.needs[0]).tolist() == [10, 11, 12, 17, 18, 19]
+    assert np.flatnonzero(s.needs[1]).tolist() == [0, 1, 2, 7, 8, 9]
+    s = Slabs(20, 2, 3, periodic=False)
+    s.set_cuts([0, 10, 20])
+    assert np.flatnonzero(s.needs[0]).tolist() == [10, 11, 12]
+
+
+@pytest.fixture(scope="module")
+def mpi_runs(tmp_path_factory):
+    """The dam break serially (it also fills the compile cache for the ranks) and on 2, 3 and 4
+    ranks; the 2-rank run's checkpoint at 0.006 s resumed on 1 and on 4 ranks."""
+    root = tmp_path_factory.mktemp("mpi")
+    out = {}
+    for ranks in (1, 2, 3, 4):
+        d = root / f"ranks_{ranks}"
+        r = run_case(d, ranks=ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+        out[ranks] = (d, r)
+    ckpt = sorted(glob.glob(str(root / "ranks_2" / "checkpoints" / "checkpoint_*.h5")))
+    mid = ckpt[1:-1]                       # between the start's and the end's: the one at 0.006 s
+    assert mid, ckpt
+    for ranks in (1, 4):
+        d = root / f"resumed_on_{ranks}"
+        shutil.copytree(root / "ranks_2", d)
+        r = sphdem(["resume", str(d / "checkpoints" / os.path.basename(mid[0])), "--quiet"], ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+        out[f"resumed_{ranks}"] = (d, r)
+    return out
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3, 4])
+def test_dam_break_on_n_ranks_is_the_serial_run_to_the_bit(mpi_runs, ranks):
+    serial, _ = mpi_runs[1]
+    d, r = mpi_runs[ranks]
+    assert_same_frames(serial, d)
+    with open(serial / "front.csv") as a, open(d / "front.csv") as b:
+        assert a.read() == b.read()
+    s1, sn = summary(serial), summary(d)
+    assert s1["steps"] >= 200 and s1["status"] == "completed"
+    assert {k: s1[k] for k in SAME} == {k: sn[k] for k in SAME}
+    # every particle once in every frame, each with its mass of the start
+    masses = []
+    for path in frames(d):
+        with h5py.File(path) as fr:
+            ids = fr["fluid"]["id"][()]
+            order = np.argsort(ids)
+            assert np.array_equal(ids[order], np.arange(s1["particles"]["fluid"]))
+            masses.append(fr["fluid"]["mass"][()][order])
+    assert all(np.array_equal(m, masses[0]) for m in masses)
+    assert f"MPI: {ranks} ranks" in r.stderr and "rank 1: layers" in r.stderr
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [1, 4])
+def test_a_checkpoint_written_on_two_ranks_resumes_on_one_and_on_four(mpi_runs, ranks):
+    serial, _ = mpi_runs[1]
+    d, _ = mpi_runs[f"resumed_{ranks}"]
+    assert_same_frames(serial, d)
+    s1, sn = summary(serial), summary(d)
+    assert {k: s1[k] for k in SAME if k != "fluid_pairs"} == {k: sn[k] for k in SAME if k != "fluid_pairs"}
+
+
+@needs_mpi
+def test_a_periodic_channel_cut_across_ranks_is_the_serial_run(tmp_path):
+    """Poiseuille flow, periodic along x: the halo wraps round the period."""
+    sets = ["time.end=0.07", "output.every=0.035", "output.progress=false", "report.type=none"]
+    a, b = tmp_path / "serial", tmp_path / "ranks_2"
+    for d, ranks in ((a, 1), (b, 2)):
+        r = run_case(d, "poiseuille_2d.yaml", sets, ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+    assert summary(a)["steps"] >= 200
+    assert_same_frames(a, b)
+
+
+@needs_mpi
+@pytest.mark.parametrize("policy", ["exclude", "stop"])
+def test_violations_are_handled_as_in_the_serial_run(tmp_path, policy):
+    """A density band too narrow for the flow: with exclude, the same particles leave at the same
+    steps (excluded.csv) until the cap stops the run; with stop, the same diagnosis."""
+    sets = DAM + ["stability.density_band=[0.9985, 1.0015]", f"stability.on_violation={policy}",
+                  "stability.exclude_cap=0.02"]
+    a, b = tmp_path / "serial", tmp_path / "ranks_3"
+    for d, ranks in ((a, 1), (b, 3)):
+        r = run_case(d, sets=sets, ranks=ranks)
+        assert r.returncode == 3, (r.returncode, r.stderr[-3000:])
+    fa, fb = (json.load(open(d / "failure.json")) for d in (a, b))
+    for diag in (fa, fb):
+        diag.pop("failed_state_frame"), diag.pop("last_good_frame")
+    assert fa == fb
+    if policy == "exclude":
+        assert fa["reason"] == "excluded mass above the cap"
+        with open(a / "excluded.csv") as x, open(b / "excluded.csv") as y:
+            rows = x.read()
+            assert rows == y.read() and len(rows.splitlines()) > 5
+    assert {k: summary(a)[k] for k in SAME} == {k: summary(b)[k] for k in SAME}
+
+
+@needs_mpi
+def test_check_on_ranks_prints_the_decomposition(tmp_path):
+    r = sphdem(["check", case("dam_break_2d.yaml"), "--set", "sph.dx=0.0028575"], ranks=2)
+    assert r.returncode == 0, r.stderr
+    assert "MPI: 2 ranks" in r.stdout and "rank 0: layers 0.." in r.stdout and "rank 1: layers" in r.stdout
+    assert "400 fluid particles" in r.stdout         # 800 fluid particles, balanced
+
+
+@needs_mpi
+def test_more_ranks_than_the_fluid_can_use_is_a_clear_error_not_a_hang(tmp_path):
+    """A column two particles wide spans 2 cell layers: 4 ranks cannot all get a share."""
+    sets = DAM + ["fluid_blocks[0].max=[0.0057, 0.1143]"]
+    r = run_case(tmp_path / "out", sets=sets, ranks=4)
+    assert r.returncode == 2, r.stderr
+    assert "mpiexec -n 4" in r.stderr and "would start empty" in r.stderr and "run on fewer ranks" in r.stderr
+    assert not frames(tmp_path / "out")
+
+
+@needs_mpi
+@pytest.mark.parametrize("scene_file, says", [("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
+                                              ("sedimentation_2d.yaml", "the fluid-DEM coupling runs in one process"),
+                                              ("static_tank_2d.yaml", "fluid probes")])
+def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(scene_file, says, tmp_path):
+    r = run_case(tmp_path / "out", scene_file, ["output.progress=false"], ranks=2)
+    assert r.returncode == 2, r.stderr
+    assert "started on 2 MPI ranks" in r.stderr and says in r.stderr
+    assert not (tmp_path / "out" / "frames").exists()
