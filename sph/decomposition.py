@@ -77,6 +77,8 @@ class Comm:
         from mpi4py import MPI
         self._mpi, self._comm = MPI, mpi_comm
         self.rank, self.size = mpi_comm.Get_rank(), mpi_comm.Get_size()
+        self.inside = False                  # rank 0 is inside a collective call (sph/distributed.py)
+        self.consistent_errors = ()          # errors every rank raises alike at the same call
 
     def alltoall(self, send):
         """send[q]: the object for rank q; returns the objects from every rank, by rank."""

@@ -35,7 +35,7 @@ from sph import integrator, stability, terms
 from sph.cell_list import CellList, Grid, assign_cells
 from sph.decomposition import Slabs
 from sph.kernels import Kernel
-from sph.particles import ArraySpec, boundary_set, fluid_set
+from sph.particles import ArraySpec, boundary_set, fluid_set, structure_set
 from sph.solver import FluidSolver
 
 KEY = ArraySpec("key", "-", "position of the particle in the serial run's fluid arrays (ordering only)",
@@ -48,24 +48,28 @@ WALL_STATE = ("p", "rho", "pr", "vfluid", "vslip", "wsum")
 
 def collective(method):
     """Run `method` on every rank: called on rank 0 outside another collective call, it first
-    sends (name, args) to the other ranks (DistributedSolver.serve).  An error that is not an
-    InstabilityError (which every rank raises alike) stops all ranks."""
+    sends (target, name, args) to the other ranks (DistributedSolver.serve), where `target` is
+    the object's `collective_target` ('solver', or the coupling step that registered itself in
+    DistributedSolver.targets).  An error that is not one every rank raises alike
+    (comm.consistent_errors: InstabilityError, and the DEM's errors in a coupled run) stops all
+    ranks."""
     name = method.__name__
 
     @functools.wraps(method)
     def call(self, *args, **kwargs):
-        if self.comm.rank != 0 or self._inside:
+        comm = self.comm
+        if comm.rank != 0 or comm.inside:
             return method(self, *args, **kwargs)
-        self.comm.bcast(("call", name, args, kwargs))
-        self._inside = True
+        comm.bcast(("call", self.collective_target, name, args, kwargs))
+        comm.inside = True
         try:
             return method(self, *args, **kwargs)
-        except stability.InstabilityError:
+        except comm.consistent_errors:
             raise
         except BaseException:
-            fail_all(self.comm, f"{name}")
+            fail_all(comm, name)
         finally:
-            self._inside = False
+            comm.inside = False
     return call
 
 
@@ -95,15 +99,20 @@ class DistributedSolver(FluidSolver):
     """One rank's part of the fluid (see the module docstring).  Built on every rank from the
     whole initial fluid (x, rho, v: every particle) and walls; `comm`: sph.decomposition.Comm."""
 
-    def __init__(self, cfg, fluid_x, fluid_rho, fluid_v, walls, comm):
+    collective_target = "solver"
+
+    def __init__(self, cfg, fluid_x, fluid_rho, fluid_v, walls, comm, halo_width=0.0):
         self.comm = comm
-        self._inside = False
+        comm.consistent_errors = (stability.InstabilityError,)
+        self.targets = {"solver": self}
         grid = Grid(cfg.domain_lo, cfg.domain_hi, Kernel(cfg.kernel, cfg.dim, cfg.h).support, cfg.periodic,
                     cfg.cell_split)
         self.n_layers = int(grid.ncell[0])
         self.cells_per_layer = grid.ncells // self.n_layers
-        # two kernel supports: cells are at least support / split wide
-        self.slabs = Slabs(self.n_layers, comm.size, 2 * grid.split, bool(grid.periodic[0]))
+        # two kernel supports (cells are at least support / split wide), or halo_width [m] if wider
+        # (the coupling's support, coupler/coupling/distributed.py)
+        layers = max(2 * grid.split, int(np.ceil(halo_width / grid.cell_size[0] * (1.0 + 1e-12))))
+        self.slabs = Slabs(self.n_layers, comm.size, layers, bool(grid.periodic[0]))
         fluid_x = np.ascontiguousarray(fluid_x, dtype=np.float64).reshape(-1, cfg.dim)
         mine = self._deal(grid, fluid_x)
         self._n_all = fluid_x.shape[0]
@@ -224,6 +233,34 @@ class DistributedSolver(FluidSolver):
             for name in names:
                 getattr(f, name)[row:row + k] = got[q][name]
 
+    def rebuild_halo(self):
+        """The halo anew from the owned rows as they are now (the coupling step, before the SPH
+        step: velocities were kicked and particles excluded since the step built it)."""
+        self._drop_halo()
+        self._build_halo()
+        self.cell_f.update(self.fluid.x)
+
+    def wall_owner(self, rows=None):
+        """The rank owning each wall particle (of `rows`): the owner of its cell layer, whose
+        fluid and halo hold every fluid particle within its reach."""
+        cell = self.cell_w.cell if rows is None else self.cell_w.cell[rows]
+        return self.slabs.owner(cell // self.cells_per_layer)
+
+    def from_owners(self, owner, arrays):
+        """Each row of `arrays` (aligned with `owner`) as its owning rank computed it, on every rank."""
+        mine = np.flatnonzero(owner == self.comm.rank)
+        out = [np.array(a, copy=True) for a in arrays]
+        for rows, parts in self.comm.allgather((mine, [a[mine] for a in arrays])):
+            for o, part in zip(out, parts):
+                o[rows] = part
+        return out
+
+    def structure_everywhere(self):
+        """The structure set's force and fluid-inside counts as the ranks owning its particles
+        computed them (every rank)."""
+        st = self.structure
+        return self.from_owners(self.wall_owner(st.wall), [st.force, st.n_inside])
+
     def halo_size(self):
         return self.fluid.n - self._n_owned
 
@@ -341,6 +378,16 @@ class DistributedSolver(FluidSolver):
         self._count_exclusions([r[1] for r in rows], removed, fluid_mass)
 
     @collective
+    def external_force(self, k):
+        force, _ = self.structure_everywhere()
+        return force[self.external[k]]
+
+    @collective
+    def fluid_inside(self, k):
+        _, inside = self.structure_everywhere()
+        return int(inside[self.external[k]].sum())
+
+    @collective
     def front(self, axis=0):
         n = self._n_owned
         far = self.comm.max(float(self.fluid.x[:n, axis].max()) if n else -np.inf)
@@ -356,6 +403,7 @@ class DistributedSolver(FluidSolver):
         wall_owner = self.slabs.owner(self.cell_w.cell // self.cells_per_layer) if w.n else np.zeros(0, int)
         rows = np.flatnonzero(wall_owner == comm.rank)
         walls = comm.gather((rows, {name: getattr(w, name)[rows] for name in WALL_STATE}))
+        structure = self.structure_everywhere() if self.external else None
         if comm.rank != 0:
             return None
         key = np.concatenate([p["key"] for p in fluid])
@@ -369,7 +417,14 @@ class DistributedSolver(FluidSolver):
         for r, state in walls:
             for name, a in state.items():
                 getattr(ws, name)[r] = a
-        return {"fluid": fs, "boundary": ws}
+        sets = {"fluid": fs, "boundary": ws}
+        if structure is not None:
+            ss = structure_set(self.cfg.dim, self.structure.n)
+            for name in ss.specs:
+                setattr(ss, name, getattr(self.structure, name).copy())
+            ss.force, ss.n_inside = structure
+            sets["structure"] = ss
+        return sets
 
     @collective
     def state_arrays(self):
@@ -378,6 +433,8 @@ class DistributedSolver(FluidSolver):
             return None
         out = {f"fluid/{k}": v for k, v in sets["fluid"].arrays().items()}
         out.update({f"boundary/{k}": v for k, v in sets["boundary"].arrays().items()})
+        if self.external:
+            out.update({f"structure/{k}": v for k, v in sets["structure"].arrays().items()})
         return out
 
     @collective
@@ -391,8 +448,10 @@ class DistributedSolver(FluidSolver):
                 setattr(w, name, np.array(val))
             elif kind == "fluid":
                 fluid[name] = np.asarray(val)
+            elif kind == "structure":
+                setattr(self.structure, name, np.array(val))
             else:
-                raise ValueError(f"checkpoint array {key!r}: a distributed run restores fluid and boundary only")
+                raise ValueError(f"checkpoint array {key!r}: not a fluid, boundary or structure array")
         mine = self._deal(self.grid, np.ascontiguousarray(fluid["x"], dtype=np.float64))
         f = fluid_set(self.cfg.dim, mine.size)
         for name in f.specs:
@@ -444,10 +503,10 @@ class DistributedSolver(FluidSolver):
             msg = self.comm.bcast(None)
             if msg[0] != "call":
                 return msg
-            _, name, args, kwargs = msg
+            _, target, name, args, kwargs = msg
             try:
-                getattr(self, name)(*args, **kwargs)
-            except stability.InstabilityError:
+                getattr(self.targets[target], name)(*args, **kwargs)
+            except self.comm.consistent_errors:
                 pass                  # rank 0 raised it too, and handles it
             except BaseException:
                 fail_all(self.comm, name)

@@ -54,7 +54,8 @@ def sedimentation_reference(tmp_path_factory):
 
 # Fixtures that run whole cases: under pytest-xdist (`make test` runs two workers, --dist
 # loadgroup) every test that uses one goes to the same worker, so the case runs once.
-SHARED_RUNS = ("fpsi_ensembles", "neutral_pressure_gradient", "sedimentation_reference", "static_tank_run", "mpi_runs")
+SHARED_RUNS = ("fpsi_ensembles", "neutral_pressure_gradient", "sedimentation_reference", "static_tank_run", "mpi_runs",
+               "mpi_coupled")
 
 # The longest single tests (measured cold, 2 workers), scheduled right after the shared runs so
 # that neither worker is left with one of them at the end while the other idles.

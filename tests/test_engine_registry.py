@@ -58,12 +58,13 @@ def test_check_lists_the_engines(capsys):
 
 @pytest.mark.parametrize("scene_file, says", [("dam_break_2d.yaml", None),
                                               ("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
-                                              ("sedimentation_2d.yaml", "engines with it: none yet"),
+                                              ("sedimentation_2d.yaml", None),
                                               ("static_tank_2d.yaml", "fluid probes")])
 def test_what_several_mpi_ranks_cannot_run_yet_is_refused_naming_why(scene_file, says):
-    """Under mpiexec a fluid-only scene is decomposed (tests/test_mpi.py); a DEM-only or coupled
-    scene, or one with fluid probes, is refused before anything is built, naming the ranks, what
-    cannot be distributed and the engine's supports_mpi (read from the registry)."""
+    """Under mpiexec a fluid-only scene is decomposed, a coupled one on the reference DEM too (the
+    DEM replicated; tests/test_mpi.py); a DEM-only scene, or one with fluid probes, is refused
+    before anything is built, naming the ranks, what cannot be distributed and the engine's
+    supports_mpi (read from the registry)."""
     from coupler.run import launched_ranks, refuse_distributed
     from coupler.scene.schema import SceneError
     assert launched_ranks({"OMPI_COMM_WORLD_SIZE": "1"}) == (1, None)

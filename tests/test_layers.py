@@ -77,3 +77,25 @@ def test_no_import_circles():
         if m not in state:
             visit(m, [m])
     assert not cycles, cycles
+
+
+def _importers_of(package):
+    """Source files of sph/, coupler/ and dem_adapters/ that import `package` (anywhere in them)."""
+    found = set()
+    for path in glob.glob(os.path.join(ROOT, "*", "**", "*.py"), recursive=True):
+        rel = os.path.relpath(path, ROOT)
+        if rel.split(os.sep)[0] not in ("sph", "coupler", "dem_adapters"):
+            continue
+        for node in ast.walk(ast.parse(open(path).read())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            if any(n == package or n.startswith(package + ".") for n in names):
+                found.add(rel)
+    return found
+
+
+def test_mpi_and_hdf5_are_imported_at_the_edges_only():
+    """DESIGN.md §9: only the decomposition module and the adapters import mpi4py; only the
+    output module imports h5py."""
+    assert {p for p in _importers_of("mpi4py") if not p.startswith("dem_adapters")} == {"sph/decomposition.py"}
+    assert _importers_of("h5py") == {"sph/output.py"}

@@ -1,8 +1,11 @@
-"""`mpiexec -n N sphdem run`: the fluid decomposed into slabs across ranks (sph/distributed.py)
-gives the serial run's numbers to the bit — frames, surge front, summary, exclusions and the
-diagnosis of a failed run — on 2, 3 and 4 ranks (oversubscribed beyond the 2 cores), with a
-periodic axis cut across ranks, and from a checkpoint written on 2 ranks resumed on 1 and 4.
-The slab cuts are unit-tested apart.  Every mpiexec run here has a time-out: a hang fails."""
+"""`mpiexec -n N sphdem run`: the fluid decomposed into slabs across ranks (sph/distributed.py),
+the DEM of a coupled scene replicated on every rank (coupler/coupling/distributed.py), gives
+the serial run's numbers to the bit — frames (fluid, walls, structure, DEM), surge front,
+bond breaks, summary, exclusions and the diagnosis of a failed run — on 2, 3 and 4 ranks
+(oversubscribed beyond the 2 cores), with a periodic axis cut across ranks, and from a
+checkpoint written on 2 ranks resumed on 1 and 4.  The momentum exchange balances at every step
+(its fluid side is summed over the ranks: equal to round-off).  The slab cuts are unit-tested
+apart.  Every mpiexec run here has a time-out: a hang fails."""
 import glob
 import json
 import os
@@ -44,14 +47,14 @@ def frames(out):
     return sorted(glob.glob(os.path.join(out, "frames", "*.h5")))
 
 
-def assert_same_frames(a, b):
+def assert_same_frames(a, b, groups=("fluid", "boundary")):
     fa, fb = frames(a), frames(b)
     assert [os.path.basename(p) for p in fa] == [os.path.basename(p) for p in fb]
     assert fa
     for pa, pb in zip(fa, fb):
         with h5py.File(pa) as x, h5py.File(pb) as y:
             assert (x.attrs["time"], x.attrs["step"]) == (y.attrs["time"], y.attrs["step"])
-            for group in ("fluid", "boundary"):
+            for group in groups:
                 assert sorted(x[group]) == sorted(y[group])
                 for name in x[group]:
                     u, v = x[group][name][()], y[group][name][()]
@@ -183,6 +186,71 @@ def test_violations_are_handled_as_in_the_serial_run(tmp_path, policy):
     assert {k: summary(a)[k] for k in SAME} == {k: summary(b)[k] for k in SAME}
 
 
+# the coupled cases: the two-phase dam break (free solids) to 0.01 s, 414 steps; the FPSI case
+# with the weaker wall to 0.02 s, 1240 steps, past its first bond breaks, checkpointed at 0.01 s
+TWO_PHASE = ["time.end=0.01", "output.every=0.0025", "output.snapshots=[]", "output.progress=false"]
+FPSI_WEAK = ["time.end=0.02", "output.every=0.005", "output.checkpoint_every=0.01", "output.snapshots=[]",
+             "output.progress=false", "dem_structures[0].tensile_strength=2.0e4", "dem_structures[0].shear_strength=4.0e4"]
+COUPLED_SAME = ("status", "time", "steps", "particles", "fluid_extremes", "frames", "bond_breaks", "dem_sub_steps",
+                "momentum_to_dem", "fluid_inside_structure_max")
+
+
+@pytest.fixture(scope="module")
+def mpi_coupled(tmp_path_factory):
+    """Both coupled cases serially and on 2 and 4 ranks; the FPSI run of 2 ranks resumed from its
+    checkpoint at 0.01 s on 1 and on 4 ranks."""
+    root = tmp_path_factory.mktemp("mpi_coupled")
+    out = {}
+    for name, scene, sets in (("two_phase", "two_phase_dam_break_2d.yaml", TWO_PHASE),
+                              ("fpsi", "fpsi_failure_2d.yaml", FPSI_WEAK)):
+        for ranks in (1, 2, 4):
+            d = root / f"{name}_{ranks}"
+            r = run_case(d, scene, sets, ranks)
+            assert r.returncode == 0, r.stderr[-3000:]
+            out[name, ranks] = d
+    ckpt = sorted(glob.glob(str(root / "fpsi_2" / "checkpoints" / "checkpoint_*.h5")))[1]
+    for ranks in (1, 4):
+        d = root / f"fpsi_resumed_on_{ranks}"
+        shutil.copytree(root / "fpsi_2", d)
+        r = sphdem(["resume", str(d / "checkpoints" / os.path.basename(ckpt)), "--quiet"], ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+        out["fpsi_resumed", ranks] = d
+    return out
+
+
+def assert_same_coupled_run(a, b, resumed=False):
+    assert_same_frames(a, b, ("fluid", "boundary", "dem"))
+    sa, sb = summary(a), summary(b)
+    # dem_sub_steps counts the sub-steps of the process that wrote the summary
+    same = [k for k in COUPLED_SAME if not (resumed and k == "dem_sub_steps")]
+    assert {k: sa[k] for k in same} == {k: sb[k] for k in same}
+    # the fluid's side of the exchange, summed over the ranks' particles in another order
+    assert np.allclose(sb["momentum_from_fluid"], sa["momentum_from_fluid"], rtol=1e-12, atol=0.0)
+    rows = np.genfromtxt(os.path.join(b, "coupling_series.csv"), delimiter=",", names=True, skip_header=1)
+    assert rows.size > 3 and np.all(rows["max_exchange_residual"] < 1e-12)   # every step's balance
+    assert os.path.exists(os.path.join(a, "breaks.csv")) == os.path.exists(os.path.join(b, "breaks.csv"))
+    if os.path.exists(os.path.join(a, "breaks.csv")):
+        with open(os.path.join(a, "breaks.csv")) as x, open(os.path.join(b, "breaks.csv")) as y:
+            assert x.read() == y.read()
+
+
+@needs_mpi
+@pytest.mark.parametrize("name", ["two_phase", "fpsi"])
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_coupled_case_on_n_ranks_is_the_serial_run_to_the_bit(mpi_coupled, name, ranks):
+    """The same fluid, solids and structure at every frame, the same bonds broken at the same steps."""
+    assert_same_coupled_run(mpi_coupled[name, 1], mpi_coupled[name, ranks])
+    if name == "fpsi":
+        breaks = open(os.path.join(mpi_coupled[name, 1], "breaks.csv")).read().splitlines()
+        assert len([b for b in breaks if b and not b.startswith(("#", "time"))]) >= 3, breaks
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [1, 4])
+def test_a_coupled_checkpoint_of_two_ranks_resumes_on_one_and_on_four(mpi_coupled, ranks):
+    assert_same_coupled_run(mpi_coupled["fpsi", 1], mpi_coupled["fpsi_resumed", ranks], resumed=True)
+
+
 @needs_mpi
 def test_check_on_ranks_prints_the_decomposition(tmp_path):
     r = sphdem(["check", case("dam_break_2d.yaml"), "--set", "sph.dx=0.0028575"], ranks=2)
@@ -202,11 +270,12 @@ def test_more_ranks_than_the_fluid_can_use_is_a_clear_error_not_a_hang(tmp_path)
 
 
 @needs_mpi
-@pytest.mark.parametrize("scene_file, says", [("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
-                                              ("sedimentation_2d.yaml", "the fluid-DEM coupling runs in one process"),
-                                              ("static_tank_2d.yaml", "fluid probes")])
-def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(scene_file, says, tmp_path):
-    r = run_case(tmp_path / "out", scene_file, ["output.progress=false"], ranks=2)
+@pytest.mark.parametrize("scene_file, sets, says", [
+    ("dry_collapse_2d.yaml", [], "dem.engine 'reference' has supports_mpi: false"),
+    ("sedimentation_2d.yaml", ["dem.engine=yade"], "dem.engine 'yade' is not replicated"),
+    ("static_tank_2d.yaml", [], "fluid probes")])
+def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(scene_file, sets, says, tmp_path):
+    r = run_case(tmp_path / "out", scene_file, ["output.progress=false"] + sets, ranks=2)
     assert r.returncode == 2, r.stderr
     assert "started on 2 MPI ranks" in r.stderr and says in r.stderr
     assert not (tmp_path / "out" / "frames").exists()

@@ -322,6 +322,7 @@ class CouplingStep:
             self.avg.voidage(self.vol_void, self.cp["voidage_min"], f.eps)                    # 3
             np.divide(f.rhat, f.eps, out=f.rho)           # ρ = ρ̂/ε at the new voidage (continuity's diffusion)
             self.avg.sample(xs, f.x, f.v, f.vol, f.eps, f.p, self.wet, self.eps_s, self.u_s, self.gradp)
+            self.sampled_at_solids(xs)
             tic = self.timers.add("voidage_interpolation", tic)
             wet_fraction_of_open_support(self.wet, self.avg.wall_support, self.wet_force)
             self.particle_forces(None, None, self.eps_s, self.u_s, vs, self.gradp, self.wet_force, self.d, self.vol_force,   # 4
@@ -349,7 +350,7 @@ class CouplingStep:
             tic = self.timers.add("fluid_forces", tic)
         if self.has_structure:
             nf = self.free_ids.size
-            self.c_force[nf:] = s.external_force(self.structure_block)
+            self.c_force[nf:] = self.structure_force()
             self.structure_impulse += dt * self.c_force[nf:].sum(axis=0)
         self.dem.apply_fluid_coupling(FluidCoupling(self.coupling_ids, self.c_force, self.c_torque, self.c_beta,
                                                     self.c_u))                  # 5
@@ -362,14 +363,25 @@ class CouplingStep:
                 self.dv = np.zeros((f.n, self.dim))
             j_free = impulse[self._rows_of(ids, self.free_ids)] - dt * self.f_lub
             self.avg.spread(f.m, f.vol, j_free, self.wet, self.dv)
-            self.last_residual = apply_velocity_change(f.v, self.dv, f.m, j_free, self.momentum_to_dem,
-                                                       self.momentum_from_fluid)
+            self.last_residual = self.velocity_change(f, self.dv, j_free)
             self.max_residual = max(self.max_residual, self.last_residual)
             tic = self.timers.add("spread_reaction", tic)
         if self.has_structure:                                                   # 7
             self.place_structure(None, dt)
             tic = self.timers.add("structure_placement", tic)
         self.steps += 1
+
+    # what a distributed run (coupler/coupling/distributed.py) does otherwise
+    def sampled_at_solids(self, xs):
+        """The sums at the solids are complete (one process holds all the fluid)."""
+
+    def structure_force(self):
+        """(n_structure, dim) force of the fluid on each structure particle [N; N/m in 2D]."""
+        return self.solver.external_force(self.structure_block)
+
+    def velocity_change(self, f, dv, j_free):
+        """v_f += dv and the momentum bookkeeping; returns the step's residual."""
+        return apply_velocity_change(f.v, dv, f.m, j_free, self.momentum_to_dem, self.momentum_from_fluid)
 
     def _check_response_time(self, dt, st):
         """Engines without implicit drag: the particle response time m/γ must exceed dt."""

@@ -21,6 +21,8 @@ import os
 
 import numpy as np
 
+from sph.output import read_frame
+
 
 def _plt():
     import warnings
@@ -183,10 +185,8 @@ def cantilever(scene, out_dir):
     clamp = scene["dem_constraints"][0]
     R, E, nu = st["radius"], st["youngs_modulus"], st["poisson"]
     e_lattice, _ = lattice_material(st, 2)           # the lattice's own E (calibrate: bending rescales it)
-    with h5py_file(os.path.join(out_dir, "frames", "frame_00000.h5")) as f:
-        x0 = f["dem/x"][()][:, :2]
-        kind = f["dem/kind"][()]
-    x0 = x0[kind == 3]
+    first = read_frame(os.path.join(out_dir, "frames", "frame_00000.h5"))["dem"]
+    x0 = first["x"][:, :2][first["kind"] == 3]
     rows = np.rint((x0[:, 1] - x0[:, 1].min()) / (math.sqrt(3.0) * R)).astype(int)
     held = in_box(x0, clamp["min"], clamp["max"])
     x_root = np.mean([x0[held & (rows == r), 0].max() for r in np.unique(rows[held])])
@@ -241,7 +241,6 @@ def restitution(scene, out_dir):
 
     from coupler.reports.contact_law import clipped_overlap_time, clipped_restitution, linear_restitution
     from dem_adapters.registry import ENGINES
-    from sph.output import read_frame
     frames = sorted(glob.glob(os.path.join(out_dir, "frames", "frame_*.h5")))
     first, last = read_frame(frames[0]), read_frame(frames[-1])
     dim = scene["dim"]
@@ -303,8 +302,8 @@ def cantilever_3d(scene, out_dir):
     clamp = scene["dem_constraints"][0]
     R, E, nu = st["radius"], st["youngs_modulus"], st["poisson"]
     h = math.sqrt(2.0) * R
-    with h5py_file(os.path.join(out_dir, "frames", "frame_00000.h5")) as f:
-        x0 = f["dem/x"][()][f["dem/kind"][()] == 3]
+    first = read_frame(os.path.join(out_dir, "frames", "frame_00000.h5"))["dem"]
+    x0 = first["x"][first["kind"] == 3]
     ny = np.unique(np.rint(x0[:, 1] / h)).size
     nz = np.unique(np.rint(x0[:, 2] / h)).size
     depth, width = (ny - 0.5) * h, (nz - 0.5) * h
@@ -326,11 +325,6 @@ def cantilever_3d(scene, out_dir):
     with open(os.path.join(out_dir, "cantilever.json"), "w") as fh:
         json.dump(rep, fh, indent=2)
     return rep
-
-
-def h5py_file(path):
-    import h5py
-    return h5py.File(path, "r")
 
 
 def describe(rep):

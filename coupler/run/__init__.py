@@ -17,10 +17,11 @@ DEM_CHECK_EVERY = 20        # SPH steps between DEM stability checks in a couple
 
 
 def refuse_distributed(scene, environ=None):
-    """A run started on several MPI ranks decomposes the fluid of a fluid-only scene
-    (sph/distributed.py); any other scene stops before anything is built, naming what cannot be
-    distributed yet: the coupling and the DEM engines (their `supports_mpi` capability, read from
-    the engine registry), and fluid probes."""
+    """A run started on several MPI ranks decomposes the fluid (sph/distributed.py) and, in a
+    coupled scene, replicates the reference DEM on every rank (coupler/coupling/distributed.py);
+    any other scene stops before anything is built, naming what cannot be distributed yet:
+    DEM-only scenes (the engines' `supports_mpi`, read from the registry), other engines in a
+    coupled scene, and fluid probes."""
     from coupler.scene.load import scene_kind
     from coupler.scene.schema import SceneError
     from dem_adapters import registry
@@ -29,15 +30,16 @@ def refuse_distributed(scene, environ=None):
         return
     kind = scene_kind(scene)
     parts = []
-    if kind != "fluid":
+    if kind == "dem":
         engine = scene["dem"]["engine"]
         can = sorted(n for n, caps in registry.capabilities().items() if caps.supports_mpi)
-        parts.append(("the fluid-DEM coupling runs in one process" if kind == "coupled" else
-                      "a DEM-only scene runs in one process")
-                     + f"; dem.engine '{engine}' has supports_mpi: "
+        parts.append(f"a DEM-only scene runs in one process; dem.engine '{engine}' has supports_mpi: "
                      f"{str(registry.get(engine).capabilities.supports_mpi).lower()}"
                      f" (engines with it: {', '.join(can) or 'none yet'})")
-    elif scene["probes"]:
+    elif kind == "coupled" and scene["dem"]["engine"] != "reference":
+        parts.append(f"a coupled run replicates the reference DEM on every rank; dem.engine "
+                     f"'{scene['dem']['engine']}' is not replicated (use dem.engine: reference)")
+    if scene["probes"]:
         parts.append("fluid probes (scene key 'probes') are not yet sampled across ranks")
     if parts:
         raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}); sphdem distributes fluid-only "
@@ -77,18 +79,34 @@ def structure_walls(scene, dem, n_walls):
 
 
 def make_run(scene, out_dir, quiet=False):
-    """The run a scene needs (DEM-only scenes never touch the SPH solver)."""
+    """The run a scene needs (DEM-only scenes never touch the SPH solver).  Under mpiexec every
+    rank builds the same run at once (rank 0 tells the others to, coupler/run/distributed.py):
+    the collective calls made while building (the first evaluation, the coupling's start) are
+    made by every rank in the same order; afterwards only rank 0 drives the run."""
+    from sph.decomposition import world
+    refuse_distributed(scene)
+    comm = world()
+    if comm is None:
+        return _compose(scene, out_dir, quiet, None)
+    if comm.rank == 0:
+        comm.bcast(("build", scene))
+    comm.inside = True
+    try:
+        return _compose(scene, out_dir, quiet, comm)
+    finally:
+        comm.inside = False
+
+
+def _compose(scene, out_dir, quiet, comm):
     from coupler import reports
     from coupler.run.loop import RunLoop
     from coupler.run.steppers import DEMStepper, SPHStepper
     from coupler.scene.load import build_fluid_problem, scene_kind
-    refuse_distributed(scene)
     kind = scene_kind(scene)
     tic = time.perf_counter()
     if kind == "fluid":
         from coupler.run.fluid_part import FluidPart
-        from sph.decomposition import world
-        fluid = FluidPart(scene, build_fluid_problem(scene), comm=world())
+        fluid = FluidPart(scene, build_fluid_problem(scene), comm=comm)
         parts, stepper = [fluid], SPHStepper(fluid)
     elif kind == "dem":
         from coupler.run.dem_part import DEMPart
@@ -98,11 +116,14 @@ def make_run(scene, out_dir, quiet=False):
         from coupler.run.coupling_part import CouplingPart
         from coupler.run.dem_part import DEMPart
         from coupler.run.fluid_part import FluidPart
+        from coupler.scene.derived import coupling_h
         scene = with_dem_walls(scene)
         dem = DEMPart(scene, check_every=DEM_CHECK_EVERY)
         problem = build_fluid_problem(scene)
         extra, block = structure_walls(scene, dem, len(problem[4]))
-        fluid = FluidPart(scene, problem, extra, front_series=False)
+        # a distributed fluid's halo holds every fluid particle within the coupling's support
+        # of a solid in the slab (coupler/coupling/distributed.py)
+        fluid = FluidPart(scene, problem, extra, front_series=False, comm=comm, halo_width=2.0 * coupling_h(scene))
         coupling = CouplingPart(scene, fluid, dem, block)
         parts, stepper = [fluid, dem, coupling], SPHStepper(fluid, coupling, dem)
     if scene["probes"]:

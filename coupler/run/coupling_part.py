@@ -20,6 +20,15 @@ from coupler.scene.derived import coupling_h
 SERIES_EVERY_STEPS = 10     # rows of coupling_series.csv when output.series_every = 0
 
 
+def make_step(scene, solver, adapter, dem_dt, structure_block):
+    """The coupling step; in a distributed run (solver: sph.distributed.DistributedSolver) with
+    the DEM replicated on every rank (coupler/coupling/distributed.py)."""
+    if getattr(solver, "comm", None) is None:
+        return CouplingStep(scene, solver, adapter, dem_dt, structure_block, h_c=coupling_h(scene))
+    from coupler.coupling.distributed import DistributedCouplingStep
+    return DistributedCouplingStep(scene, solver, adapter, dem_dt, structure_block, h_c=coupling_h(scene))
+
+
 class CouplingPart(Part):
     """Couples a FluidPart and a DEMPart; `step_` is the CouplingStep."""
 
@@ -30,7 +39,8 @@ class CouplingPart(Part):
         self.scene, self.dim = scene, scene["dim"]
         self.fluid, self.dem = fluid, dem
         self.structure_block = structure_block
-        self.step_ = CouplingStep(scene, fluid.solver, dem.adapter, dem.dt, structure_block, h_c=coupling_h(scene))
+        self.step_ = make_step(scene, fluid.solver, dem.adapter, dem.dt, structure_block)
+        self.distributed = fluid.distributed
         self.step_.start()
         dem.more_breaks = self.step_.take_breaks
         self.series_every = scene["output"]["series_every"]
@@ -127,7 +137,10 @@ class CouplingPart(Part):
         return arrays, scalars
 
     def restore(self, arrays, sc):
-        self.step_.restore(arrays, sc)
+        if self.distributed:                     # the other ranks' engines too
+            self.step_.restore(arrays, sc, {k[4:]: v for k, v in arrays.items() if k.startswith("dem/")}, self.dem.dt)
+        else:
+            self.step_.restore(arrays, sc)
         self.step_.dem_dt = self.dem.dt          # the checkpointed run's DEM step (restored before this part)
         self.residual_since_row, self.fluid_inside_max = sc["residual_since_row"], sc["fluid_inside_max"]
         self.last_row_t, self.next_row = sc["last_row_t"], sc["next_row"]

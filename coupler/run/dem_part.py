@@ -271,7 +271,8 @@ class DEMPart(Part):
         else:
             from coupler.reports import coupled as coupled_report
             s = fluid.solver
-            coupled_report.snapshot_png(path, s.fluid.x, s.fluid.v, s.walls.x, st, loop.t,
+            sets = s.frame_sets()              # the whole fluid, also in a distributed run
+            coupled_report.snapshot_png(path, sets["fluid"].x, sets["fluid"].v, s.walls.x, st, loop.t,
                                         self.wall_segments(loop.t), self.scene)
 
     def wall_segments(self, t):

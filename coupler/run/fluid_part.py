@@ -18,19 +18,16 @@ from coupler.scene.schema import SceneError
 from sph.solver import FluidSolver
 
 
-def make_solver(scene, problem, extra_walls=(), comm=None):
+def make_solver(scene, problem, extra_walls=(), comm=None, halo_width=0.0):
     """The scene's SPH solver: serial, or this rank's part of a distributed run (comm: the MPI
-    world, sph.decomposition.Comm; every rank calls this at once, rank 0 first tells the others
-    to, coupler/run/distributed.py)."""
+    world, sph.decomposition.Comm; every rank builds its run at once, coupler.run.make_run)."""
     cfg, x, rho, v, walls = problem
     walls = list(walls) + list(extra_walls)
     if comm is None:
         return FluidSolver(cfg, x, rho, v, walls)
     from sph.distributed import DistributedSolver
-    if comm.rank == 0:
-        comm.bcast(("build", scene))
     try:
-        return DistributedSolver(cfg, x, rho, v, walls, comm)
+        return DistributedSolver(cfg, x, rho, v, walls, comm, halo_width=halo_width)
     except ValueError as exc:           # every rank alike: too many ranks for the scene
         raise SceneError(f"mpiexec -n {comm.size}: {exc}.") from None
 
@@ -79,10 +76,10 @@ class FluidPart(Part):
 
     name = "fluid"
 
-    def __init__(self, scene, problem, extra_walls=(), front_series=True, comm=None):
+    def __init__(self, scene, problem, extra_walls=(), front_series=True, comm=None, halo_width=0.0):
         check_fixed_dt(problem[0], expected_velocity(scene))
         self.scene = scene
-        self.solver = make_solver(scene, problem, extra_walls, comm)
+        self.solver = make_solver(scene, problem, extra_walls, comm, halo_width)
         self.distributed = comm is not None
         self.front_series = front_series
         out = scene["output"]
@@ -127,7 +124,8 @@ class FluidPart(Part):
 
     # ------------------------------------------------------------------ output
     def frame_sets(self):
-        return self.solver.frame_sets(), None
+        sets = self.solver.frame_sets()
+        return {"fluid": sets["fluid"], "boundary": sets["boundary"]}, None
 
     def frame_written(self, sets, lines):
         self.fluid_counts.append(self.solver.n_fluid)
