@@ -25,6 +25,7 @@ run loop and its parts run unchanged on rank 0 while every rank takes part in ea
 call in the same order.  No mpi4py here: the communicator is sph.decomposition.Comm.
 """
 import functools
+import os
 import sys
 import time
 import traceback
@@ -37,6 +38,15 @@ from sph.decomposition import Slabs
 from sph.kernels import Kernel
 from sph.particles import ArraySpec, boundary_set, fluid_set, structure_set
 from sph.solver import FluidSolver
+
+# tests only: the rank named here fails at its first step, as a rank may (out of memory, a bug);
+# every rank must then stop with its error (tests/test_mpi.py)
+FAIL_RANK = "SPHDEM_TEST_FAIL_RANK"
+
+
+class RankFailure(Exception):
+    """The failure FAIL_RANK asks for."""
+
 
 KEY = ArraySpec("key", "-", "position of the particle in the serial run's fluid arrays (ordering only)",
                 dtype=np.int64)
@@ -120,6 +130,7 @@ class DistributedSolver(FluidSolver):
         self._keys0 = mine
         self._halo_rows = [np.zeros(0, dtype=np.int64)] * comm.size
         self._halo_from = []
+        self.bytes_sent = 0          # particle data this rank sent in migrations and halos [bytes]
         super().__init__(cfg, fluid_x[mine], np.asarray(fluid_rho).reshape(-1)[mine],
                          np.asarray(fluid_v, dtype=np.float64).reshape(-1, cfg.dim)[mine], walls)
 
@@ -176,6 +187,7 @@ class DistributedSolver(FluidSolver):
             for q in np.unique(owner[leaving]):
                 sel = np.flatnonzero(owner == q)
                 send[int(q)] = {name: a[sel] for name, a in f.arrays().items()}
+                self.bytes_sent += sum(a.nbytes for a in send[int(q)].values())
         arrived = [m for m in comm.alltoall(send) if m is not None]
         if leaving.any():
             f.take(~leaving)
@@ -211,6 +223,7 @@ class DistributedSolver(FluidSolver):
             self._halo_rows[q] = sel
             if sel.size:
                 send[q] = {name: a[sel] for name, a in f.arrays().items()}
+                self.bytes_sent += sum(a.nbytes for a in send[q].values())
         got = comm.alltoall(send)
         self._halo_from, row = [], f.n
         parts = []
@@ -228,6 +241,7 @@ class DistributedSolver(FluidSolver):
         for q, sel in enumerate(self._halo_rows):
             if sel.size:
                 send[q] = {name: getattr(f, name)[sel] for name in names}
+                self.bytes_sent += sum(a.nbytes for a in send[q].values())
         got = comm.alltoall(send)
         for q, row, k in self._halo_from:
             for name in names:
@@ -260,6 +274,39 @@ class DistributedSolver(FluidSolver):
         computed them (every rank)."""
         st = self.structure
         return self.from_owners(self.wall_owner(st.wall), [st.force, st.n_inside])
+
+    def _grid_args(self):
+        """The pair loops visit only the slabs (Grid.slabs) from one support below this rank's
+        layers to its last layer: every pair with an owned particle is visited from the lower of
+        its two cells (the half stencil looks ahead along axis 0), so the halo above the slab and
+        the halo's second support below add nothing an owned particle needs.  The first slab is
+        taken at an even index so that each slab keeps its colour (sph/pair_loops.py); the sums of
+        every owned particle are the same terms in the same order.  A periodic axis 0 (whose
+        halo wraps round) visits every slab."""
+        g = self.grid
+        args = list(super()._grid_args())
+        if not g.periodic[0]:
+            cuts = (int(self.slabs.cuts[self.comm.rank]), int(self.slabs.cuts[self.comm.rank + 1]))
+            if cuts != getattr(self, "_slab_cuts", None):
+                layers = g.slabs // self.cells_per_layer
+                first = max(0, int(np.searchsorted(layers, cuts[0] - g.split, side="right")) - 1)
+                first -= first % 2
+                last = int(np.searchsorted(layers, cuts[1], side="left"))
+                self._slab_cuts, self._my_slabs = cuts, np.ascontiguousarray(g.slabs[first:last + 1])
+            args[6] = self._my_slabs
+        return tuple(args)
+
+    def _wall_rows(self):
+        """The wall particles within one support of this rank's layers: the walls its owned
+        fluid reaches and the walls it owns (frame_sets); the others' state is not computed here."""
+        layer = self.cell_w.cell // self.cells_per_layer
+        lo, hi = int(self.slabs.cuts[self.comm.rank]), int(self.slabs.cuts[self.comm.rank + 1])
+        reach = self.grid.split + 1
+        if self.grid.periodic[0]:
+            near = ((layer - (lo - reach)) % self.n_layers) < (hi - lo + 2 * reach)
+        else:
+            near = (layer >= lo - reach) & (layer < hi + reach)
+        return np.flatnonzero(near)
 
     def halo_size(self):
         return self.fluid.n - self._n_owned
@@ -484,6 +531,15 @@ class DistributedSolver(FluidSolver):
                                  int(self.slabs.cuts[self.comm.rank + 1])))
         return rows
 
+    @collective
+    def rank_stats(self):
+        """(rank 0) per rank: owned and halo particles, particle data sent so far [bytes], peak
+        resident memory [bytes]."""
+        import resource
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        return self.comm.gather({"owned": self._n_owned, "halo": self.halo_size(), "bytes_sent": self.bytes_sent,
+                                 "max_rss_bytes": rss})
+
     def describe_decomposition(self):
         rows = self.decomposition()
         g = self.grid
@@ -505,6 +561,8 @@ class DistributedSolver(FluidSolver):
                 return msg
             _, target, name, args, kwargs = msg
             try:
+                if name == "step" and os.environ.get(FAIL_RANK) == str(self.comm.rank):
+                    raise RankFailure(f"{FAIL_RANK}={self.comm.rank}: this rank fails at its first step")
                 getattr(self.targets[target], name)(*args, **kwargs)
             except self.comm.consistent_errors:
                 pass                  # rank 0 raised it too, and handles it

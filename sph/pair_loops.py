@@ -140,7 +140,7 @@ def continuity_rate(xf, vf, rhat_f, m_f, vol_f, cell_f, start_f, order_f,
 
 
 @driver
-def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
+def wall_extrapolation(rows, xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
                        ncell, periodic, split, row_offsets, parts, period, h, w_scale, kf, g, rho0, b, inv_gamma,
                        p_w, vfluid_w, wsum_w, rho_w, pr_w, vslip_w, p_back):
     """Adami et al. 2012 boundary state of each wall particle w from its fluid neighbours:
@@ -149,13 +149,14 @@ def wall_extrapolation(xw, vw, aw, cell_w, xf, vf, rho_f, p_f, start_f, order_f,
     wsum_w = Σ_f W_wf (0 for a wall particle out of reach of any fluid).
     p_w is clipped at 0 (no adhesion).  Then, per wall particle: ρ_w from p_w − p_back by the inverse
     Tait law, pr_w = p_w/ρ_w², and the no-slip velocity vslip_w = 2 v_w - vfluid_w (v_w where
-    no fluid is in reach)."""
-    n = xw.shape[0]
+    no fluid is in reach).  Only the wall particles `rows` are computed (all of them in a serial
+    run; those within reach of a rank's fluid in a distributed one)."""
     support2 = 4.0 * h * h
     inv_h = 1.0 / h
     p0, p1, p2 = period[0], period[1], period[2]
     dim = xw.shape[1]
-    for w in numba.prange(n):
+    for r in numba.prange(rows.size):
+        w = rows[r]
         ws = 0.0
         ps = 0.0
         v0 = 0.0

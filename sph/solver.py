@@ -312,12 +312,18 @@ class FluidSolver:
         tic = time.perf_counter()
         if w.n:
             g = self.grid
-            self._wall_extrapolation(w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
+            self._wall_extrapolation(self._wall_rows(), w.x, w.v, w.a, self.cell_w.cell, f.x, f.v, f.rho, f.p,
                                      self.cell_f.start, self.cell_f.order, g.ncell, g.periodic, g.split,
                                      g.row_offsets, g.parts, g.period, cfg.h, k.w_scale, k.f, self.g3,
                                      cfg.rho0, cfg.b, 1.0 / cfg.gamma,
                                      w.p, w.vfluid, w.wsum, w.rho, w.pr, w.vslip, cfg.background_pressure)
         self.timers.add("boundary", time.perf_counter() - tic)
+
+    def _wall_rows(self):
+        """The wall particles whose boundary state this solver computes: all of them."""
+        if getattr(self, "_all_walls", None) is None or self._all_walls.size != self.walls.n:
+            self._all_walls = np.arange(self.walls.n, dtype=np.int64)
+        return self._all_walls
 
     def _momentum(self):
         cfg, f, w, k = self.cfg, self.fluid, self.walls, self.kernel

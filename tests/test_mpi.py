@@ -252,6 +252,20 @@ def test_a_coupled_checkpoint_of_two_ranks_resumes_on_one_and_on_four(mpi_couple
 
 
 @needs_mpi
+def test_a_rank_that_fails_stops_every_rank_with_its_error_and_keeps_what_was_written(tmp_path):
+    env = dict(ENV, SPHDEM_TEST_FAIL_RANK="1")
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "coupler.cli", "--threads", "1", "run", case("dam_break_2d.yaml"),
+           "--out", str(tmp_path)] + [a for s in DAM for a in ("--set", s)]
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0
+    assert "rank 1 of 2 failed in step" in r.stderr and "this rank fails at its first step" in r.stderr
+    # the start's frame and checkpoint were written before the first step, and stay readable
+    from sph.output import read_checkpoint, read_frame
+    assert read_frame(str(tmp_path / "frames" / "frame_00000.h5"))["fluid"]["x"].shape[0] == 800
+    assert read_checkpoint(str(tmp_path / "checkpoints" / "checkpoint_00000000.h5"))[1]["step"] == 0
+
+
+@needs_mpi
 def test_check_on_ranks_prints_the_decomposition(tmp_path):
     r = sphdem(["check", case("dam_break_2d.yaml"), "--set", "sph.dx=0.0028575"], ranks=2)
     assert r.returncode == 0, r.stderr
