@@ -31,6 +31,11 @@
    dry collapse and a coupled case on the reference engine and on YADE, and YADE's per-particle
    exchange cost; benchmarks/results/engines_in_sphdem.{md,json}.
 
+8. MPI scaling of the distributed fluid (benchmarks/mpi_scaling.py): strong scaling 1 -> 2 ranks of
+   the 2D dam break at ~300k and the 3D dam break at ~1M fluid particles, against 1 rank at 1 and
+   2 threads; weak scaling at ~75k per rank on 1, 2 and 4 (oversubscribed) ranks; halo sizes,
+   bytes sent per step per rank, peak memory per rank; benchmarks/results/mpi_scaling.{md,json}.
+
 Set SPHDEM_BENCH_SKIP_PEERS=1 to skip the peers (PySPH, LIGGGHTS, YADE; PySPH's first build
 takes several minutes); `--skip-throughput` reuses benchmarks/results/sph_throughput.json;
 `--dem-peers-table` only rebuilds dem_peers.{md,json} from the JSON already in results/.
@@ -133,6 +138,7 @@ def main():
         run([sys.executable, os.path.join(HERE, "peers", "yade_pile.py")], check=True)
         dem_peer_table()
         run([sys.executable, os.path.join(HERE, "engines_in_sphdem.py")], check=True)
+    run([sys.executable, os.path.join(HERE, "mpi_scaling.py")], check=True)
 
 
 if __name__ == "__main__":

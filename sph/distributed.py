@@ -97,12 +97,25 @@ def _resize(ps, rows):
         setattr(ps, name, getattr(ps, name)[:rows])
 
 
-def _append(ps, parts):
-    """Append the rows of `parts` (dicts of arrays, one per registered array) to the set."""
-    if not parts:
-        return
+def _append(ps, parts, buffers):
+    """Append the rows of `parts` (dicts of arrays, one per registered array) to the set.  Each
+    array becomes a view of the first rows of a buffer with room to spare (`buffers`, by name),
+    so a step's halo costs a copy of the halo rows only, not of the whole set."""
+    n = ps.n
+    k = sum(p["id"].shape[0] for p in parts)
     for name in ps.specs:
-        setattr(ps, name, np.concatenate([getattr(ps, name)] + [p[name] for p in parts]))
+        a = getattr(ps, name)
+        buf = buffers.get(name)
+        if buf is None or buf.shape[0] < n + k or a.base is not buf:
+            buf = np.empty((int(1.25 * (n + k)) + 64,) + a.shape[1:], dtype=a.dtype)
+            buf[:n] = a
+            buffers[name] = buf
+        row = n
+        for p in parts:
+            m = p[name].shape[0]
+            buf[row:row + m] = p[name]
+            row += m
+        setattr(ps, name, buf[:n + k])
 
 
 class DistributedSolver(FluidSolver):
@@ -131,6 +144,7 @@ class DistributedSolver(FluidSolver):
         self._halo_rows = [np.zeros(0, dtype=np.int64)] * comm.size
         self._halo_from = []
         self.bytes_sent = 0          # particle data this rank sent in migrations and halos [bytes]
+        self._buffers = {}           # the fluid arrays' room for halo rows (_append)
         super().__init__(cfg, fluid_x[mine], np.asarray(fluid_rho).reshape(-1)[mine],
                          np.asarray(fluid_v, dtype=np.float64).reshape(-1, cfg.dim)[mine], walls)
 
@@ -189,11 +203,19 @@ class DistributedSolver(FluidSolver):
                 send[int(q)] = {name: a[sel] for name, a in f.arrays().items()}
                 self.bytes_sent += sum(a.nbytes for a in send[int(q)].values())
         arrived = [m for m in comm.alltoall(send) if m is not None]
-        if leaving.any():
-            f.take(~leaving)
-        _append(f, arrived)
         if arrived:
-            f.permute(np.argsort(f.key, kind="stable").astype(np.int32))
+            # merged in key order: the owned rows are sorted by key, the arrivals are put in order
+            # and inserted where their keys fall (one copy per array, no sort of the whole set)
+            keep = ~leaving
+            incoming = {name: np.concatenate([m[name] for m in arrived]) for name in f.specs}
+            order = np.argsort(incoming["key"], kind="stable")
+            kept_keys = f.key[keep] if leaving.any() else f.key
+            at = np.searchsorted(kept_keys, incoming["key"][order])
+            for name in f.specs:
+                a = getattr(f, name)
+                setattr(f, name, np.insert(a[keep] if leaving.any() else a, at, incoming[name][order], axis=0))
+        elif leaving.any():
+            f.take(~leaving)
         self._n_owned = f.n
 
     def _rebalance(self):
@@ -233,7 +255,7 @@ class DistributedSolver(FluidSolver):
                 self._halo_from.append((q, row, k))
                 row += k
                 parts.append(m)
-        _append(f, parts)
+        _append(f, parts, self._buffers)
 
     def _refresh_halo(self, names=REFRESHED):
         f, comm = self.fluid, self.comm
