@@ -59,6 +59,7 @@ def test_check_lists_the_engines(capsys):
 @pytest.mark.parametrize("scene_file, says", [("dam_break_2d.yaml", None),
                                               ("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
                                               ("sedimentation_2d.yaml", None),
+                                              ("two_phase_dam_break_2d.yaml", "dem.engine 'yade' is not replicated"),
                                               ("static_tank_2d.yaml", "fluid probes")])
 def test_what_several_mpi_ranks_cannot_run_yet_is_refused_naming_why(scene_file, says):
     """Under mpiexec a fluid-only scene is decomposed, a coupled one on the reference DEM too (the
@@ -69,7 +70,7 @@ def test_what_several_mpi_ranks_cannot_run_yet_is_refused_naming_why(scene_file,
     from coupler.scene.schema import SceneError
     assert launched_ranks({"OMPI_COMM_WORLD_SIZE": "1"}) == (1, None)
     assert launched_ranks({"PMI_SIZE": "4"}) == (4, "PMI_SIZE")
-    scene = load_scene(case(scene_file), [])
+    scene = load_scene(case(scene_file), ["dem.engine=yade"] if scene_file.startswith("two_phase") else [])
     assert refuse_distributed(scene, {"OMPI_COMM_WORLD_SIZE": "1"}) is None
     if says is None:
         assert refuse_distributed(scene, {"OMPI_COMM_WORLD_SIZE": "2"}) is None

@@ -97,11 +97,12 @@ def test_halo_reaches_its_width_on_each_side_and_wraps_on_a_periodic_axis():
 
 @pytest.fixture(scope="module")
 def mpi_runs(tmp_path_factory):
-    """The dam break serially (it also fills the compile cache for the ranks) and on 2, 3 and 4
-    ranks; the 2-rank run's checkpoint at 0.006 s resumed on 1 and on 4 ranks."""
+    """The dam break serially (it also fills the compile cache for the ranks) and on 2 and 4
+    ranks (3, an odd count: test_violations_are_handled_as_in_the_serial_run); the 2-rank run's
+    checkpoint at 0.006 s resumed on 1 and on 4 ranks."""
     root = tmp_path_factory.mktemp("mpi")
     out = {}
-    for ranks in (1, 2, 3, 4):
+    for ranks in (1, 2, 4):
         d = root / f"ranks_{ranks}"
         r = run_case(d, ranks=ranks)
         assert r.returncode == 0, r.stderr[-3000:]
@@ -119,7 +120,7 @@ def mpi_runs(tmp_path_factory):
 
 
 @needs_mpi
-@pytest.mark.parametrize("ranks", [2, 3, 4])
+@pytest.mark.parametrize("ranks", [2, 4])
 def test_dam_break_on_n_ranks_is_the_serial_run_to_the_bit(mpi_runs, ranks):
     serial, _ = mpi_runs[1]
     d, r = mpi_runs[ranks]
@@ -197,13 +198,14 @@ COUPLED_SAME = ("status", "time", "steps", "particles", "fluid_extremes", "frame
 
 @pytest.fixture(scope="module")
 def mpi_coupled(tmp_path_factory):
-    """Both coupled cases serially and on 2 and 4 ranks; the FPSI run of 2 ranks resumed from its
-    checkpoint at 0.01 s on 1 and on 4 ranks."""
+    """The two-phase dam break serially and on 2 and 4 ranks; the FPSI case serially and on 2
+    ranks, and that run resumed from its checkpoint at 0.01 s on 1 and on 4 ranks (so 4 ranks
+    run the FPSI case from before its first break, at 0.0178 s, to the end)."""
     root = tmp_path_factory.mktemp("mpi_coupled")
     out = {}
-    for name, scene, sets in (("two_phase", "two_phase_dam_break_2d.yaml", TWO_PHASE),
-                              ("fpsi", "fpsi_failure_2d.yaml", FPSI_WEAK)):
-        for ranks in (1, 2, 4):
+    for name, scene, sets, counts in (("two_phase", "two_phase_dam_break_2d.yaml", TWO_PHASE, (1, 2, 4)),
+                                      ("fpsi", "fpsi_failure_2d.yaml", FPSI_WEAK, (1, 2))):
+        for ranks in counts:
             d = root / f"{name}_{ranks}"
             r = run_case(d, scene, sets, ranks)
             assert r.returncode == 0, r.stderr[-3000:]
@@ -235,8 +237,7 @@ def assert_same_coupled_run(a, b, resumed=False):
 
 
 @needs_mpi
-@pytest.mark.parametrize("name", ["two_phase", "fpsi"])
-@pytest.mark.parametrize("ranks", [2, 4])
+@pytest.mark.parametrize("name, ranks", [("two_phase", 2), ("two_phase", 4), ("fpsi", 2)])
 def test_coupled_case_on_n_ranks_is_the_serial_run_to_the_bit(mpi_coupled, name, ranks):
     """The same fluid, solids and structure at every frame, the same bonds broken at the same steps."""
     assert_same_coupled_run(mpi_coupled[name, 1], mpi_coupled[name, ranks])
@@ -284,12 +285,10 @@ def test_more_ranks_than_the_fluid_can_use_is_a_clear_error_not_a_hang(tmp_path)
 
 
 @needs_mpi
-@pytest.mark.parametrize("scene_file, sets, says", [
-    ("dry_collapse_2d.yaml", [], "dem.engine 'reference' has supports_mpi: false"),
-    ("sedimentation_2d.yaml", ["dem.engine=yade"], "dem.engine 'yade' is not replicated"),
-    ("static_tank_2d.yaml", [], "fluid probes")])
-def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(scene_file, sets, says, tmp_path):
-    r = run_case(tmp_path / "out", scene_file, ["output.progress=false"] + sets, ranks=2)
+def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(tmp_path):
+    """Under mpiexec for real (every refusal's message: tests/test_engine_registry.py)."""
+    scene_file, says = "dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"
+    r = run_case(tmp_path / "out", scene_file, ["output.progress=false"], ranks=2)
     assert r.returncode == 2, r.stderr
     assert "started on 2 MPI ranks" in r.stderr and says in r.stderr
     assert not (tmp_path / "out" / "frames").exists()
