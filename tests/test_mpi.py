@@ -267,6 +267,30 @@ def test_a_rank_that_fails_stops_every_rank_with_its_error_and_keeps_what_was_wr
 
 
 @needs_mpi
+def test_ctrl_c_on_mpiexec_checkpoints_with_every_rank_and_says_how_to_resume(tmp_path):
+    """mpiexec passes the interrupt on to the ranks as SIGTERM: rank 0 stops at a step's end and
+    checkpoints with the other ranks' help (they ignore the signal), as a serial run does."""
+    import signal
+    import time
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "coupler.cli", "--threads", "1", "run", case("dam_break_2d.yaml"),
+           "--out", str(tmp_path), "--set", "sph.dx=0.0028575", "--set", "output.progress=false"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (tmp_path / "front.csv").exists() or len(open(tmp_path / "front.csv").readlines()) < 20:
+            assert time.time() < deadline and proc.poll() is None, "the run did not start stepping"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    sm = summary(tmp_path)
+    assert sm["status"] == "interrupted" and sm["steps"] > 0, sm
+    assert "sphdem resume" in err and f"checkpoint_{sm['steps']:08d}.h5" in err, err[-2000:]
+
+
+@needs_mpi
 def test_check_on_ranks_prints_the_decomposition(tmp_path):
     r = sphdem(["check", case("dam_break_2d.yaml"), "--set", "sph.dx=0.0028575"], ranks=2)
     assert r.returncode == 0, r.stderr
