@@ -32,7 +32,7 @@ import traceback
 
 import numpy as np
 
-from sph import integrator, stability, terms
+from sph import integrator, stability
 from sph.cell_list import CellList, Grid, assign_cells
 from sph.decomposition import Slabs
 from sph.kernels import Kernel
@@ -321,14 +321,17 @@ class DistributedSolver(FluidSolver):
     def _wall_rows(self):
         """The wall particles within one support of this rank's layers: the walls its owned
         fluid reaches and the walls it owns (frame_sets); the others' state is not computed here."""
-        layer = self.cell_w.cell // self.cells_per_layer
         lo, hi = int(self.slabs.cuts[self.comm.rank]), int(self.slabs.cuts[self.comm.rank + 1])
+        if not (self.moving or self.external) and getattr(self, "_wall_rows_for", None) == (lo, hi):
+            return self._near_walls                  # fixed walls: until the cuts change
+        layer = self.cell_w.cell // self.cells_per_layer
         reach = self.grid.split + 1
         if self.grid.periodic[0]:
             near = ((layer - (lo - reach)) % self.n_layers) < (hi - lo + 2 * reach)
         else:
             near = (layer >= lo - reach) & (layer < hi + reach)
-        return np.flatnonzero(near)
+        self._wall_rows_for, self._near_walls = (lo, hi), np.flatnonzero(near)
+        return self._near_walls
 
     def halo_size(self):
         return self.fluid.n - self._n_owned
@@ -378,10 +381,12 @@ class DistributedSolver(FluidSolver):
 
     @collective
     def dt_limits(self):
-        cfg, f, n = self.cfg, self.fluid, self._n_owned
-        v_max, a_max = self.comm.max(np.array([integrator.max_norm(f.v[:n]), integrator.max_norm(f.acc[:n])]))
-        return terms.dt_limits(cfg.h, cfg.sound_speed, v_max, cfg.mu / cfg.rho0, a_max,
-                               cfg.cfl, cfg.viscous_factor, cfg.force_factor)
+        return super().dt_limits()
+
+    def _max_speed_and_acceleration(self):
+        """Over the owned particles of every rank (a max: exact, the serial run's value)."""
+        f, n = self.fluid, self._n_owned
+        return self.comm.max(np.array([integrator.max_norm(f.v[:n]), integrator.max_norm(f.acc[:n])]))
 
     # ------------------------------------------------------------------ checks
     @collective
@@ -535,6 +540,7 @@ class DistributedSolver(FluidSolver):
         self._wall_boxes_at(self.t)
         self.cell_f = CellList(self.grid, f.n)
         self.cell_w.update(w.x)
+        self._wall_rows_for = None
         self._build_halo()
         self.cell_f.update(f.x)
 

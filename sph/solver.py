@@ -368,11 +368,14 @@ class FluidSolver:
     # ------------------------------------------------------------------ time step
     def dt_limits(self):
         """The stable steps [s] at the current state: {'cfl':…, 'viscous':…, 'force':…}."""
-        cfg, f = self.cfg, self.fluid
-        v_max = integrator.max_norm(f.v)
-        a_max = integrator.max_norm(f.acc)
+        cfg = self.cfg
+        v_max, a_max = self._max_speed_and_acceleration()
         return terms.dt_limits(cfg.h, cfg.sound_speed, v_max, cfg.mu / cfg.rho0, a_max,
                                cfg.cfl, cfg.viscous_factor, cfg.force_factor)
+
+    def _max_speed_and_acceleration(self):
+        """(max |v| [m/s], max |a| [m/s²]) over the fluid."""
+        return integrator.max_norm(self.fluid.v), integrator.max_norm(self.fluid.acc)
 
     def next_dt(self):
         """(dt, binding limit name or 'fixed', all limits).  A fixed dt that the flow has made
