@@ -43,7 +43,7 @@ def refuse_distributed(scene, environ=None):
         parts.append("fluid probes (scene key 'probes') are not yet sampled across ranks")
     if parts:
         raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}); sphdem distributes fluid-only "
-                         f"scenes across ranks, but here {'; '.join(parts)}. Run it without mpiexec (use --threads "
+                         f"scenes, and coupled scenes on the reference DEM, across ranks, but here {'; '.join(parts)}. Run it without mpiexec (use --threads "
                          "for the cores of one machine); docs/architecture.md, 'MPI'.")
 
 
