@@ -76,9 +76,9 @@ class FluidProbes:
             s = np.linspace(0.0, 1.0, n)
         return a + s[:, None] * (b - a)
 
-    def _sums_at(self, pts):
+    def _sums_at(self, pts, f):
         s = self.solver
-        f, k = s.fluid, s.kernel
+        k = s.kernel
         lo, hi = pts.min(axis=0) - k.support, pts.max(axis=0) + k.support
         near = np.all((f.x >= lo) & (f.x <= hi), axis=1)
         c, pc = np.zeros(pts.shape[0]), np.zeros(pts.shape[0])
@@ -92,8 +92,10 @@ class FluidProbes:
         """The probes' values now: a flat list in the order of columns()."""
         out = []
         up = self.solver.cfg.dim - 1
+        # the whole fluid in the solver's order (a distributed run gathers it: the same sums)
+        fluid = self.solver.frame_sets()["fluid"]
         for pr, pts in zip(self.probes, self.samples):
-            c, pc = self._sums_at(pts)
+            c, pc = self._sums_at(pts, fluid)
             pressure = np.divide(pc, c, out=np.zeros_like(c), where=c >= DRY)
             if pr["type"] == "pressure":
                 out.append(float(pressure[0]))

@@ -60,10 +60,10 @@ def test_check_lists_the_engines(capsys):
                                               ("dry_collapse_2d.yaml", "dem.engine 'reference' has supports_mpi: false"),
                                               ("sedimentation_2d.yaml", None),
                                               ("two_phase_dam_break_2d.yaml", "dem.engine 'yade' is not replicated"),
-                                              ("static_tank_2d.yaml", "fluid probes")])
+                                              ("static_tank_2d.yaml", None)])
 def test_what_several_mpi_ranks_cannot_run_yet_is_refused_naming_why(scene_file, says):
     """Under mpiexec a fluid-only scene is decomposed, a coupled one on the reference DEM too (the
-    DEM replicated; tests/test_mpi.py); a DEM-only scene, or one with fluid probes, is refused
+    DEM replicated; tests/test_mpi.py); a DEM-only scene, or a coupled one on another engine, is refused
     before anything is built, naming the ranks, what cannot be distributed and the engine's
     supports_mpi (read from the registry)."""
     from coupler.run import launched_ranks, refuse_distributed

@@ -165,6 +165,22 @@ def test_a_periodic_channel_cut_across_ranks_is_the_serial_run(tmp_path):
 
 
 @needs_mpi
+def test_fluid_probes_read_across_ranks_are_the_serial_probes(tmp_path):
+    """The static tank's pressure sensors (kernel sums over the fluid near each point, gathered to
+    rank 0 in the serial order): the same probes.csv, to the bit."""
+    sets = ["time.end=0.02", "output.every=0.01", "output.probe_every=0.002", "output.progress=false",
+            "report.type=none"]
+    a, b = tmp_path / "serial", tmp_path / "ranks_2"
+    for d, ranks in ((a, 1), (b, 2)):
+        r = run_case(d, "static_tank_2d.yaml", sets, ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+    with open(a / "probes.csv") as x, open(b / "probes.csv") as y:
+        rows = x.read()
+        assert rows == y.read() and len(rows.splitlines()) >= 10
+    assert_same_frames(a, b)
+
+
+@needs_mpi
 @pytest.mark.parametrize("policy", ["exclude", "stop"])
 def test_violations_are_handled_as_in_the_serial_run(tmp_path, policy):
     """A density band too narrow for the flow: with exclude, the same particles leave at the same

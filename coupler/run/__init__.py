@@ -20,8 +20,8 @@ def refuse_distributed(scene, environ=None):
     """A run started on several MPI ranks decomposes the fluid (sph/distributed.py) and, in a
     coupled scene, replicates the reference DEM on every rank (coupler/coupling/distributed.py);
     any other scene stops before anything is built, naming what cannot be distributed yet:
-    DEM-only scenes (the engines' `supports_mpi`, read from the registry), other engines in a
-    coupled scene, and fluid probes."""
+    DEM-only scenes (the engines' `supports_mpi`, read from the registry) and other engines in a
+    coupled scene."""
     from coupler.scene.load import scene_kind
     from coupler.scene.schema import SceneError
     from dem_adapters import registry
@@ -39,8 +39,6 @@ def refuse_distributed(scene, environ=None):
     elif kind == "coupled" and scene["dem"]["engine"] != "reference":
         parts.append(f"a coupled run replicates the reference DEM on every rank; dem.engine "
                      f"'{scene['dem']['engine']}' is not replicated (use dem.engine: reference)")
-    if scene["probes"]:
-        parts.append("fluid probes (scene key 'probes') are not yet sampled across ranks")
     if parts:
         raise SceneError(f"this run was started on {ranks} MPI ranks ({var}={ranks}); sphdem distributes fluid-only "
                          f"scenes, and coupled scenes on the reference DEM, across ranks, but here {'; '.join(parts)}. Run it without mpiexec (use --threads "
