@@ -431,12 +431,29 @@ def main(argv=None):
         stop_ranks(code)
 
 
+# the commands that run on several MPI ranks (the others start runs of their own, in-process or
+# as subprocesses, and run on one process)
+DISTRIBUTED_COMMANDS = ("run", "check", "resume", "schema", "compare")
+
+
+def refuse_distributed_command(args, environ=None):
+    """A command other than DISTRIBUTED_COMMANDS started by mpiexec on several ranks: a scene
+    error naming the command and what to do."""
+    from sph.decomposition import launched_ranks
+    ranks, var = launched_ranks(environ)
+    name = args.fn.__name__[len("cmd_"):].replace("_", " ")
+    if ranks > 1 and name not in DISTRIBUTED_COMMANDS:
+        raise SceneError(f"'sphdem {name}' was started on {ranks} MPI ranks ({var}={ranks}); it runs on one process "
+                         "(its runs are started one by one). Under mpiexec use 'sphdem run', 'resume' or 'check'.")
+
+
 def _main(argv):
     from coupler.run import interrupt
     args = parser().parse_args(argv)
     from dem_adapters.base import EngineError
     from sph.stability import InstabilityError
     try:
+        refuse_distributed_command(args)
         _threads(args.threads)
         with interrupt.catching():
             return args.fn(args)

@@ -332,3 +332,22 @@ def test_scenes_that_cannot_be_distributed_yet_stop_before_building_anything(tmp
     assert r.returncode == 2, r.stderr
     assert "started on 2 MPI ranks" in r.stderr and says in r.stderr
     assert not (tmp_path / "out" / "frames").exists()
+
+
+def test_commands_that_start_runs_of_their_own_are_refused_on_several_ranks():
+    """`sphdem ensemble`, `stress`, `bench`, `validate`, `crossverify` start their runs one by one
+    (as subprocesses, or in-process one after another): under mpiexec they stop naming why."""
+    from coupler.cli import parser, refuse_distributed_command
+    from coupler.scene.schema import SceneError
+    args = parser().parse_args(["ensemble", case("dam_break_2d.yaml"), "--members", "2"])
+    refuse_distributed_command(args, {})
+    with pytest.raises(SceneError, match="'sphdem ensemble' was started on 2 MPI ranks"):
+        refuse_distributed_command(args, {"OMPI_COMM_WORLD_SIZE": "2"})
+    for argv in (["run", case("dam_break_2d.yaml")], ["check", case("dam_break_2d.yaml")]):
+        refuse_distributed_command(parser().parse_args(argv), {"OMPI_COMM_WORLD_SIZE": "2"})
+
+
+@needs_mpi
+def test_an_ensemble_under_mpiexec_stops_at_once(tmp_path):
+    r = sphdem(["ensemble", case("dam_break_2d.yaml"), "--members", "2", "--out", str(tmp_path)], ranks=2, timeout=60)
+    assert r.returncode == 2 and "'sphdem ensemble' was started on 2 MPI ranks" in r.stderr, r.stderr
