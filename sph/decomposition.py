@@ -27,7 +27,6 @@ import numpy as np
 
 # what mpiexec sets on every rank it starts: OpenMPI, then MPICH/Hydra and Intel MPI, MVAPICH
 MPI_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MV2_COMM_WORLD_SIZE")
-RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "MV2_COMM_WORLD_RANK")
 LOCAL_SIZE_VARIABLES = ("OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS", "MV2_COMM_WORLD_LOCAL_SIZE")
 
 
@@ -43,19 +42,6 @@ def launched_ranks(environ=None):
         if n > 1:
             return n, var
     return 1, None
-
-
-def launched_rank(environ=None):
-    """This process's rank as mpiexec set it (0 outside mpiexec), read without importing MPI."""
-    environ = os.environ if environ is None else environ
-    if launched_ranks(environ)[0] == 1:
-        return 0
-    for var in RANK_VARIABLES:
-        try:
-            return int(environ[var])
-        except (KeyError, ValueError):
-            continue
-    return 0
 
 
 def ranks_on_this_machine(environ=None):
@@ -101,9 +87,6 @@ class Comm:
 
     def max(self, value):
         return _combine(self.allgather(value), np.max)
-
-    def min(self, value):
-        return _combine(self.allgather(value), np.min)
 
     def offset(self, count):
         """Sum of `count` over the lower ranks (an exclusive prefix sum)."""

@@ -11,9 +11,9 @@ Per step (coupler/coupling/step.py, points 1-7), on every rank:
   and the impulse spread back onto the fluid (the same) are the serial ones for every owned
   particle;
 - the sums at a solid (its wet fraction, voidage, fluid velocity, pressure gradient) and the
-  fluid's force on a structure particle need all the fluid around it: the rank owning the
-  solid's cell layer has it (its slab and halo), and every rank takes that rank's numbers
-  (DistributedSolver.from_owners);
+  fluid's force on a structure particle (DistributedSolver.external_force) need all the fluid
+  around it: the rank owning the solid's cell layer has it (its slab and halo), and every rank
+  takes that rank's numbers (DistributedSolver.from_owners);
 - so every rank hands its DEM the serial run's forces, and the DEM steps as in the serial run:
   the same breaks at the same steps.
 The momentum bookkeeping sums the fluid's share over the owned particles of every rank (the
@@ -81,9 +81,6 @@ class DistributedCouplingStep(CouplingStep):
         """Rank-owned rows of the sums at the solids, on every rank."""
         self.wet, self.eps_s, self.u_s, self.gradp = self.solver.from_owners(
             self._solid_owner(xs), [self.wet, self.eps_s, self.u_s, self.gradp])
-
-    def structure_force(self):
-        return self.solver.external_force(self.structure_block)
 
     def velocity_change(self, f, dv, j_free):
         """v += dv on the owned fluid; the fluid's share of the balance summed over every rank."""

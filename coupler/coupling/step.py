@@ -350,7 +350,7 @@ class CouplingStep:
             tic = self.timers.add("fluid_forces", tic)
         if self.has_structure:
             nf = self.free_ids.size
-            self.c_force[nf:] = self.structure_force()
+            self.c_force[nf:] = s.external_force(self.structure_block)
             self.structure_impulse += dt * self.c_force[nf:].sum(axis=0)
         self.dem.apply_fluid_coupling(FluidCoupling(self.coupling_ids, self.c_force, self.c_torque, self.c_beta,
                                                     self.c_u))                  # 5
@@ -374,10 +374,6 @@ class CouplingStep:
     # what a distributed run (coupler/coupling/distributed.py) does otherwise
     def sampled_at_solids(self, xs):
         """The sums at the solids are complete (one process holds all the fluid)."""
-
-    def structure_force(self):
-        """(n_structure, dim) force of the fluid on each structure particle [N; N/m in 2D]."""
-        return self.solver.external_force(self.structure_block)
 
     def velocity_change(self, f, dv, j_free):
         """v_f += dv and the momentum bookkeeping; returns the step's residual."""
